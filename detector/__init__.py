@@ -1,0 +1,1 @@
+"""The paper's stereo-polarization water detector (Nguyen, Milford, Mahony, ICRA 2017)."""

@@ -1,0 +1,1 @@
+"""Validation, tables, the range study, the report and the ``polarwater`` CLI."""

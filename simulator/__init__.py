@@ -1,0 +1,1 @@
+"""polarwater simulator: polarization physics, the polarized sky, scenes, rendering, datasets."""

@@ -1,0 +1,125 @@
+"""Choose and load the Mitsuba variant, in one place.
+
+Order of preference:
+
+1. ``cuda_ad_spectral_polarized`` when a CUDA device is usable;
+2. ``llvm_ad_spectral_polarized`` with the newest libLLVM >= 16 on the machine;
+3. ``scalar_spectral_polarized``, with a one-line warning.
+
+``--variant`` on the command line or the ``POLARWATER_VARIANT`` environment
+variable override the choice.
+
+drjit 1.5 aborts the whole process (``LLVM ERROR: Cannot select ... fminimum``)
+when it loads libLLVM 14 or 15, so ``DRJIT_LIBLLVM_PATH`` is pointed at a newer
+library *before* drjit is imported. That is why this module imports drjit and
+mitsuba lazily.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import re
+import sys
+import warnings
+from functools import lru_cache
+from types import ModuleType
+
+SUPPORTED_VARIANTS = (
+    "cuda_ad_spectral_polarized",
+    "llvm_ad_spectral_polarized",
+    "scalar_spectral_polarized",
+)
+MIN_LLVM = 16
+_LLVM_GLOBS = (
+    "/usr/lib/*/libLLVM-*.so*",
+    "/usr/lib/*/libLLVM.so.*",
+    "/usr/lib/llvm-*/lib/libLLVM*.so*",
+    "/usr/local/lib/libLLVM*.so*",
+)
+
+
+def _llvm_version(path: str) -> int | None:
+    match = re.search(r"libLLVM[-.](?:so\.)?(\d+)", os.path.basename(path))
+    if match is None:
+        match = re.search(r"llvm-(\d+)", path)
+    return int(match.group(1)) if match else None
+
+
+def find_libllvm(min_version: int = MIN_LLVM) -> str | None:
+    """Return the path of the newest libLLVM >= ``min_version``, or None.
+
+    >>> path = find_libllvm()
+    >>> path is None or "LLVM" in path
+    True
+    """
+    found: list[tuple[int, str]] = []
+    for pattern in _LLVM_GLOBS:
+        for path in glob.glob(pattern):
+            version = _llvm_version(path)
+            if version is not None and version >= min_version and os.path.isfile(path):
+                found.append((version, path))
+    return max(found)[1] if found else None
+
+
+def configure_llvm() -> str | None:
+    """Point ``DRJIT_LIBLLVM_PATH`` at a usable libLLVM unless the user set it."""
+    if "drjit" in sys.modules:
+        return os.environ.get("DRJIT_LIBLLVM_PATH")
+    current = os.environ.get("DRJIT_LIBLLVM_PATH")
+    if current and os.path.isfile(current):
+        return current
+    path = find_libllvm()
+    if path is not None:
+        os.environ["DRJIT_LIBLLVM_PATH"] = path
+    return path
+
+
+def validate_variant(variant: str) -> str:
+    """Raise ``ValueError`` unless ``variant`` is one polarwater can render with."""
+    if variant not in SUPPORTED_VARIANTS:
+        raise ValueError(
+            f"unknown variant {variant!r}; choose one of {', '.join(SUPPORTED_VARIANTS)}"
+        )
+    return variant
+
+
+def choose_variant(override: str | None = None) -> str:
+    """Pick the Mitsuba variant: the override, else CUDA, else LLVM, else scalar."""
+    requested = override or os.environ.get("POLARWATER_VARIANT")
+    if requested:
+        return validate_variant(requested)
+    llvm = configure_llvm()
+    import drjit as dr
+
+    if dr.has_backend(dr.JitBackend.CUDA):
+        return "cuda_ad_spectral_polarized"
+    if llvm is not None and dr.has_backend(dr.JitBackend.LLVM):
+        return "llvm_ad_spectral_polarized"
+    warnings.warn(
+        "no CUDA device and no libLLVM >= 16: falling back to the slow scalar variant",
+        RuntimeWarning,
+        stacklevel=2,
+    )
+    return "scalar_spectral_polarized"
+
+
+@lru_cache(maxsize=None)
+def load_mitsuba(variant: str | None = None) -> ModuleType:
+    """Import mitsuba with the chosen variant set and polarwater's plugins registered."""
+    chosen = choose_variant(variant)
+    configure_llvm()
+    import mitsuba as mi
+
+    mi.set_variant(chosen)
+    from simulator import emitters
+
+    emitters.register()
+    return mi
+
+
+def active_variant() -> str:
+    """The variant mitsuba is set to, after :func:`load_mitsuba`."""
+    import mitsuba as mi
+
+    return mi.variant()

@@ -1,0 +1,173 @@
+"""Pinhole cameras and the paper's polarized ZED stereo rig.
+
+World frame: z up; the car drives along the heading direction (+x at heading
+0, counter-clockwise about z). Image frame: u to the right, v down, principal
+point (cx, cy) in pixels. A camera's pose is its centre plus yaw (heading),
+pitch (positive looks down) and roll (positive rolls the image clockwise).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+ZED_WIDTH, ZED_HEIGHT = 1280, 720
+ZED_FOCAL_PX = 720.0
+ZED_BASELINE_M = 0.12
+ZED_HEIGHT_M = 1.77
+
+
+@dataclass(frozen=True)
+class PinholeCamera:
+    """A pinhole camera with square pixels and its world pose.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size [px].
+    focal_px : float
+        Focal length [px].
+    cx, cy : float, optional
+        Principal point [px]; the image centre when None.
+    position : tuple of float
+        Optical centre in the world [m].
+    yaw_deg, pitch_deg, roll_deg : float
+        Heading about +z, downward pitch and roll [deg].
+    """
+
+    width: int = ZED_WIDTH
+    height: int = ZED_HEIGHT
+    focal_px: float = ZED_FOCAL_PX
+    cx: float | None = None
+    cy: float | None = None
+    position: tuple[float, float, float] = (0.0, 0.0, ZED_HEIGHT_M)
+    yaw_deg: float = 0.0
+    pitch_deg: float = 0.0
+    roll_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if int(self.width) <= 0 or int(self.height) <= 0:
+            raise ValueError(f"camera size must be positive, got {self.width}x{self.height}")
+        if not self.focal_px > 0:
+            raise ValueError(f"focal_px must be > 0, got {self.focal_px}")
+
+    @property
+    def principal_point(self) -> tuple[float, float]:
+        cx = self.width / 2.0 if self.cx is None else float(self.cx)
+        cy = self.height / 2.0 if self.cy is None else float(self.cy)
+        return cx, cy
+
+    def intrinsics(self) -> np.ndarray:
+        """The 3x3 calibration matrix K [px]."""
+        cx, cy = self.principal_point
+        return np.array([[self.focal_px, 0.0, cx], [0.0, self.focal_px, cy], [0.0, 0.0, 1.0]])
+
+    def rotation(self) -> np.ndarray:
+        """Columns: the camera's right, down and forward axes in the world."""
+        yaw, pitch, roll = np.radians([self.yaw_deg, self.pitch_deg, self.roll_deg])
+        forward = np.array([np.cos(yaw) * np.cos(pitch), np.sin(yaw) * np.cos(pitch), -np.sin(pitch)])
+        right0 = np.array([np.sin(yaw), -np.cos(yaw), 0.0])
+        down0 = np.cross(forward, right0)
+        right = np.cos(roll) * right0 + np.sin(roll) * down0
+        down = np.cross(forward, right)
+        return np.stack([right, down, forward], axis=1)
+
+    def up(self) -> np.ndarray:
+        return -self.rotation()[:, 1]
+
+    def forward(self) -> np.ndarray:
+        return self.rotation()[:, 2]
+
+    def pixel_rays(self, supersample: int = 1) -> np.ndarray:
+        """Unit world directions through pixel centres, or a ``supersample``² grid per pixel.
+
+        Returns an array of shape (H, W, 3) or (H, W, s*s, 3).
+        """
+        s = int(supersample)
+        offsets = (np.arange(s) + 0.5) / s
+        u = np.arange(self.width)[None, :, None, None] + offsets[None, None, None, :]
+        v = np.arange(self.height)[:, None, None, None] + offsets[None, None, :, None]
+        u, v = np.broadcast_arrays(u, v)
+        cx, cy = self.principal_point
+        local = np.stack([(u - cx) / self.focal_px, (v - cy) / self.focal_px, np.ones_like(u)], -1)
+        world = local @ self.rotation().T
+        world /= np.linalg.norm(world, axis=-1, keepdims=True)
+        world = world.reshape(self.height, self.width, s * s, 3)
+        return world[:, :, 0] if s == 1 else world
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Project world points (..., 3) to pixels; returns (uv (..., 2), depth (...)) [px, m]."""
+        local = (np.asarray(points, dtype=float) - np.asarray(self.position)) @ self.rotation()
+        depth = local[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = self.intrinsics()[:2, :2] @ (local[..., :2] / depth[..., None])[..., None]
+        cx, cy = self.principal_point
+        return uv[..., 0] + np.array([cx, cy]), depth
+
+    def fov_x_deg(self) -> float:
+        return float(np.degrees(2.0 * np.arctan(self.width / (2.0 * self.focal_px))))
+
+    def to_mitsuba(self, spp: int, pixel_format: str = "rgb", seed: int = 0) -> dict[str, Any]:
+        """A Mitsuba ``perspective`` sensor dict for this camera."""
+        cx, cy = self.principal_point
+        position = np.asarray(self.position, dtype=float)
+        target = position + self.forward()
+        return {
+            "type": "perspective",
+            "fov": self.fov_x_deg(),
+            "fov_axis": "x",
+            "principal_point_offset_x": (cx - self.width / 2.0) / self.width,
+            "principal_point_offset_y": (cy - self.height / 2.0) / self.height,
+            "to_world": _look_at(position, target, self.up()),
+            "film": {
+                "type": "hdrfilm", "width": int(self.width), "height": int(self.height),
+                "pixel_format": pixel_format, "rfilter": {"type": "box"},
+            },
+            "sampler": {"type": "independent", "sample_count": int(spp), "seed": int(seed)},
+        }
+
+    def describe(self) -> dict[str, Any]:
+        return {**asdict(self), "cx": self.principal_point[0], "cy": self.principal_point[1]}
+
+
+def _look_at(origin: np.ndarray, target: np.ndarray, up: np.ndarray) -> Any:
+    import mitsuba as mi
+
+    return mi.ScalarTransform4f().look_at(
+        origin=[float(x) for x in origin], target=[float(x) for x in target], up=[float(x) for x in up]
+    )
+
+
+@dataclass(frozen=True)
+class StereoRig:
+    """The polarized stereo rig: left and right cameras on a horizontal baseline.
+
+    The left camera sits ``baseline/2`` to the left of the rig centre.
+    """
+
+    width: int = ZED_WIDTH
+    height: int = ZED_HEIGHT
+    focal_px: float = ZED_FOCAL_PX
+    cx: float | None = None
+    cy: float | None = None
+    baseline_m: float = ZED_BASELINE_M
+    height_m: float = ZED_HEIGHT_M
+    pitch_deg: float = 0.0
+    roll_deg: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.baseline_m > 0:
+            raise ValueError(f"baseline_m must be > 0, got {self.baseline_m}")
+
+    def cameras(self, x: float = 0.0, y: float = 0.0, yaw_deg: float = 0.0) -> tuple[PinholeCamera, PinholeCamera]:
+        """Left and right cameras for the rig centre at (x, y) with heading ``yaw_deg``."""
+        centre = np.array([x, y, self.height_m])
+        common = dict(width=self.width, height=self.height, focal_px=self.focal_px, cx=self.cx,
+                      cy=self.cy, yaw_deg=yaw_deg, pitch_deg=self.pitch_deg, roll_deg=self.roll_deg)
+        half = PinholeCamera(position=tuple(centre), **common).rotation()[:, 0] * self.baseline_m / 2
+        left = PinholeCamera(position=tuple(centre - half), **common)
+        right = PinholeCamera(position=tuple(centre + half), **common)
+        return left, right

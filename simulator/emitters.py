@@ -1,0 +1,291 @@
+"""Polarized environment emitters for Mitsuba 3, registered from Python.
+
+Every built-in Mitsuba emitter is unpolarized. The two plugins here return a
+Mueller matrix whose first column is the emitted Stokes vector, expressed in
+``mi.mueller.stokes_basis(travel)`` where ``travel`` is the direction the
+light travels (from the sky towards the scene):
+
+``rayleigh_sky``
+    The clear sky of :mod:`simulator.sky`, polarized by eq
+    ``rayleigh_scattering`` with the field perpendicular to the scattering
+    plane, importance-sampled from a tabulated luminance map.
+``polarized_source``
+    Uniform radiance with a set degree and angle of polarization.
+
+World frame: ``up`` (default +z) is the zenith.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+from typing import Any
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from simulator import sky
+
+SAMPLING_RESOLUTION = (64, 128)  # (zenith rows, azimuth columns) of the luminance table
+BOUNDING_RADIUS = 1.0e4  # [m] radius of the disk that sample_ray emits from
+MIN_NORM = 1e-9
+
+
+def _xp() -> SimpleNamespace:
+    return SimpleNamespace(exp=dr.exp, maximum=dr.maximum, power=dr.power, where=dr.select)
+
+
+def _vector(props: mi.Properties, name: str, default: tuple[float, float, float]) -> np.ndarray:
+    value = np.asarray(props.get(name, default), dtype=float).reshape(3)
+    norm = np.linalg.norm(value)
+    if not np.isfinite(norm) or norm == 0:
+        raise ValueError(f"{name} must be a non-zero 3-vector, got {value.tolist()}")
+    return value / norm
+
+
+def _vec3(value: np.ndarray) -> mi.Vector3f:
+    return mi.Vector3f(float(value[0]), float(value[1]), float(value[2]))
+
+
+def _unit_float(props: mi.Properties, name: str, default: float) -> float:
+    value = float(props.get(name, default))
+    if not 0.0 <= value <= 1.0:
+        raise ValueError(f"{name} must lie in [0, 1], got {value}")
+    return value
+
+
+def polarized_spectrum(radiance: Any, dop: Any, e_field: mi.Vector3f, travel: mi.Vector3f) -> Any:
+    """Mueller matrix whose first column is linearly polarized light.
+
+    ``radiance`` is the per-wavelength S0, ``dop`` the degree of linear
+    polarization, ``e_field`` the oscillation direction of the polarized part.
+    """
+    if not mi.is_polarized:
+        return radiance
+    basis = mi.mueller.stokes_basis(travel)
+    field = e_field - travel * dr.dot(e_field, travel)
+    valid = dr.norm(field) > MIN_NORM
+    field = dr.select(valid, dr.normalize(field), basis)
+    rot = mi.mueller.rotate_stokes_basis(travel, field, basis)
+    s1 = rot[1, 0] + rot[1, 1] * dop
+    s2 = rot[2, 0] + rot[2, 1] * dop
+    spec = mi.mueller.depolarizer(radiance)
+    spec[1, 0] = radiance * s1
+    spec[2, 0] = radiance * s2
+    return spec
+
+
+class _Environment(mi.Emitter):
+    """Shared parts of an infinitely distant emitter."""
+
+    def __init__(self, props: mi.Properties) -> None:
+        super().__init__(props)
+        self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.SpatiallyVarying
+
+    # -- subclasses provide these three ---------------------------------
+    def stokes(self, direction: mi.Vector3f, wavelengths: Any, active: mi.Bool) -> Any:
+        raise NotImplementedError
+
+    def sample_dir(self, sample: mi.Point2f) -> tuple[mi.Vector3f, mi.Float]:
+        raise NotImplementedError
+
+    def pdf_dir(self, direction: mi.Vector3f) -> mi.Float:
+        raise NotImplementedError
+
+    # -- the mi.Emitter interface ----------------------------------------
+    def eval(self, si: mi.SurfaceInteraction3f, active: mi.Bool = True) -> Any:
+        return self.stokes(-si.wi, si.wavelengths, active)
+
+    def eval_direction(self, it: mi.Interaction3f, ds: mi.DirectionSample3f, active: mi.Bool = True) -> Any:
+        return self.stokes(ds.d, it.wavelengths, active)
+
+    def sample_direction(self, it: mi.Interaction3f, sample: mi.Point2f, active: mi.Bool = True):
+        d, pdf = self.sample_dir(sample)
+        dist = 2.0 * dr.maximum(BOUNDING_RADIUS, dr.norm(it.p))
+        ds = dr.zeros(mi.DirectionSample3f)
+        ds.p = dr.fma(d, dist, it.p)
+        ds.n = -d
+        ds.uv = sample
+        ds.time = it.time
+        ds.pdf = pdf
+        ds.delta = False
+        ds.emitter = mi.EmitterPtr(self)
+        ds.d = d
+        ds.dist = dist
+        ok = active & (pdf > 0)
+        weight = self.stokes(d, it.wavelengths, ok) / dr.select(ok, pdf, 1.0)
+        return ds, dr.select(ok, weight, 0.0)
+
+    def pdf_direction(self, it: mi.Interaction3f, ds: mi.DirectionSample3f, active: mi.Bool = True) -> mi.Float:
+        return dr.select(active, self.pdf_dir(ds.d), 0.0)
+
+    def sample_wavelengths(self, si: mi.SurfaceInteraction3f, sample: mi.Float, active: mi.Bool = True):
+        wavelengths, weight = mi.sample_rgb_spectrum(mi.sample_shifted(sample))
+        return wavelengths, mi.mueller.depolarizer(mi.UnpolarizedSpectrum(weight)) if mi.is_polarized else weight
+
+    def sample_ray(self, time, sample1, sample2, sample3, active=True):
+        wavelengths, wav_weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
+        d, pdf = self.sample_dir(sample3)
+        disk = mi.warp.square_to_uniform_disk_concentric(sample2) * BOUNDING_RADIUS
+        frame = mi.Frame3f(-d)
+        origin = mi.Point3f(d * BOUNDING_RADIUS + frame.to_world(mi.Vector3f(disk.x, disk.y, 0.0)))
+        ray = mi.Ray3f(origin, -d, time, wavelengths)
+        ok = active & (pdf > 0)
+        area = dr.pi * BOUNDING_RADIUS**2
+        weight = self.stokes(d, wavelengths, ok) * (area / dr.select(ok, pdf, 1.0))
+        return ray, dr.select(ok, weight, 0.0) * wav_weight[0, 0] if mi.is_polarized else weight * wav_weight
+
+    def sample_position(self, time, sample, active=True):
+        return dr.zeros(mi.PositionSample3f), dr.full(mi.Float, dr.nan)
+
+    def pdf_position(self, ps, active=True) -> mi.Float:
+        return mi.Float(0.0)
+
+    def bbox(self) -> mi.ScalarBoundingBox3f:
+        return mi.ScalarBoundingBox3f()
+
+    def traverse(self, callback: Any) -> None:
+        pass
+
+    def parameters_changed(self, keys: Any = None) -> None:
+        pass
+
+
+class RayleighSky(_Environment):
+    """Polarized clear sky (plugin ``rayleigh_sky``).
+
+    Properties
+    ----------
+    sun_direction : vector
+        Direction from the scene towards the sun (world frame).
+    up : vector
+        Zenith direction, default (0, 0, 1).
+    eta_max : float
+        Maximum degree of polarization of eq ``rayleigh_scattering`` (0.8).
+    scale : float
+        Zenith radiance at 550 nm (1.0).
+    tau_550 : float
+        Rayleigh optical depth at 550 nm (0.0966).
+    spectrum : str
+        ``"rayleigh"`` (blue sky, black-body sun) or ``"flat"``.
+
+    Sampling draws directions from a tabulated map of the 550 nm radiance
+    times ``sin(theta)`` over the upper hemisphere (bilinear, Mitsuba's
+    ``MarginalContinuous2D0``), so the estimator's weight stays near constant.
+    """
+
+    def __init__(self, props: mi.Properties) -> None:
+        super().__init__(props)
+        self.up = _vector(props, "up", (0.0, 0.0, 1.0))
+        self.sun = _vector(props, "sun_direction", (0.0, 0.0, 1.0))
+        self.eta_max = _unit_float(props, "eta_max", 0.8)
+        self.scale = float(props.get("scale", 1.0))
+        self.tau_550 = float(props.get("tau_550", sky.TAU_550))
+        self.spectrum = sky.validate_spectrum(str(props.get("spectrum", "rayleigh")))
+        if self.scale < 0 or self.tau_550 <= 0:
+            raise ValueError("scale must be >= 0 and tau_550 > 0")
+        self.cos_sun = float(np.dot(self.up, self.sun))
+        self.frame = mi.Frame3f(_vec3(self.up))
+        self.warp = mi.MarginalContinuous2D0(self._luminance_table(), normalize=True)
+
+    def _luminance_table(self) -> np.ndarray:
+        rows, cols = SAMPLING_RESOLUTION
+        theta = np.linspace(0.0, 0.5 * np.pi, rows)
+        phi = np.linspace(0.0, 2.0 * np.pi, cols)
+        t, p = np.meshgrid(theta, phi, indexing="ij")
+        local = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], axis=-1)
+        world = local @ self._local_to_world().T
+        cos_gamma = world @ self.sun
+        lum = sky.sky_radiance(np.maximum(np.cos(t), 1e-3), cos_gamma, self.cos_sun,
+                               scale=1.0, tau_550=self.tau_550, spectrum=self.spectrum)
+        return np.ascontiguousarray((lum * np.sin(t) + 1e-6 * np.sin(t)).astype(np.float32))
+
+    def _local_to_world(self) -> np.ndarray:
+        f = self.frame
+        return np.array([[f.s.x[0], f.t.x[0], f.n.x[0]],
+                         [f.s.y[0], f.t.y[0], f.n.y[0]],
+                         [f.s.z[0], f.t.z[0], f.n.z[0]]], dtype=float)
+
+    def stokes(self, direction: mi.Vector3f, wavelengths: Any, active: mi.Bool) -> Any:
+        sun = _vec3(self.sun)
+        cos_view = dr.dot(direction, _vec3(self.up))
+        cos_gamma = dr.clip(dr.dot(direction, sun), -1.0, 1.0)
+        radiance = sky.sky_radiance(cos_view, cos_gamma, self.cos_sun, wavelengths,
+                                    self.scale, self.tau_550, self.spectrum, _xp())
+        radiance = mi.UnpolarizedSpectrum(dr.select(active, radiance, 0.0))
+        sin2 = 1.0 - cos_gamma * cos_gamma
+        dop = self.eta_max * sin2 / (1.0 + cos_gamma * cos_gamma)
+        return polarized_spectrum(radiance, dop, dr.cross(sun, direction), -direction)
+
+    def sample_dir(self, sample: mi.Point2f) -> tuple[mi.Vector3f, mi.Float]:
+        uv, pdf = self.warp.sample(sample)
+        theta, phi = uv.y * (0.5 * dr.pi), uv.x * (2.0 * dr.pi)
+        sin_t, cos_t = dr.sincos(theta)
+        sin_p, cos_p = dr.sincos(phi)
+        d = self.frame.to_world(mi.Vector3f(sin_t * cos_p, sin_t * sin_p, cos_t))
+        return d, pdf / (dr.maximum(sin_t, 1e-7) * dr.pi * dr.pi)
+
+    def pdf_dir(self, direction: mi.Vector3f) -> mi.Float:
+        local = self.frame.to_local(direction)
+        cos_t = dr.clip(local.z, -1.0, 1.0)
+        theta = dr.acos(cos_t)
+        phi = dr.atan2(local.y, local.x)
+        phi = dr.select(phi < 0, phi + 2.0 * dr.pi, phi)
+        uv = mi.Point2f(phi / (2.0 * dr.pi), theta / (0.5 * dr.pi))
+        sin_t = dr.safe_sqrt(1.0 - cos_t * cos_t)
+        pdf = self.warp.eval(uv) / (dr.maximum(sin_t, 1e-7) * dr.pi * dr.pi)
+        return dr.select(cos_t > 0, pdf, 0.0)
+
+    def to_string(self) -> str:
+        return (f"RayleighSky[sun_direction={self.sun.tolist()}, eta_max={self.eta_max}, "
+                f"scale={self.scale}, spectrum={self.spectrum!r}]")
+
+
+class PolarizedSource(_Environment):
+    """Uniform, partially linearly polarized environment (plugin ``polarized_source``).
+
+    Properties
+    ----------
+    radiance : float
+        Spectrally flat total radiance S0 (1.0).
+    dop : float
+        Degree of linear polarization in [0, 1] (0).
+    axis : vector
+        World direction whose projection, perpendicular to the direction the
+        light travels, is the reference field direction (default (0, 1, 0)).
+    angle : float
+        Angle of polarization from that reference, counter-clockwise about the
+        travel direction [deg] (0).
+    """
+
+    def __init__(self, props: mi.Properties) -> None:
+        super().__init__(props)
+        self.radiance = float(props.get("radiance", 1.0))
+        self.dop = _unit_float(props, "dop", 0.0)
+        self.axis = _vector(props, "axis", (0.0, 1.0, 0.0))
+        self.angle = np.radians(float(props.get("angle", 0.0)))
+        if self.radiance < 0:
+            raise ValueError(f"radiance must be >= 0, got {self.radiance}")
+
+    def stokes(self, direction: mi.Vector3f, wavelengths: Any, active: mi.Bool) -> Any:
+        travel = -direction
+        axis = _vec3(self.axis)
+        ref = dr.normalize(axis - travel * dr.dot(axis, travel))
+        field = ref * np.cos(self.angle) + dr.cross(travel, ref) * np.sin(self.angle)
+        radiance = mi.UnpolarizedSpectrum(dr.select(active, self.radiance, 0.0))
+        return polarized_spectrum(radiance, self.dop, field, travel)
+
+    def sample_dir(self, sample: mi.Point2f) -> tuple[mi.Vector3f, mi.Float]:
+        return mi.warp.square_to_uniform_sphere(sample), mi.Float(0.25 / dr.pi)
+
+    def pdf_dir(self, direction: mi.Vector3f) -> mi.Float:
+        return dr.full(mi.Float, 0.25 / dr.pi, dr.width(direction))
+
+    def to_string(self) -> str:
+        return f"PolarizedSource[radiance={self.radiance}, dop={self.dop}, axis={self.axis.tolist()}]"
+
+
+def register() -> None:
+    """Register ``rayleigh_sky`` and ``polarized_source`` for the current variant."""
+    mi.register_emitter("rayleigh_sky", lambda props: RayleighSky(props))
+    mi.register_emitter("polarized_source", lambda props: PolarizedSource(props))
