@@ -1,0 +1,83 @@
+"""Step 5: per-pixel features from the left view, the warped right view and the angles (Section IV-C).
+
+Names: ``sat_l`` / ``sat_r`` (HSV saturation of the left / warped right view),
+``val_l`` (HSV value of the left view), all in [0, 1], and ``theta`` / ``psi``
+(reflection / azimuth angle [rad]).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import cv2
+import numpy as np
+
+FEATURE_NAMES = ("sat_l", "sat_r", "val_l", "theta", "psi")
+DEFAULT_FEATURES = ("sat_l", "sat_r", "val_l", "theta", "psi")
+
+
+def parse_features(features: str | Sequence[str]) -> tuple[str, ...]:
+    """Validate a feature set given as names or a comma-separated string.
+
+    Raises
+    ------
+    TypeError
+        If ``features`` is neither a string nor a sequence of strings.
+    ValueError
+        If it is empty, repeats a name or names an unknown feature.
+    """
+    if isinstance(features, str):
+        names = tuple(n.strip() for n in features.split(",") if n.strip())
+    elif isinstance(features, Sequence) and all(isinstance(n, str) for n in features):
+        names = tuple(features)
+    else:
+        raise TypeError(f"features must be a string or a sequence of strings, got {features!r}")
+    unknown = [n for n in names if n not in FEATURE_NAMES]
+    if unknown:
+        raise ValueError(f"unknown feature(s) {', '.join(unknown)}; choose from {', '.join(FEATURE_NAMES)}")
+    if not names or len(set(names)) != len(names):
+        raise ValueError(f"features must be a non-empty list without repeats, got {', '.join(names) or 'none'}")
+    return names
+
+
+def hsv_saturation_value(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """HSV saturation and value of a BGR uint8 image, each float32 in [0, 1]."""
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise ValueError(f"expected an HxWx3 uint8 BGR image, got {image.shape} {image.dtype}")
+    hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+    return hsv[..., 1].astype(np.float32) / 255.0, hsv[..., 2].astype(np.float32) / 255.0
+
+
+def extract_features(
+    left: np.ndarray, warped_right: np.ndarray, theta: np.ndarray, psi: np.ndarray,
+    features: Sequence[str] = DEFAULT_FEATURES,
+) -> np.ndarray:
+    """Stack the requested features per pixel.
+
+    Parameters
+    ----------
+    left, warped_right : numpy.ndarray
+        ``(H, W, 3)`` BGR uint8 views, pixel-aligned on the ground.
+    theta, psi : numpy.ndarray
+        ``(H, W)`` reflection and azimuth angles [rad].
+    features : sequence of str
+        Names from :data:`FEATURE_NAMES`, in output order.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W, F)`` float32.
+    """
+    names = parse_features(features)
+    if not (left.shape == warped_right.shape and left.shape[:2] == theta.shape == psi.shape):
+        raise ValueError(f"inconsistent shapes {left.shape}, {warped_right.shape}, {theta.shape}, {psi.shape}")
+    channels: dict[str, np.ndarray] = {"theta": theta, "psi": psi}
+    if {"sat_l", "val_l"} & set(names):
+        channels["sat_l"], channels["val_l"] = hsv_saturation_value(left)
+    if "sat_r" in names:
+        channels["sat_r"] = hsv_saturation_value(warped_right)[0]
+    return _stack(channels, names)
+
+
+def _stack(channels: Mapping[str, np.ndarray], names: Sequence[str]) -> np.ndarray:
+    return np.stack([channels[n] for n in names], axis=-1).astype(np.float32, copy=False)

@@ -1,0 +1,194 @@
+"""Steps 2-3: robust ground disparity plane ``d = a u + b v + c`` and its horizon line ``a u + b v + c = 0``."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from detector.errors import NoGroundError
+
+
+def _axes(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Column ``u`` (1, W) and row ``v`` (H, 1) pixel coordinates [px] for broadcasting."""
+    return np.arange(shape[1], dtype=np.float64)[None, :], np.arange(shape[0], dtype=np.float64)[:, None]
+
+
+@dataclass(frozen=True)
+class GroundPlane:
+    """Ground disparity plane ``d(u, v) = a u + b v + c`` [px] (Section IV-A).
+
+    Attributes
+    ----------
+    a : float
+        Disparity gradient along u [px/px].
+    b : float
+        Disparity gradient along v [px/px]; positive for ground seen from above.
+    c : float
+        Disparity at the image origin [px].
+    inlier_fraction : float
+        Fraction of fitted points within the Cauchy scale of the plane [-].
+    """
+
+    a: float
+    b: float
+    c: float
+    inlier_fraction: float = 1.0
+
+    def disparity(self, shape: tuple[int, int]) -> np.ndarray:
+        """Plane disparity for every pixel of an ``(H, W)`` view [px], float32."""
+        u, v = _axes(shape)
+        return (self.a * u + self.b * v + self.c).astype(np.float32)
+
+    def depth(self, shape: tuple[int, int], focal_px: float, baseline_m: float) -> np.ndarray:
+        """Depth ``Z = f B / d`` [m] of the plane per pixel; NaN at and above the horizon."""
+        d = self.disparity(shape)
+        with np.errstate(divide="ignore"):
+            z = np.where(d > 0, focal_px * baseline_m / np.maximum(d, 1e-12), np.nan)
+        return z.astype(np.float32)
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """Horizon line ``a u + b v + c = 0``, the zero-disparity line of the ground plane.
+
+    Attributes
+    ----------
+    a, b, c : float
+        Line coefficients (those of :class:`GroundPlane`).
+    """
+
+    a: float
+    b: float
+    c: float
+
+    @property
+    def omega(self) -> float:
+        """Angle of the horizon with the image rows [rad], ``arctan(dv/du)`` (eq. gamma)."""
+        return math.atan2(-self.a, self.b)
+
+    def v_at(self, u: np.ndarray | float) -> np.ndarray | float:
+        """Row [px] of the horizon at column(s) ``u`` [px]."""
+        return -(self.a * np.asarray(u, dtype=np.float64) + self.c) / self.b
+
+    def intersects(self, shape: tuple[int, int]) -> bool:
+        """True when the line crosses the ``(H, W)`` image rectangle."""
+        rows = self.v_at(np.array([0.0, shape[1] - 1.0]))
+        return bool(rows.min() <= shape[0] - 1 and rows.max() >= 0)
+
+    def below(self, shape: tuple[int, int]) -> np.ndarray:
+        """Boolean ``(H, W)`` mask of pixels strictly below the horizon (positive plane disparity)."""
+        u, v = _axes(shape)
+        return self.a * u + self.b * v + self.c > 0
+
+
+@dataclass(frozen=True)
+class PlaneFitConfig:
+    """Ground-plane fit parameters.
+
+    Attributes
+    ----------
+    apex : tuple of float
+        Triangle apex ``(u, v)`` as fractions of the view width and height [-].
+    base : tuple of float
+        Left and right ends of the triangle base, fractions of the width [-], on the row ``bottom``.
+    bottom : float
+        Row of the triangle base as a fraction of the height [-] (excludes the bonnet).
+    max_points : int
+        Valid disparities sampled for the fit.
+    cauchy_scale_px : float
+        Soft inlier scale of the Cauchy loss [px] (``f_scale``).
+    min_points : int
+        Fewest valid disparities accepted in the triangle.
+    min_inlier_fraction : float
+        Fewest points within ``cauchy_scale_px`` accepted [-].
+    """
+
+    apex: tuple[float, float] = (0.5, 0.55)
+    base: tuple[float, float] = (0.1, 0.9)
+    bottom: float = 0.97
+    max_points: int = 3000
+    cauchy_scale_px: float = 1.0
+    min_points: int = 100
+    min_inlier_fraction: float = 0.3
+
+
+def ground_triangle(shape: tuple[int, int], config: PlaneFitConfig = PlaneFitConfig()) -> np.ndarray:
+    """Boolean ``(H, W)`` mask of the triangular region in front of the car (Fig. 3)."""
+    height, width = shape
+    ax, ay = config.apex[0] * (width - 1), config.apex[1] * (height - 1)
+    yb = config.bottom * (height - 1)
+    xl, xr = config.base[0] * (width - 1), config.base[1] * (width - 1)
+    u, v = _axes(shape)
+    t = (v - ay) / max(yb - ay, 1e-9)
+    return (t >= 0) & (t <= 1) & (u >= ax + t * (xl - ax)) & (u <= ax + t * (xr - ax))
+
+
+def fit_ground_plane(
+    disparity: np.ndarray, config: PlaneFitConfig = PlaneFitConfig(), seed: int = 0
+) -> GroundPlane:
+    """Fit ``d = a u + b v + c`` to the disparities in :func:`ground_triangle` with a Cauchy loss.
+
+    Parameters
+    ----------
+    disparity : numpy.ndarray
+        ``(H, W)`` disparity [px], NaN where invalid.
+    config : PlaneFitConfig
+        Region and robust-fit settings.
+    seed : int
+        Seed of the point subsampling.
+
+    Returns
+    -------
+    GroundPlane
+
+    Raises
+    ------
+    ValueError
+        If ``disparity`` is not 2-D.
+    NoGroundError
+        Too few valid points, a failed solver, too few inliers, or a plane whose
+        disparity does not grow downwards (``b <= 0``).
+    """
+    if disparity.ndim != 2:
+        raise ValueError(f"disparity must be 2-D, got shape {disparity.shape}")
+    region = ground_triangle(disparity.shape, config) & np.isfinite(disparity) & (disparity > 0)
+    v, u = np.nonzero(region)
+    if u.size < config.min_points:
+        raise NoGroundError(f"only {u.size} valid disparities in the ground triangle (need {config.min_points})")
+    if u.size > config.max_points:
+        pick = np.random.default_rng(seed).choice(u.size, config.max_points, replace=False)
+        u, v = u[pick], v[pick]
+    d = disparity[v, u].astype(np.float64)
+    # Normalised coordinates keep the three unknowns of similar magnitude.
+    su, sv = disparity.shape[1] / 2.0, disparity.shape[0] / 2.0
+    design = np.column_stack([u / su - 1.0, v / sv - 1.0, np.ones_like(d)])
+    start = np.linalg.lstsq(design, d, rcond=None)[0]
+    fit = least_squares(lambda p: design @ p - d, start, loss="cauchy", f_scale=config.cauchy_scale_px)
+    if not fit.success or not np.all(np.isfinite(fit.x)):
+        raise NoGroundError(f"robust plane fit did not converge ({fit.message})")
+    pu, pv, p0 = fit.x
+    plane = GroundPlane(a=pu / su, b=pv / sv, c=p0 - pu - pv,
+                        inlier_fraction=float(np.mean(np.abs(fit.fun) <= config.cauchy_scale_px)))
+    if plane.b <= 0:
+        raise NoGroundError(f"fitted plane has b = {plane.b:.4g} <= 0: disparity does not grow towards the car")
+    if plane.inlier_fraction < config.min_inlier_fraction:
+        raise NoGroundError(f"only {plane.inlier_fraction:.0%} of disparities lie on the fitted plane")
+    return plane
+
+
+def horizon_line(plane: GroundPlane, shape: tuple[int, int]) -> Horizon:
+    """Horizon ``a u + b v + c = 0`` of a ground plane, checked to cross the image.
+
+    Raises
+    ------
+    NoGroundError
+        If the horizon lies entirely outside the ``(H, W)`` image.
+    """
+    horizon = Horizon(plane.a, plane.b, plane.c)
+    if not horizon.intersects(shape):
+        rows = horizon.v_at(np.array([0.0, shape[1] - 1.0]))
+        raise NoGroundError(f"horizon (rows {rows[0]:.0f}..{rows[1]:.0f}) lies outside the {shape[1]}x{shape[0]} image")
+    return horizon

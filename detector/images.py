@@ -1,0 +1,175 @@
+"""Image I/O: side-by-side stereo frames, ground-truth masks, videos and frame folders (OpenCV)."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from detector.errors import DataError, MissingFileError
+
+IMAGE_SUFFIXES = (".ppm", ".png", ".jpg", ".jpeg", ".bmp")
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
+VIEW_ASPECT = 16.0 / 9.0
+_INDEX = re.compile(r"(\d+)(?=\.[^.]+$)")
+
+
+def read_image(path: str | Path) -> np.ndarray:
+    """Read a colour image as BGR uint8.
+
+    Raises
+    ------
+    MissingFileError
+        If the file does not exist.
+    DataError
+        If OpenCV cannot decode it or it is empty.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise MissingFileError(f"image not found: {path}")
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None or image.size == 0:
+        raise DataError(f"unreadable or empty image: {path}")
+    return image
+
+
+def split_side_by_side(
+    frame: np.ndarray, view_size: tuple[int, int] | None = None, name: str = "frame"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Split a side-by-side stereo frame into its left and right views.
+
+    Parameters
+    ----------
+    frame : numpy.ndarray
+        ``(H, 2W, 3)`` uint8 image, left view first.
+    view_size : tuple of int, optional
+        Expected ``(W, H)`` of one view [px]; without it the views must be 16:9 (ZED HD layout).
+    name : str
+        File name used in error messages.
+
+    Raises
+    ------
+    DataError
+        If the frame is not a colour uint8 image of the side-by-side layout.
+    """
+    if not isinstance(frame, np.ndarray) or frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
+        raise DataError(f"{name}: expected an HxWx3 uint8 colour image")
+    height, width = frame.shape[:2]
+    if view_size is not None:
+        ok = (width, height) == (2 * view_size[0], view_size[1])
+        expected = f"{2 * view_size[0]}x{view_size[1]}"
+    else:
+        ok = width % 2 == 0 and abs(width / 2 - VIEW_ASPECT * height) <= 1.0
+        expected = "two 16:9 views side by side (e.g. 2560x720)"
+    if not ok:
+        raise DataError(f"{name}: {width}x{height} is not a side-by-side stereo frame, expected {expected}")
+    half = width // 2
+    return frame[:, :half], frame[:, half:]
+
+
+def read_stereo_frame(path: str | Path, view_size: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Read ``img_%09d.ppm``/``.png`` and split it into left and right views (see :func:`split_side_by_side`)."""
+    return split_side_by_side(read_image(path), view_size, name=str(path))
+
+
+def read_mask(path: str | Path, shape: tuple[int, int]) -> np.ndarray:
+    """Read a ground-truth mask (0 = not water, 255 = water) of the left view.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        ``left_mask_%09d.png``.
+    shape : tuple of int
+        Expected ``(H, W)`` of the left view [px].
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean ``(H, W)`` water mask.
+
+    Raises
+    ------
+    MissingFileError, DataError
+        Missing, unreadable, or of a size different from ``shape``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise MissingFileError(f"mask not found: {path}")
+    mask = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if mask is None or mask.size == 0:
+        raise DataError(f"unreadable or empty mask: {path}")
+    if mask.shape != tuple(shape):
+        raise DataError(f"mask {path} is {mask.shape[1]}x{mask.shape[0]}, left view is {shape[1]}x{shape[0]}")
+    return mask > 127
+
+
+def frame_index(path: str | Path) -> int | None:
+    """Return the frame number in a name like ``img_000001234.ppm``, or None."""
+    match = _INDEX.search(Path(path).name)
+    return int(match.group(1)) if match else None
+
+
+def shifted_frame_path(path: str | Path, offset: int) -> Path | None:
+    """Path of the frame ``offset`` numbers away (``img_000000010.ppm``, -2 -> ``img_000000008.ppm``), or None."""
+    path = Path(path)
+    match = _INDEX.search(path.name)
+    if match is None or int(match.group(1)) + offset < 0:
+        return None
+    number = f"{int(match.group(1)) + offset:0{len(match.group(1))}d}"
+    return path.with_name(path.name[: match.start(1)] + number + path.name[match.end(1):])
+
+
+def iter_frames(source: str | Path) -> Iterator[tuple[str, np.ndarray]]:
+    """Yield ``(name, side_by_side_frame)`` from a video file, a folder of frames or one image.
+
+    Names are ``img_%09d`` taken from the file name when it holds a number, else the running count.
+
+    Raises
+    ------
+    MissingFileError, DataError
+    """
+    source = Path(source)
+    if source.is_dir():
+        files = sorted(p for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        if not files:
+            raise DataError(f"no frames ({', '.join(IMAGE_SUFFIXES)}) in folder {source}")
+        for count, path in enumerate(files):
+            index = frame_index(path)
+            yield f"img_{count if index is None else index:09d}", read_image(path)
+    elif source.suffix.lower() in VIDEO_SUFFIXES:
+        if not source.is_file():
+            raise MissingFileError(f"video not found: {source}")
+        capture = cv2.VideoCapture(str(source))
+        if not capture.isOpened():
+            raise DataError(f"unreadable video: {source}")
+        try:
+            count = 0
+            while True:
+                ok, frame = capture.read()
+                if not ok:
+                    break
+                yield f"img_{count:09d}", frame
+                count += 1
+            if count == 0:
+                raise DataError(f"video has no frames: {source}")
+        finally:
+            capture.release()
+    else:
+        index = frame_index(source)
+        yield f"img_{0 if index is None else index:09d}", read_image(source)
+
+
+def count_frames(source: str | Path) -> int | None:
+    """Return the number of frames :func:`iter_frames` will yield, when cheap to know."""
+    source = Path(source)
+    if source.is_dir():
+        return sum(1 for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    if source.suffix.lower() in VIDEO_SUFFIXES:
+        capture = cv2.VideoCapture(str(source))
+        total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if capture.isOpened() else 0
+        capture.release()
+        return total or None
+    return 1

@@ -1,0 +1,281 @@
+"""Step 6: the water and not-water Gaussian mixtures (Section IV-C), training, and pickle-free storage.
+
+A model file is an ``.npz`` read with ``allow_pickle=False`` holding, for each
+class ``water`` / ``ground``, ``<class>_weights (K,)``, ``<class>_means (K, F)``,
+``<class>_covariances (K, F, F)``, plus ``features`` (F names),
+``calibration`` (JSON text) and ``format_version``.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.special import logsumexp
+from sklearn.mixture import GaussianMixture
+
+from detector.calibration import StereoCalibration, calibration_from_dict, load_calibration
+from detector.dataset import load_split
+from detector.errors import FrameSkippedWarning, MissingFileError, ModelFormatError, TrainingDataError
+from detector.features import DEFAULT_FEATURES, parse_features
+from detector.images import read_mask, read_stereo_frame
+from detector.pipeline import PipelineConfig, process_frame
+
+FORMAT_VERSION = 1
+_CLASSES = ("water", "ground")
+_PARAMS = ("weights", "means", "covariances")
+_KEYS = frozenset({"format_version", "features", "calibration"} | {f"{c}_{p}" for c in _CLASSES for p in _PARAMS})
+
+
+@dataclass(frozen=True)
+class GaussianMixtureParams:
+    """Full-covariance Gaussian mixture ``p(x) = sum_k pi_k N(x; a_k, S_k)`` (Section IV-C).
+
+    Attributes
+    ----------
+    weights : numpy.ndarray
+        ``(K,)`` component weights pi_k, positive, summing to 1.
+    means : numpy.ndarray
+        ``(K, F)`` component means a_k.
+    covariances : numpy.ndarray
+        ``(K, F, F)`` symmetric positive-definite covariances S_k.
+    """
+
+    weights: np.ndarray
+    means: np.ndarray
+    covariances: np.ndarray
+
+    def __post_init__(self) -> None:
+        w, m, c = (np.asarray(x, dtype=np.float64) for x in (self.weights, self.means, self.covariances))
+        if w.ndim != 1 or m.ndim != 2 or c.ndim != 3 or m.shape[0] != w.size or c.shape != (w.size, m.shape[1], m.shape[1]):
+            raise ModelFormatError(f"inconsistent mixture shapes: weights {w.shape}, means {m.shape}, covariances {c.shape}")
+        if not (np.all(np.isfinite(w)) and np.all(w > 0) and abs(w.sum() - 1) < 1e-6):
+            raise ModelFormatError("mixture weights must be positive and sum to 1")
+        if not (np.all(np.isfinite(m)) and np.all(np.isfinite(c)) and np.allclose(c, np.swapaxes(c, 1, 2))):
+            raise ModelFormatError("mixture means and covariances must be finite, covariances symmetric")
+        try:
+            chol = np.linalg.cholesky(c)
+        except np.linalg.LinAlgError as exc:
+            raise ModelFormatError("mixture covariances must be positive definite") from exc
+        object.__setattr__(self, "weights", w)
+        object.__setattr__(self, "means", m)
+        object.__setattr__(self, "covariances", c)
+        # Whitening L_k^-1 and log normaliser -(F log 2 pi + log|S_k|) / 2 + log pi_k, per component.
+        object.__setattr__(self, "_whiten", np.linalg.inv(chol).astype(np.float32))
+        log_det = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=1, axis2=2)), axis=1)
+        object.__setattr__(self, "_log_norm", np.log(w) - 0.5 * (m.shape[1] * np.log(2 * np.pi) + log_det))
+
+    @classmethod
+    def from_sklearn(cls, gmm: GaussianMixture) -> GaussianMixtureParams:
+        """Take the parameters of a fitted full-covariance sklearn mixture."""
+        return cls(gmm.weights_, gmm.means_, gmm.covariances_)
+
+    def log_likelihood(self, x: np.ndarray) -> np.ndarray:
+        """``log p(x)`` per row of ``x`` ``(N, F)``; float32 ``(N,)``."""
+        if x.ndim != 2 or x.shape[1] != self.means.shape[1]:
+            raise ValueError(f"expected (N, {self.means.shape[1]}) features, got {x.shape}")
+        x = x.astype(np.float32, copy=False)
+        per_component = np.empty((x.shape[0], self.weights.size), dtype=np.float32)
+        for k, (mean, whiten) in enumerate(zip(self.means.astype(np.float32), self._whiten)):
+            y = (x - mean) @ whiten.T  # Mahalanobis distance (x - a_k)^T S_k^-1 (x - a_k) = |y|^2
+            per_component[:, k] = self._log_norm[k] - 0.5 * np.einsum("ij,ij->i", y, y)
+        return logsumexp(per_component, axis=1).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class WaterModel:
+    """Water and not-water mixtures over a named feature set.
+
+    Attributes
+    ----------
+    water, ground : GaussianMixtureParams
+        Mixtures of water and not-water pixels.
+    features : tuple of str
+        Feature names (order of the mixture dimensions).
+    calibration : dict
+        :meth:`StereoCalibration.to_dict` of the training data.
+    """
+
+    water: GaussianMixtureParams
+    ground: GaussianMixtureParams
+    features: tuple[str, ...]
+    calibration: dict[str, Any]
+
+    def __post_init__(self) -> None:
+        names = parse_features(self.features)
+        for mixture in (self.water, self.ground):
+            if mixture.means.shape[1] != len(names):
+                raise ModelFormatError(f"mixture has {mixture.means.shape[1]} dimensions for {len(names)} features")
+        object.__setattr__(self, "features", names)
+
+    def stereo_calibration(self) -> StereoCalibration:
+        """The calibration stored with the model."""
+        return calibration_from_dict(self.calibration)
+
+    def log_likelihood_ratio(self, x: np.ndarray) -> np.ndarray:
+        """``log p(x | water) - log p(x | not water)`` per row of ``x`` ``(N, F)``; water where > 0."""
+        return self.water.log_likelihood(x) - self.ground.log_likelihood(x)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the model as a pickle-free ``.npz``; returns the path written."""
+        path = Path(path)
+        arrays: dict[str, np.ndarray] = {
+            "format_version": np.array(FORMAT_VERSION),
+            "features": np.array(self.features, dtype=np.str_),
+            "calibration": np.array(json.dumps(self.calibration)),
+        }
+        for cls, mixture in zip(_CLASSES, (self.water, self.ground)):
+            for param in _PARAMS:
+                arrays[f"{cls}_{param}"] = getattr(mixture, param)
+        with path.open("wb") as handle:
+            np.savez(handle, **arrays)
+        return path
+
+
+def load_model(path: str | Path) -> WaterModel:
+    """Read a model written by :meth:`WaterModel.save`.
+
+    Raises
+    ------
+    MissingFileError
+        If ``path`` does not exist.
+    ModelFormatError
+        If it is not an npz of this format version with consistent shapes.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise MissingFileError(f"model not found: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {key: data[key] for key in data.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise ModelFormatError(f"{path} is not a water-detector model (.npz without pickles): {exc}") from exc
+    if set(arrays) != _KEYS:
+        raise ModelFormatError(f"{path}: unexpected model contents {sorted(set(arrays) ^ _KEYS)}")
+    version = arrays["format_version"]
+    if version.shape != () or version.dtype.kind not in "iu" or int(version) != FORMAT_VERSION:
+        raise ModelFormatError(f"{path}: model format version {version!r} is not {FORMAT_VERSION}")
+    features, calibration = arrays["features"], arrays["calibration"]
+    if features.ndim != 1 or features.dtype.kind != "U" or calibration.shape != () or calibration.dtype.kind != "U":
+        raise ModelFormatError(f"{path}: features must be a list of names and calibration a JSON string")
+    try:
+        mixtures = [GaussianMixtureParams(*(arrays[f"{c}_{p}"] for p in _PARAMS)) for c in _CLASSES]
+        calib = json.loads(str(calibration))
+        calibration_from_dict(calib)
+        return WaterModel(*mixtures, features=tuple(str(f) for f in features), calibration=calib)
+    except (ValueError, TypeError) as exc:
+        raise ModelFormatError(f"{path}: {exc}") from exc
+
+
+def fit_water_model(
+    x: np.ndarray, is_water: np.ndarray, features: Sequence[str], calibration: StereoCalibration,
+    n_components: int = 5, seed: int = 0,
+) -> WaterModel:
+    """Fit the two mixtures to labelled feature rows.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        ``(N, F)`` features.
+    is_water : numpy.ndarray
+        ``(N,)`` boolean labels.
+    features : sequence of str
+        Names of the F columns.
+    calibration : StereoCalibration
+        Stored with the model.
+    n_components : int
+        Components per mixture (5 in the paper).
+    seed : int
+        sklearn random state.
+
+    Raises
+    ------
+    TrainingDataError
+        If either class has fewer rows than ``n_components``.
+    """
+    if x.ndim != 2 or is_water.shape != (x.shape[0],):
+        raise ValueError(f"expected (N, F) features and (N,) labels, got {x.shape} and {is_water.shape}")
+    counts = {"water": int(is_water.sum()), "not-water": int((~is_water).sum())}
+    for label, count in counts.items():
+        if count < max(n_components, 2) * 10:
+            raise TrainingDataError(f"training pixels contain only {count} {label} pixels below the horizon; need both classes")
+    mixtures = []
+    for rows in (x[is_water], x[~is_water]):
+        gmm = GaussianMixture(n_components=n_components, covariance_type="full", random_state=seed, reg_covar=1e-5)
+        mixtures.append(GaussianMixtureParams.from_sklearn(gmm.fit(rows.astype(np.float64))))
+    return WaterModel(*mixtures, features=tuple(features), calibration=calibration.to_dict())
+
+
+def sample_pixels(
+    features: np.ndarray, ground: np.ndarray, water: np.ndarray, per_class: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Draw up to ``per_class`` water and not-water pixels below the horizon.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(M, F)`` features and ``(M,)`` boolean labels.
+    """
+    rows, labels = [], []
+    for label in (True, False):
+        index = np.flatnonzero(ground & (water == label))
+        if index.size > per_class:
+            index = rng.choice(index, per_class, replace=False)
+        rows.append(features.reshape(-1, features.shape[-1])[index])
+        labels.append(np.full(index.size, label))
+    return np.concatenate(rows), np.concatenate(labels)
+
+
+def train(
+    data_dir: str | Path, seq: str, split: str = "train", features: Sequence[str] | str = DEFAULT_FEATURES,
+    seed: int = 0, n_components: int = 5, pixels_per_class: int = 3000, remap: tuple[str, str] | None = None,
+    config: PipelineConfig = PipelineConfig(),
+) -> WaterModel:
+    """Train the detector on a dataset split.
+
+    Parameters
+    ----------
+    data_dir : str or pathlib.Path
+        Dataset folder (see :mod:`detector.dataset`).
+    seq, split : str
+        Split list ``<seq>_<split>.txt``.
+    features : sequence of str or str
+        Feature set (names of :data:`detector.features.FEATURE_NAMES`).
+    seed : int
+        Seed of pixel subsampling and of the mixtures.
+    n_components : int
+        Components per mixture.
+    pixels_per_class : int
+        Pixels sampled per class and frame.
+    remap : tuple of str, optional
+        Path-prefix remap for the split list.
+    config : PipelineConfig
+        Pipeline settings.
+
+    Raises
+    ------
+    TrainingDataError
+        If the split has no water or no not-water pixels below the horizon, or every frame was flagged.
+    """
+    names = parse_features(features)
+    calib = load_calibration(data_dir)
+    rng = np.random.default_rng(seed)
+    rows, labels = [], []
+    for record in load_split(data_dir, seq, split, remap):
+        result = process_frame(read_stereo_frame(record.image, (calib.width, calib.height)), calib,
+                               features=names, config=config, name=str(record.image))
+        if result.flagged:
+            warnings.warn(f"{record.image}: skipped, {result.flagged}", FrameSkippedWarning, stacklevel=2)
+            continue
+        water = read_mask(record.mask, result.left.shape[:2])
+        x, y = sample_pixels(result.features, result.ground, water, pixels_per_class, rng)
+        rows.append(x)
+        labels.append(y)
+    if not rows:
+        raise TrainingDataError(f"{data_dir}: every frame of {seq}_{split} was flagged (no usable ground)")
+    return fit_water_model(np.concatenate(rows), np.concatenate(labels), names, calib, n_components, seed)

@@ -1,0 +1,132 @@
+"""Beyond the paper: temporal filtering of the log-likelihood ratio on the ground plane.
+
+Between consecutive frames the road moves by a plane-induced homography. It is
+estimated from the images alone: ORB features below both horizons, brute-force
+Hamming matching and RANSAC ``cv2.findHomography``. The accumulated
+log-likelihood ratio of the previous frame is warped into the current one,
+discounted and added to the current frame's (clipped) ratio::
+
+    L_t = clip(l_t, -c, c) + decay * H_t(L_{t-1})
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from detector.pipeline import FrameResult
+
+
+@dataclass(frozen=True)
+class TemporalConfig:
+    """Temporal filter settings.
+
+    Attributes
+    ----------
+    decay : float
+        Weight of the warped history, in [0, 1) [-].
+    clip : float
+        Per-frame log-likelihood ratio bound [nats].
+    n_features : int
+        ORB keypoints per frame.
+    min_inliers : int
+        RANSAC inliers required to trust a homography.
+    ransac_px : float
+        RANSAC reprojection threshold [px].
+    history : int
+        Earlier frames used when a split list names none (neighbours in the video folder).
+    """
+
+    decay: float = 0.6
+    clip: float = 8.0
+    n_features: int = 1500
+    min_inliers: int = 25
+    ransac_px: float = 2.0
+    history: int = 2
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.decay < 1:
+            raise ValueError(f"decay must be in [0, 1), got {self.decay}")
+        if self.clip <= 0 or self.ransac_px <= 0 or self.n_features < 4 or self.min_inliers < 4 or self.history < 0:
+            raise ValueError(f"invalid temporal settings {self}")
+
+
+def estimate_ground_homography(
+    previous: np.ndarray, current: np.ndarray, previous_ground: np.ndarray, current_ground: np.ndarray,
+    config: TemporalConfig = TemporalConfig(),
+) -> np.ndarray | None:
+    """Homography of the road from the previous left view to the current one.
+
+    Parameters
+    ----------
+    previous, current : numpy.ndarray
+        Left views ``(H, W, 3)`` BGR uint8.
+    previous_ground, current_ground : numpy.ndarray
+        Boolean ``(H, W)`` masks of pixels below each horizon.
+    config : TemporalConfig
+        ORB and RANSAC settings.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        3x3 matrix mapping previous pixel coordinates to current ones, or None when
+        fewer than ``config.min_inliers`` matches agree.
+    """
+    orb = cv2.ORB_create(nfeatures=config.n_features, fastThreshold=10)
+    found = []
+    for image, ground in ((previous, previous_ground), (current, current_ground)):
+        grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        found.append(orb.detectAndCompute(grey, ground.astype(np.uint8) * 255))
+    (kp0, des0), (kp1, des1) = found
+    if des0 is None or des1 is None or len(kp0) < config.min_inliers or len(kp1) < config.min_inliers:
+        return None
+    matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(des0, des1)
+    if len(matches) < config.min_inliers:
+        return None
+    src = np.float32([kp0[m.queryIdx].pt for m in matches])
+    dst = np.float32([kp1[m.trainIdx].pt for m in matches])
+    homography, inliers = cv2.findHomography(src, dst, cv2.RANSAC, config.ransac_px)
+    if homography is None or int(inliers.sum()) < config.min_inliers:
+        return None
+    return homography
+
+
+class TemporalFilter:
+    """Accumulates the log-likelihood ratio over consecutive frames (see module docstring)."""
+
+    def __init__(self, config: TemporalConfig = TemporalConfig()) -> None:
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the history (e.g. after a flagged frame or a lost homography)."""
+        self._left: np.ndarray | None = None
+        self._ground: np.ndarray | None = None
+        self._accumulated: np.ndarray | None = None
+
+    def update(self, result: FrameResult) -> np.ndarray | None:
+        """Add one processed frame (with a model) and return its accumulated log-likelihood ratio.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            ``(H, W)`` float32 accumulated ratio [nats]; water where > 0. None, and the
+            history is reset, when the frame is flagged.
+        """
+        if result.flagged:
+            self.reset()
+            return None
+        if result.log_likelihood_ratio is None:
+            raise ValueError("temporal filtering needs frames processed with a model")
+        current = np.clip(result.log_likelihood_ratio, -self.config.clip, self.config.clip)
+        if self._accumulated is not None:
+            homography = estimate_ground_homography(self._left, result.left, self._ground, result.ground, self.config)
+            if homography is not None:
+                height, width = current.shape
+                history = cv2.warpPerspective(self._accumulated, homography, (width, height),
+                                              flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+                current = current + self.config.decay * np.where(result.ground, history, 0.0).astype(np.float32)
+        self._left, self._ground, self._accumulated = result.left, result.ground, current
+        return current

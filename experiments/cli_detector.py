@@ -1,0 +1,70 @@
+"""``polarwater train | predict | evaluate``: thin handlers over :mod:`detector`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from detector.calibration import load_calibration
+from detector.dataset import parse_remap
+from detector.evaluate import evaluate, format_report
+from detector.features import DEFAULT_FEATURES
+from detector.model import load_model, train
+from detector.predict import predict
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the detector subcommands to the root parser's subparsers."""
+    p = sub.add_parser("train", help="train the water / not-water GMMs on a dataset split")
+    p.add_argument("data", type=Path, help="dataset folder")
+    p.add_argument("--seq", required=True, help="sequence name, e.g. on_road")
+    p.add_argument("--split", default="train")
+    p.add_argument("--features", default=",".join(DEFAULT_FEATURES), help="comma-separated feature names")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--remap", default=None, help="path prefix remap OLD=NEW for the split list")
+    p.add_argument("--out", type=Path, required=True, help="model file (.npz)")
+    p.set_defaults(handler=_train)
+
+    p = sub.add_parser("predict", help="write water masks and likelihood-ratio images")
+    p.add_argument("model", type=Path)
+    p.add_argument("input", type=Path, help="video, folder of side-by-side frames, or one frame")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--calib", type=Path, default=None, help="calibration file or dataset folder (default: the model's)")
+    p.add_argument("--temporal", action="store_true", help="filter the likelihood ratio over consecutive frames")
+    p.set_defaults(handler=_predict)
+
+    p = sub.add_parser("evaluate", help="score a model on a dataset split")
+    p.add_argument("model", type=Path)
+    p.add_argument("data", type=Path, help="dataset folder")
+    p.add_argument("--seq", required=True)
+    p.add_argument("--split", default="test")
+    p.add_argument("--remap", default=None, help="path prefix remap OLD=NEW for the split list")
+    p.add_argument("--temporal", action="store_true", help="also score temporally filtered masks")
+    p.add_argument("--json", type=Path, default=None, help="write the report as JSON")
+    p.set_defaults(handler=_evaluate)
+
+
+def _remap(text: str | None) -> tuple[str, str] | None:
+    return None if text is None else parse_remap(text)
+
+
+def _train(args: argparse.Namespace) -> int:
+    model = train(args.data, args.seq, args.split, features=args.features, seed=args.seed, remap=_remap(args.remap))
+    print(f"model ({', '.join(model.features)}) written to {model.save(args.out)}")
+    return 0
+
+
+def _predict(args: argparse.Namespace) -> int:
+    calib = None if args.calib is None else load_calibration(args.calib)
+    summary = predict(load_model(args.model), args.input, args.out, calib=calib, temporal=args.temporal)
+    print(f"{summary['frames']} frames written to {args.out}, {len(summary['flagged'])} skipped (no usable ground)")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    report = evaluate(load_model(args.model), args.data, args.seq, args.split, temporal=args.temporal, remap=_remap(args.remap))
+    print(format_report(report))
+    if args.json is not None:
+        args.json.write_text(json.dumps(report, indent=2))
+    return 0
