@@ -265,7 +265,7 @@ def read_zed_conf(path: str | Path, size: tuple[int, int] = NOMINAL_SIZE) -> Ste
     except (configparser.Error, KeyError, ValueError) as exc:
         raise DataError(f"calibration {path}: invalid ZED file ({exc})") from exc
     raw = RawStereo(left=left, right=right, rotation=rotation, translation_m=translation)
-    p1, p2 = _rectify(raw, *size)[4:6]
+    p1, p2 = _rectify(raw, *size)[2:4]
     return StereoCalibration(
         fx=float(p1[0, 0]), fy=float(p1[1, 1]), cx=float(p1[0, 2]), cy=float(p1[1, 2]),
         baseline_m=float(-p2[0, 3] / p2[0, 0]), width=size[0], height=size[1], source=str(path), raw=raw,
@@ -317,7 +317,7 @@ def _rectify(raw: RawStereo, width: int, height: int) -> tuple[np.ndarray, ...]:
     rotation, _ = cv2.Rodrigues(np.asarray(raw.rotation, dtype=np.float64))
     return cv2.stereoRectify(
         raw.left.matrix(), raw.left.distortion(), raw.right.matrix(), raw.right.distortion(),
-        (width, height), rotation, np.asarray(raw.translation_m, dtype=np.float64),
+        (width, height), rotation, np.asarray(raw.translation_m, dtype=np.float64).reshape(3, 1),
         flags=cv2.CALIB_ZERO_DISPARITY, alpha=0,
     )
 

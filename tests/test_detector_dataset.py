@@ -1,0 +1,130 @@
+"""Dataset layout, split lists with prefix remap, frame and mask checks, video and folder input."""
+
+import cv2
+import numpy as np
+import pytest
+
+from detector.dataset import FrameRecord, load_gt_angles, load_gt_depth, load_split, parse_remap
+from detector.errors import DataError, MissingFileError
+from detector.images import frame_index, iter_frames, read_mask, read_stereo_frame, shifted_frame_path, split_side_by_side
+
+W, H = 64, 36  # one view: the ZED HD 1280x720 layout scaled by 1/20
+
+
+def _frame(value=0):
+    left = np.full((H, W, 3), value, np.uint8)
+    right = np.full((H, W, 3), 255 - value, np.uint8)
+    return np.concatenate([left, right], axis=1)
+
+
+def _layout(root, seq="on_road", frames=3, suffix=".ppm"):
+    (root / f"video_{seq}").mkdir(parents=True)
+    (root / "masks" / seq).mkdir(parents=True)
+    for i in range(frames):
+        cv2.imwrite(str(root / f"video_{seq}/img_{i:09d}{suffix}"), _frame(10 * i))
+        mask = np.zeros((H, W), np.uint8)
+        mask[20:, 10:30] = 255
+        cv2.imwrite(str(root / f"masks/{seq}/left_mask_{i:09d}.png"), mask)
+    return root
+
+
+def test_load_split_with_remap_and_earlier(tmp_path):
+    _layout(tmp_path)
+    old = "/home/someone/water_on_road/"
+    (tmp_path / "on_road_test.txt").write_text(
+        f"{old}video_on_road/img_000000002.ppm {old}masks/on_road/left_mask_000000002.png "
+        f"{old}video_on_road/img_000000000.ppm {old}video_on_road/img_000000001.ppm\n\n"
+    )
+    records = load_split(tmp_path, "on_road", "test", remap=parse_remap(f"{old}="))
+    assert len(records) == 1
+    rec = records[0]
+    assert rec.image == tmp_path / "video_on_road/img_000000002.ppm" and rec.index == 2
+    assert rec.earlier == (tmp_path / "video_on_road/img_000000000.ppm", tmp_path / "video_on_road/img_000000001.ppm")
+    left, right = read_stereo_frame(rec.image)
+    assert left.shape == (H, W, 3) and left[0, 0, 0] == 20 and right[0, 0, 0] == 235
+    mask = read_mask(rec.mask, left.shape[:2])
+    assert mask.dtype == bool and mask.sum() == 16 * 20 and mask[25, 15] and not mask[5, 5]
+
+
+def test_split_errors(tmp_path):
+    _layout(tmp_path)
+    with pytest.raises(MissingFileError, match="split list not found"):
+        load_split(tmp_path, "on_road", "train")
+    (tmp_path / "on_road_train.txt").write_text("video_on_road/img_000000000.ppm masks/on_road/left_mask_000000009.png\n")
+    with pytest.raises(MissingFileError, match="left_mask_000000009.png"):
+        load_split(tmp_path, "on_road", "train")
+    (tmp_path / "on_road_train.txt").write_text("video_on_road/img_000000000.ppm\n")
+    with pytest.raises(DataError, match="on_road_train.txt:1"):
+        load_split(tmp_path, "on_road", "train")
+    (tmp_path / "on_road_train.txt").write_text("\n")
+    with pytest.raises(DataError, match="empty"):
+        load_split(tmp_path, "on_road", "train")
+    with pytest.raises(ValueError, match="OLD=NEW"):
+        parse_remap("no-equals")
+
+
+def test_frame_checks(tmp_path):
+    _layout(tmp_path, suffix=".png")
+    good = tmp_path / "video_on_road/img_000000000.png"
+    assert split_side_by_side(_frame(), (W, H))[0].shape == (H, W, 3)
+    square = tmp_path / "square.png"
+    cv2.imwrite(str(square), np.zeros((H, H, 3), np.uint8))
+    with pytest.raises(DataError, match="square.png.*not a side-by-side"):
+        read_stereo_frame(square)
+    with pytest.raises(DataError, match="expected 2560x720"):
+        read_stereo_frame(good, (1280, 720))
+    empty = tmp_path / "empty.ppm"
+    empty.write_bytes(b"")
+    with pytest.raises(DataError, match="empty.ppm"):
+        read_stereo_frame(empty)
+    with pytest.raises(MissingFileError, match="nothing.png"):
+        read_stereo_frame(tmp_path / "nothing.png")
+    with pytest.raises(DataError, match="left view is 32x18"):
+        read_mask(tmp_path / "masks/on_road/left_mask_000000000.png", (18, 32))
+    with pytest.raises(MissingFileError):
+        read_mask(tmp_path / "masks/none.png", (H, W))
+
+
+def test_frame_names():
+    assert frame_index("video/img_000000123.ppm") == 123 and frame_index("frame.png") is None
+    assert shifted_frame_path("v/img_000000010.ppm", -2).name == "img_000000008.ppm"
+    assert shifted_frame_path("v/img_000000001.ppm", -2) is None
+
+
+def test_iter_frames_folder_and_video(tmp_path):
+    _layout(tmp_path, frames=3, suffix=".png")
+    names = [name for name, _ in iter_frames(tmp_path / "video_on_road")]
+    assert names == ["img_000000000", "img_000000001", "img_000000002"]
+    video = tmp_path / "drive.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 10, (2 * W, H))
+    for i in range(4):
+        writer.write(_frame(60 * i))
+    writer.release()
+    frames = list(iter_frames(video))
+    assert [n for n, _ in frames] == [f"img_{i:09d}" for i in range(4)]
+    assert abs(int(frames[2][1][5, 5, 0]) - 120) < 8 and frames[0][1].shape == (H, 2 * W, 3)
+    with pytest.raises(MissingFileError):
+        list(iter_frames(tmp_path / "missing.mp4"))
+    (tmp_path / "blank").mkdir()
+    with pytest.raises(DataError, match="no frames"):
+        list(iter_frames(tmp_path / "blank"))
+
+
+def test_ground_truth_files(tmp_path):
+    (tmp_path / "gt/s").mkdir(parents=True)
+    depth = np.full((H, W), 7.5, np.float32)
+    depth[:10] = np.inf
+    depth[10, 0] = 0
+    np.save(tmp_path / "gt/s/depth_000000004.npy", depth)
+    np.save(tmp_path / "gt/s/angles_000000004.npy", np.ones((2, H, W), np.float32))
+    rec = FrameRecord(tmp_path / "video_s/img_000000004.png", tmp_path / "m.png", (), "s", tmp_path)
+    loaded = load_gt_depth(rec.gt_path("depth"), (H, W))
+    assert np.isnan(loaded[:10]).all() and np.isnan(loaded[10, 0]) and loaded[20, 20] == 7.5
+    theta, psi = load_gt_angles(rec.gt_path("angles"), (H, W))
+    assert theta.shape == psi.shape == (H, W)
+    with pytest.raises(DataError, match="shape"):
+        load_gt_depth(rec.gt_path("depth"), (H, W + 1))
+    other = FrameRecord(tmp_path / "video_s/img_000000005.png", tmp_path / "m.png", (), "s", tmp_path)
+    assert other.gt_path("depth") is None
+    with pytest.raises(ValueError):
+        rec.gt_path("normals")
