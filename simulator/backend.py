@@ -112,9 +112,10 @@ def load_mitsuba(variant: str | None = None) -> ModuleType:
     import mitsuba as mi
 
     mi.set_variant(chosen)
-    from simulator import emitters
+    from simulator import emitters, phase
 
     emitters.register()
+    phase.register()
     return mi
 
 

@@ -363,3 +363,74 @@ def reflected_energy(
         np.asarray(E_perp_S) * r_perp + diffuse * (1.0 - r_perp),
         np.asarray(E_par_S) * r_par + diffuse * (1.0 - r_par),
     )
+
+
+def hemispherical_reflectance(n1: float = N_AIR, n2: float = N_WATER, samples: int = 4096) -> float:
+    """Reflectance of a smooth interface for isotropic, unpolarized light [-].
+
+    ``r = 2 int_0^{pi/2} (R_perp + R_par)/2 cos(t) sin(t) dt`` by the midpoint rule.
+    Seen from inside water (``n1 > n2``) it includes total internal reflection.
+
+    Examples
+    --------
+    >>> round(hemispherical_reflectance(1.0, 1.333), 3)
+    0.066
+    >>> round(hemispherical_reflectance(1.333, 1.0), 3)
+    0.475
+    """
+    t = (np.arange(samples) + 0.5) * (0.5 * np.pi / samples)
+    r_perp, r_par = fresnel_reflectance(t, n1, n2)
+    weight = 2.0 * np.cos(t) * np.sin(t) * (0.5 * np.pi / samples)
+    return float(np.sum(0.5 * (r_perp + r_par) * weight))
+
+
+def reflected_energy_refined(
+    E_perp_S: ArrayLike,
+    E_par_S: ArrayLike,
+    theta: ArrayLike,
+    mu_particles: ArrayLike,
+    mu_bottom: ArrayLike,
+    n1: float = N_AIR,
+    n2: float = N_WATER,
+    entering: ArrayLike | None = None,
+) -> tuple[Array, Array]:
+    """Energy leaving a puddle, refined beyond eqs ``reflr_energy_*`` (not in the paper).
+
+    Three effects the printed model leaves out:
+
+    1. *Whole-sky illumination*: light enters from every direction of the sky,
+       not only from the specular one; ``entering`` is the entering
+       cosine-weighted flux divided by pi (default: an isotropic source,
+       ``(E_perp_S + E_par_S) (1 - r_e)`` with the hemispherical reflectance ``r_e``).
+    2. *Internal reflection*: of the diffuse light returning to the surface,
+       the fraction ``r_i = 1 - (1 - r_e) / n^2`` (total internal reflection
+       included) goes back down and is scattered again, a geometric series.
+    3. *Radiance compression*: radiance leaving a medium of relative index
+       ``n = n2 / n1`` is divided by ``n^2`` (the n-squared law of radiance).
+
+    With ``A = mu_particles + mu_bottom`` the diffuse radiance inside is
+    ``L = A entering / (1 - A r_i)`` and::
+
+        E_pol^R = E_pol^S R_pol(theta) + 0.5 L (1 - R_pol(theta)) / n^2
+
+    Parameters and units as :func:`reflected_energy`.
+
+    Examples
+    --------
+    >>> e_s, e_p = reflected_energy_refined(0.5, 0.5, 0.0, 0.2, 0.2)
+    >>> round(float(e_s), 4)
+    0.1372
+    """
+    scatter = _check_scattering(mu_particles, mu_bottom)
+    n_rel = float(n2) / float(n1)
+    r_e = hemispherical_reflectance(n1, n2)
+    r_i = 1.0 - (1.0 - r_e) / n_rel**2
+    if entering is None:
+        entering = (np.asarray(E_perp_S) + np.asarray(E_par_S)) * (1.0 - r_e)
+    inside = scatter * np.asarray(entering, dtype=float) / (1.0 - scatter * r_i)
+    r_perp, r_par = fresnel_reflectance(theta, n1, n2)
+    diffuse = 0.5 * inside / n_rel**2
+    return (
+        np.asarray(E_perp_S) * r_perp + diffuse * (1.0 - r_perp),
+        np.asarray(E_par_S) * r_par + diffuse * (1.0 - r_par),
+    )
