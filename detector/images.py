@@ -122,10 +122,11 @@ def shifted_frame_path(path: str | Path, offset: int) -> Path | None:
     return path.with_name(path.name[: match.start(1)] + number + path.name[match.end(1):])
 
 
-def iter_frames(source: str | Path) -> Iterator[tuple[str, np.ndarray]]:
-    """Yield ``(name, side_by_side_frame)`` from a video file, a folder of frames or one image.
+def iter_frames(source: str | Path) -> Iterator[tuple[str, str, np.ndarray]]:
+    """Yield ``(name, origin, side_by_side_frame)`` from a video file, a folder of frames or one image.
 
-    Names are ``img_%09d`` taken from the file name when it holds a number, else the running count.
+    Names are ``img_%09d`` taken from the file name when it holds a number, else the running count;
+    ``origin`` names the file (and frame, for videos) for messages.
 
     Raises
     ------
@@ -138,7 +139,7 @@ def iter_frames(source: str | Path) -> Iterator[tuple[str, np.ndarray]]:
             raise DataError(f"no frames ({', '.join(IMAGE_SUFFIXES)}) in folder {source}")
         for count, path in enumerate(files):
             index = frame_index(path)
-            yield f"img_{count if index is None else index:09d}", read_image(path)
+            yield f"img_{count if index is None else index:09d}", str(path), read_image(path)
     elif source.suffix.lower() in VIDEO_SUFFIXES:
         if not source.is_file():
             raise MissingFileError(f"video not found: {source}")
@@ -151,7 +152,7 @@ def iter_frames(source: str | Path) -> Iterator[tuple[str, np.ndarray]]:
                 ok, frame = capture.read()
                 if not ok:
                     break
-                yield f"img_{count:09d}", frame
+                yield f"img_{count:09d}", f"{source} frame {count}", frame
                 count += 1
             if count == 0:
                 raise DataError(f"video has no frames: {source}")
@@ -159,7 +160,7 @@ def iter_frames(source: str | Path) -> Iterator[tuple[str, np.ndarray]]:
             capture.release()
     else:
         index = frame_index(source)
-        yield f"img_{0 if index is None else index:09d}", read_image(source)
+        yield f"img_{0 if index is None else index:09d}", str(source), read_image(source)
 
 
 def count_frames(source: str | Path) -> int | None:

@@ -79,12 +79,20 @@ class GaussianMixtureParams:
         """``log p(x)`` per row of ``x`` ``(N, F)``; float32 ``(N,)``."""
         if x.ndim != 2 or x.shape[1] != self.means.shape[1]:
             raise ValueError(f"expected (N, {self.means.shape[1]}) features, got {x.shape}")
-        x = x.astype(np.float32, copy=False)
-        per_component = np.empty((x.shape[0], self.weights.size), dtype=np.float32)
+        # Feature-major rows make each step a long contiguous vector operation (much faster than
+        # an (N, F) x (F, F) product for small F).
+        columns = np.ascontiguousarray(x.T, dtype=np.float32)
+        per_component = np.empty((self.weights.size, x.shape[0]), dtype=np.float32)
         for k, (mean, whiten) in enumerate(zip(self.means.astype(np.float32), self._whiten)):
-            y = (x - mean) @ whiten.T  # Mahalanobis distance (x - a_k)^T S_k^-1 (x - a_k) = |y|^2
-            per_component[:, k] = self._log_norm[k] - 0.5 * np.einsum("ij,ij->i", y, y)
-        return logsumexp(per_component, axis=1).astype(np.float32)
+            centred = columns - mean[:, None]
+            mahalanobis = np.zeros(x.shape[0], dtype=np.float32)
+            for i in range(whiten.shape[0]):  # y = L_k^-1 (x - a_k), lower triangular; (x-a)^T S^-1 (x-a) = |y|^2
+                y = whiten[i, 0] * centred[0]
+                for j in range(1, i + 1):
+                    y += whiten[i, j] * centred[j]
+                mahalanobis += y * y
+            per_component[k] = np.float32(self._log_norm[k]) - 0.5 * mahalanobis
+        return logsumexp(per_component, axis=0).astype(np.float32)
 
 
 @dataclass(frozen=True)

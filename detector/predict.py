@@ -57,8 +57,8 @@ def predict(
     out_dir.mkdir(parents=True, exist_ok=True)
     history = TemporalFilter(temporal_config)
     written, flagged = 0, []
-    for name, frame in tqdm(iter_frames(source), total=count_frames(source), disable=not progress, unit="frame"):
-        result = process_frame(frame, calib, model, config=config, name=name)
+    for name, origin, frame in tqdm(iter_frames(source), total=count_frames(source), disable=not progress, unit="frame"):
+        result = process_frame(frame, calib, model, config=config, name=origin)
         log_ratio = history.update(result) if temporal else result.log_likelihood_ratio
         if result.flagged:
             warnings.warn(f"{name}: skipped, {result.flagged}", FrameSkippedWarning, stacklevel=2)

@@ -1,8 +1,8 @@
 """Beyond the paper: temporal filtering of the log-likelihood ratio on the ground plane.
 
 Between consecutive frames the road moves by a plane-induced homography. It is
-estimated from the images alone: ORB features below both horizons, brute-force
-Hamming matching and RANSAC ``cv2.findHomography``. The accumulated
+estimated from the images alone: corners below the horizon tracked by
+pyramidal Lucas-Kanade optical flow, and RANSAC ``cv2.findHomography``. The accumulated
 log-likelihood ratio of the previous frame is warped into the current one,
 discounted and added to the current frame's (clipped) ratio::
 
@@ -30,7 +30,9 @@ class TemporalConfig:
     clip : float
         Per-frame log-likelihood ratio bound [nats].
     n_features : int
-        ORB keypoints per frame.
+        Corners tracked per frame.
+    track_px : float
+        Largest forward-backward tracking discrepancy kept [px].
     min_inliers : int
         RANSAC inliers required to trust a homography.
     ransac_px : float
@@ -41,15 +43,16 @@ class TemporalConfig:
 
     decay: float = 0.6
     clip: float = 8.0
-    n_features: int = 1500
+    n_features: int = 800
+    track_px: float = 0.5
     min_inliers: int = 25
-    ransac_px: float = 2.0
+    ransac_px: float = 1.0
     history: int = 2
 
     def __post_init__(self) -> None:
         if not 0 <= self.decay < 1:
             raise ValueError(f"decay must be in [0, 1), got {self.decay}")
-        if self.clip <= 0 or self.ransac_px <= 0 or self.n_features < 4 or self.min_inliers < 4 or self.history < 0:
+        if self.clip <= 0 or self.ransac_px <= 0 or self.track_px <= 0 or self.n_features < 4 or self.min_inliers < 4 or self.history < 0:
             raise ValueError(f"invalid temporal settings {self}")
 
 
@@ -59,6 +62,11 @@ def estimate_ground_homography(
 ) -> np.ndarray | None:
     """Homography of the road from the previous left view to the current one.
 
+    Shi-Tomasi corners below the previous horizon are tracked by pyramidal
+    Lucas-Kanade flow, kept when the backward track returns within
+    ``config.track_px`` and the end point lies below the current horizon, then fitted
+    by RANSAC (``cv2.findHomography``).
+
     Parameters
     ----------
     previous, current : numpy.ndarray
@@ -66,28 +74,31 @@ def estimate_ground_homography(
     previous_ground, current_ground : numpy.ndarray
         Boolean ``(H, W)`` masks of pixels below each horizon.
     config : TemporalConfig
-        ORB and RANSAC settings.
+        Tracking and RANSAC settings.
 
     Returns
     -------
     numpy.ndarray or None
         3x3 matrix mapping previous pixel coordinates to current ones, or None when
-        fewer than ``config.min_inliers`` matches agree.
+        fewer than ``config.min_inliers`` tracks agree.
     """
-    orb = cv2.ORB_create(nfeatures=config.n_features, fastThreshold=10)
-    found = []
-    for image, ground in ((previous, previous_ground), (current, current_ground)):
-        grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-        found.append(orb.detectAndCompute(grey, ground.astype(np.uint8) * 255))
-    (kp0, des0), (kp1, des1) = found
-    if des0 is None or des1 is None or len(kp0) < config.min_inliers or len(kp1) < config.min_inliers:
+    if previous.shape != current.shape or previous_ground.shape != previous.shape[:2] != current_ground.shape:
+        raise ValueError(f"views and ground masks must share one shape, got {previous.shape}, {current.shape}")
+    grey0, grey1 = (cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) for image in (previous, current))
+    start = cv2.goodFeaturesToTrack(grey0, config.n_features, 0.01, 5, mask=previous_ground.astype(np.uint8))
+    if start is None or len(start) < config.min_inliers:
         return None
-    matches = cv2.BFMatcher(cv2.NORM_HAMMING, crossCheck=True).match(des0, des1)
-    if len(matches) < config.min_inliers:
+    lk = {"winSize": (21, 21), "maxLevel": 3}
+    end, found, _ = cv2.calcOpticalFlowPyrLK(grey0, grey1, start, None, **lk)
+    back, found_back, _ = cv2.calcOpticalFlowPyrLK(grey1, grey0, end, None, **lk)
+    start, end, back = (p.reshape(-1, 2) for p in (start, end, back))
+    height, width = current_ground.shape
+    col, row = np.clip(end[:, 0].round().astype(int), 0, width - 1), np.clip(end[:, 1].round().astype(int), 0, height - 1)
+    good = (found.ravel() == 1) & (found_back.ravel() == 1) & (np.linalg.norm(back - start, axis=1) < config.track_px)
+    good &= current_ground[row, col]
+    if good.sum() < config.min_inliers:
         return None
-    src = np.float32([kp0[m.queryIdx].pt for m in matches])
-    dst = np.float32([kp1[m.trainIdx].pt for m in matches])
-    homography, inliers = cv2.findHomography(src, dst, cv2.RANSAC, config.ransac_px)
+    homography, inliers = cv2.findHomography(start[good], end[good], cv2.RANSAC, config.ransac_px)
     if homography is None or int(inliers.sum()) < config.min_inliers:
         return None
     return homography

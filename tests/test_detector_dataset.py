@@ -93,7 +93,7 @@ def test_frame_names():
 
 def test_iter_frames_folder_and_video(tmp_path):
     _layout(tmp_path, frames=3, suffix=".png")
-    names = [name for name, _ in iter_frames(tmp_path / "video_on_road")]
+    names = [name for name, _, _ in iter_frames(tmp_path / "video_on_road")]
     assert names == ["img_000000000", "img_000000001", "img_000000002"]
     video = tmp_path / "drive.avi"
     writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 10, (2 * W, H))
@@ -101,8 +101,9 @@ def test_iter_frames_folder_and_video(tmp_path):
         writer.write(_frame(60 * i))
     writer.release()
     frames = list(iter_frames(video))
-    assert [n for n, _ in frames] == [f"img_{i:09d}" for i in range(4)]
-    assert abs(int(frames[2][1][5, 5, 0]) - 120) < 8 and frames[0][1].shape == (H, 2 * W, 3)
+    assert [n for n, _, _ in frames] == [f"img_{i:09d}" for i in range(4)]
+    assert frames[2][1].endswith("drive.avi frame 2")
+    assert abs(int(frames[2][2][5, 5, 0]) - 120) < 8 and frames[0][2].shape == (H, 2 * W, 3)
     with pytest.raises(MissingFileError):
         list(iter_frames(tmp_path / "missing.mp4"))
     (tmp_path / "blank").mkdir()

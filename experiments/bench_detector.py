@@ -1,0 +1,47 @@
+"""Benchmark: frames per second of ``predict`` at 1280x720 per view, with the time of each stage.
+
+Renders a synthetic puddled road (:mod:`detector.synthetic`), trains a model on a
+few frames, then times :func:`detector.pipeline.process_frame` (target 30 fps).
+Run ``python -m experiments.bench_detector [--frames N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+
+import numpy as np
+
+from detector.model import train
+from detector.pipeline import process_frame
+from detector.synthetic import Puddle, SyntheticCamera, render, write_dataset
+
+TARGET_FPS = 30.0
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Print the measured frame rate and the mean time per stage [ms]."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=20, help="frames timed")
+    args = parser.parse_args(argv)
+    camera = SyntheticCamera(width=1280, height=720, focal_px=720.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        model = train(write_dataset(tmp, camera, frames=4), "synth", pixels_per_class=2000)
+    calib = camera.calibration()
+    frame = render(camera, (Puddle(0.5, 8.0, 1.0, 2.0), Puddle(-2.0, 15.0, 1.5, 3.0))).side_by_side()
+    process_frame(frame, calib, model)  # warm-up
+    stages: dict[str, list[float]] = {}
+    start = time.perf_counter()
+    for _ in range(args.frames):
+        for stage, seconds in process_frame(frame, calib, model).timings.items():
+            stages.setdefault(stage, []).append(seconds)
+    per_frame = (time.perf_counter() - start) / args.frames
+    print(f"predict at {camera.width}x{camera.height} per view: {1 / per_frame:.1f} fps "
+          f"({per_frame * 1e3:.1f} ms/frame, target {TARGET_FPS:.0f} fps)")
+    for stage, times in stages.items():
+        print(f"  {stage:<10} {np.mean(times) * 1e3:7.1f} ms")
+
+
+if __name__ == "__main__":
+    main()

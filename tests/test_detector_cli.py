@@ -1,0 +1,59 @@
+"""``polarwater train | evaluate | predict`` end to end on a small synthetic dataset."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from experiments.cli import main
+from detector.synthetic import SyntheticCamera, write_dataset
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cli")
+    data = write_dataset(root / "data", SyntheticCamera(width=640, height=360, focal_px=360.0), frames=4, seed=7)
+    model = root / "model.npz"
+    assert main(["train", str(data), "--seq", "synth", "--features", "sat_l,sat_r,val_l,theta", "--out", str(model)]) == 0
+    return data, model
+
+
+def test_evaluate_writes_json(trained, tmp_path, capsys):
+    data, model = trained
+    out = tmp_path / "report.json"
+    assert main(["evaluate", str(model), str(data), "--seq", "synth", "--temporal", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert {"accuracy", "recall", "precision", "f1", "iou", "frames", "skipped", "per_distance", "temporal"} <= set(report)
+    assert report["frames"] == 2 and report["recall"] > 0.8 and report["precision"] > 0.8
+    assert set(report["per_distance"][0]) == {"min_m", "max_m", "gt_pixels", "detection_rate"}
+    assert "precision" in capsys.readouterr().out
+
+
+def test_predict_writes_masks(trained, tmp_path):
+    data, model = trained
+    out = tmp_path / "pred"
+    assert main(["predict", str(model), str(data / "video_synth"), "--out", str(out), "--temporal"]) == 0
+    masks = sorted(out.glob("mask_*.png"))
+    assert [m.name for m in masks] == [f"mask_img_{i:09d}.png" for i in range(4)]
+    truth = cv2.imread(str(data / "masks/synth/left_mask_000000003.png"), cv2.IMREAD_GRAYSCALE) > 0
+    predicted = cv2.imread(str(masks[-1]), cv2.IMREAD_GRAYSCALE) > 0
+    assert (predicted & truth).sum() / truth.sum() > 0.8
+    ratio = cv2.imread(str(out / "ratio_img_000000003.png"), cv2.IMREAD_GRAYSCALE)
+    assert ratio[truth].mean() > 100 > ratio[~truth & ~predicted].mean()
+
+
+def test_user_errors_exit_2(trained, tmp_path, capsys):
+    data, model = trained
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a model")
+    assert main(["evaluate", str(bad), str(data), "--seq", "synth"]) == 2
+    assert main(["train", str(data), "--seq", "synth", "--features", "hue", "--out", str(tmp_path / "m.npz")]) == 2
+    assert main(["train", str(data), "--seq", "nope", "--out", str(tmp_path / "m.npz")]) == 2
+    assert main(["evaluate", str(model), str(data), "--seq", "synth", "--remap", "noequals"]) == 2
+    square = tmp_path / "square.png"
+    cv2.imwrite(str(square), np.zeros((360, 360, 3), np.uint8))
+    assert main(["predict", str(model), str(square), "--out", str(tmp_path / "p")]) == 2
+    errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("polarwater:")]
+    assert len(errors) == 5 and all(line.startswith("polarwater: error: ") for line in errors)
+    assert "bad.npz" in errors[0] and "hue" in errors[1] and "square.png" in errors[4]

@@ -1,0 +1,106 @@
+"""Gaussian mixtures against sklearn, training errors, pickle-free model files and their validation."""
+
+import json
+
+import numpy as np
+import pytest
+from sklearn.mixture import GaussianMixture
+
+from detector.calibration import nominal_calibration
+from detector.errors import MissingFileError, ModelFormatError, TrainingDataError
+from detector.features import DEFAULT_FEATURES, parse_features
+from detector.model import FORMAT_VERSION, GaussianMixtureParams, fit_water_model, load_model
+
+
+def _data(seed=0, n=3000):
+    rng = np.random.default_rng(seed)
+    water = rng.normal([0.1, 0.6, 0.8, 1.2, 0.0], 0.05, (n, 5))
+    ground = rng.normal([0.3, 0.3, 0.4, 1.2, 0.0], [0.1, 0.1, 0.15, 0.2, 0.3], (n, 5))
+    return np.vstack([water, ground]).astype(np.float32), np.r_[np.ones(n, bool), np.zeros(n, bool)]
+
+
+def test_log_likelihood_matches_sklearn():
+    x, _ = _data()
+    gmm = GaussianMixture(3, covariance_type="full", random_state=0).fit(x)
+    params = GaussianMixtureParams.from_sklearn(gmm)
+    np.testing.assert_allclose(params.log_likelihood(x[:500]), gmm.score_samples(x[:500]), rtol=1e-4, atol=1e-3)
+    with pytest.raises(ValueError, match=r"\(N, 5\)"):
+        params.log_likelihood(x[:, :2])
+
+
+def test_fit_separates_classes_and_ratio_sign():
+    x, y = _data()
+    model = fit_water_model(x, y, DEFAULT_FEATURES, nominal_calibration(), seed=0)
+    held_x, held_y = _data(seed=1)
+    predicted = model.log_likelihood_ratio(held_x) > 0
+    assert (predicted == held_y).mean() > 0.97
+    assert model.water.weights.shape == (5,) and model.water.covariances.shape == (5, 5, 5)
+
+
+def test_training_needs_both_classes():
+    x, y = _data()
+    with pytest.raises(TrainingDataError, match="not-water"):
+        fit_water_model(x[y], y[y], DEFAULT_FEATURES, nominal_calibration())
+    with pytest.raises(TrainingDataError, match="0 water"):
+        fit_water_model(x[~y], y[~y], DEFAULT_FEATURES, nominal_calibration())
+
+
+def test_save_load_roundtrip_without_pickle(tmp_path):
+    x, y = _data()
+    model = fit_water_model(x[:, [0, 2]], y, ("sat_l", "val_l"), nominal_calibration(), n_components=2)
+    path = model.save(tmp_path / "m.npz")
+    with np.load(path, allow_pickle=False) as data:
+        assert int(data["format_version"]) == FORMAT_VERSION and list(data["features"]) == ["sat_l", "val_l"]
+        assert json.loads(str(data["calibration"]))["fx"] == 720.0
+    again = load_model(path)
+    assert again.features == ("sat_l", "val_l")
+    np.testing.assert_array_equal(again.log_likelihood_ratio(x[:, [0, 2]]), model.log_likelihood_ratio(x[:, [0, 2]]))
+    assert again.stereo_calibration() == nominal_calibration()
+
+
+def _rewrite(path, out, **changes):
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays.update(changes)
+    for key in [k for k, v in changes.items() if v is None]:
+        arrays.pop(key)
+    np.savez(out, **arrays)
+    return out
+
+
+def test_load_rejects_invalid_files(tmp_path):
+    x, y = _data()
+    good = fit_water_model(x, y, DEFAULT_FEATURES, nominal_calibration(), n_components=2).save(tmp_path / "good.npz")
+    with pytest.raises(MissingFileError):
+        load_model(tmp_path / "none.npz")
+    (tmp_path / "text.npz").write_text("hello")
+    with pytest.raises(ModelFormatError, match="not a water-detector model"):
+        load_model(tmp_path / "text.npz")
+    np.savez(tmp_path / "pickled.npz", obj=np.array([{"a": 1}], dtype=object))
+    with pytest.raises(ModelFormatError):
+        load_model(tmp_path / "pickled.npz")
+    cases = {
+        "version": ({"format_version": np.array(99)}, "version"),
+        "missing": ({"water_means": None}, "unexpected model contents"),
+        "shape": ({"water_means": np.zeros((2, 4))}, "inconsistent mixture shapes"),
+        "weights": ({"ground_weights": np.array([0.9, 0.3])}, "sum to 1"),
+        "spd": ({"water_covariances": -np.repeat(np.eye(5)[None], 2, 0)}, "positive definite"),
+        "feature": ({"features": np.array(["sat_l", "sat_r", "val_l", "theta", "hue"])}, "unknown feature"),
+        "calib": ({"calibration": np.array("[1, 2]")}, "calibration"),
+    }
+    for name, (change, message) in cases.items():
+        with pytest.raises(ModelFormatError, match=message):
+            load_model(_rewrite(good, tmp_path / f"{name}.npz", **change))
+
+
+def test_parse_features():
+    assert parse_features("sat_l, val_l") == ("sat_l", "val_l")
+    assert parse_features(["theta"]) == ("theta",)
+    with pytest.raises(ValueError, match="unknown feature"):
+        parse_features("sat_l,hue")
+    with pytest.raises(ValueError, match="repeats"):
+        parse_features("sat_l,sat_l")
+    with pytest.raises(ValueError):
+        parse_features("")
+    with pytest.raises(TypeError):
+        parse_features(3)
