@@ -64,7 +64,73 @@ def cmd_sky(args: argparse.Namespace) -> int:
     return 0
 
 
+def _resolution(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WxH, e.g. 640x360, got {text!r}") from None
+    if width < 16 or height < 16:
+        raise argparse.ArgumentTypeError(f"resolution must be at least 16x16, got {text}")
+    return width, height
+
+
+def scene_overrides(args: argparse.Namespace) -> dict:
+    """Command-line values that override the scene file."""
+    from simulator.camera import ZED_FOCAL_PX, ZED_WIDTH
+
+    overrides: dict = {}
+    if args.frames is not None:
+        overrides["drive"] = {"frames": args.frames}
+    if args.spp is not None:
+        overrides["render"] = {"spp": args.spp}
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    if args.resolution is not None:
+        width, height = args.resolution
+        overrides["camera"] = {"width": width, "height": height, "focal_px": ZED_FOCAL_PX * width / ZED_WIDTH}
+    return overrides
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from simulator.backend import active_variant
+    from simulator.generate import generate
+    from simulator.scene_config import load_scene
+
+    config = load_scene(args.scene, scene_overrides(args))
+    _mitsuba(args)
+    summary = generate(config, args.out, active_variant(), backend=args.backend, address=args.address)
+    print(summary.line(Path(args.out)))
+    return 0
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    from simulator.dataset import verify
+
+    report = verify(args.dir)
+    for kind, files in report.items():
+        for name in files:
+            print(f"{kind}: {name}")
+    bad = sum(len(v) for v in report.values())
+    print(f"{args.dir}: {'OK' if not bad else f'{bad} bad file(s)'}")
+    return 0 if not bad else 1
+
+
 def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("render", help="render a synthetic dataset from a scene file")
+    p.add_argument("scene", help="scene YAML, e.g. scenes/on_road.yaml")
+    p.add_argument("--out", required=True, help="dataset folder")
+    p.add_argument("--frames", type=_positive_int, default=None)
+    p.add_argument("--spp", type=_positive_int, default=None)
+    p.add_argument("--resolution", type=_resolution, default=None, help="per view, e.g. 640x360")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    p.set_defaults(handler=cmd_render)
+
+    p = sub.add_parser("verify", help="check a dataset folder against its manifest")
+    p.add_argument("dir")
+    p.set_defaults(handler=cmd_verify)
+
     p = sub.add_parser("sky", help="render the polarized sky's DoP and AoP maps (Fig. 2)")
     p.add_argument("--sun-zenith", type=float, default=30.0, help="[deg]")
     p.add_argument("--sun-azimuth", type=float, default=0.0, help="[deg] clockwise from north")

@@ -120,7 +120,7 @@ class PinholeCamera:
             "fov_axis": "x",
             "principal_point_offset_x": (cx - self.width / 2.0) / self.width,
             "principal_point_offset_y": (cy - self.height / 2.0) / self.height,
-            "to_world": _look_at(position, target, self.up()),
+            "to_world": look_at(position, target, self.up()),
             "film": {
                 "type": "hdrfilm", "width": int(self.width), "height": int(self.height),
                 "pixel_format": pixel_format, "rfilter": {"type": "box"},
@@ -132,7 +132,7 @@ class PinholeCamera:
         return {**asdict(self), "cx": self.principal_point[0], "cy": self.principal_point[1]}
 
 
-def _look_at(origin: np.ndarray, target: np.ndarray, up: np.ndarray) -> Any:
+def look_at(origin: np.ndarray, target: np.ndarray, up: np.ndarray) -> Any:
     import mitsuba as mi
 
     return mi.ScalarTransform4f().look_at(

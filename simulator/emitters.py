@@ -32,7 +32,7 @@ MIN_NORM = 1e-9
 
 
 def _xp() -> SimpleNamespace:
-    return SimpleNamespace(exp=dr.exp, maximum=dr.maximum, power=dr.power, where=dr.select)
+    return SimpleNamespace(exp=dr.exp, maximum=dr.maximum, where=dr.select)
 
 
 def _vector(props: mi.Properties, name: str, default: tuple[float, float, float]) -> np.ndarray:
@@ -59,19 +59,21 @@ def polarized_spectrum(radiance: Any, dop: Any, e_field: mi.Vector3f, travel: mi
 
     ``radiance`` is the per-wavelength S0, ``dop`` the degree of linear
     polarization, ``e_field`` the oscillation direction of the polarized part.
+    With ``c, s`` the field's components on Mitsuba's Stokes basis
+    ``x = stokes_basis(travel)`` and ``y = travel x x``, the angle of
+    polarization chi gives ``cos 2chi = (c^2 - s^2) / (c^2 + s^2)`` and
+    ``sin 2chi = 2cs / (c^2 + s^2)``: no trigonometry on the hot path.
     """
     if not mi.is_polarized:
         return radiance
-    basis = mi.mueller.stokes_basis(travel)
-    field = e_field - travel * dr.dot(e_field, travel)
-    valid = dr.norm(field) > MIN_NORM
-    field = dr.select(valid, dr.normalize(field), basis)
-    rot = mi.mueller.rotate_stokes_basis(travel, field, basis)
-    s1 = rot[1, 0] + rot[1, 1] * dop
-    s2 = rot[2, 0] + rot[2, 1] * dop
+    basis_x = mi.mueller.stokes_basis(travel)
+    c = dr.dot(e_field, basis_x)
+    s = dr.dot(e_field, dr.cross(travel, basis_x))
+    norm2 = c * c + s * s
+    scale = dr.select(norm2 > MIN_NORM, dop / norm2, 0.0)
     spec = mi.mueller.depolarizer(radiance)
-    spec[1, 0] = radiance * s1
-    spec[2, 0] = radiance * s2
+    spec[1, 0] = radiance * ((c * c - s * s) * scale)
+    spec[2, 0] = radiance * ((2.0 * c * s) * scale)
     return spec
 
 
@@ -186,7 +188,7 @@ class RayleighSky(_Environment):
             raise ValueError("scale must be >= 0 and tau_550 > 0")
         self.cos_sun = float(np.dot(self.up, self.sun))
         self.frame = mi.Frame3f(_vec3(self.up))
-        self.warp = mi.MarginalContinuous2D0(self._luminance_table(), normalize=True)
+        self.warp = mi.Hierarchical2D0(self._luminance_table(), normalize=True)
 
     def _luminance_table(self) -> np.ndarray:
         rows, cols = SAMPLING_RESOLUTION

@@ -45,7 +45,7 @@ MU_MIN = 0.02
 SUN_TEMPERATURE_K = 5778.0
 REFERENCE_NM = 550.0
 
-NUMPY = SimpleNamespace(exp=np.exp, maximum=np.maximum, power=np.power, where=np.where)
+NUMPY = SimpleNamespace(exp=np.exp, maximum=np.maximum, where=np.where)
 
 
 def validate_spectrum(spectrum: str) -> str:
@@ -63,7 +63,8 @@ def optical_depth(wavelength_nm: Any, tau_550: float, spectrum: str, xp: Any = N
     """
     if spectrum == "flat":
         return wavelength_nm * 0.0 + tau_550
-    return tau_550 * xp.power(REFERENCE_NM / wavelength_nm, 4.0)
+    ratio2 = (REFERENCE_NM / wavelength_nm) ** 2
+    return tau_550 * (ratio2 * ratio2)
 
 
 def air_mass(cos_zenith: float) -> float:
@@ -88,7 +89,8 @@ def sun_spectrum(wavelength_nm: Any, spectrum: str, xp: Any = NUMPY) -> Any:
     if spectrum == "flat":
         return wavelength_nm * 0.0 + 1.0
     c2 = 1.4387769e7  # second radiation constant [nm K]
-    ratio = xp.power(REFERENCE_NM / wavelength_nm, 5.0)
+    ratio = REFERENCE_NM / wavelength_nm
+    ratio = ratio * (ratio * ratio) * (ratio * ratio)
     return ratio * (np.expm1(c2 / (REFERENCE_NM * SUN_TEMPERATURE_K))) / (
         xp.exp(c2 / (wavelength_nm * SUN_TEMPERATURE_K)) - 1.0
     )

@@ -1,0 +1,176 @@
+"""Turn a :class:`~simulator.world.World` into a Mitsuba scene.
+
+The world is static; per frame and view only the (single) sensor moves, so
+one loaded scene renders a whole sequence and each stereo camera is rendered
+as the scene's sensor 0, which the ``stokes`` integrator takes its frame from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from simulator import materials, shapes, sky
+from simulator.camera import PinholeCamera, look_at
+from simulator.render import stokes_integrator
+from simulator.world import Puddle, Solid, World
+
+WAVELENGTHS_NM = np.arange(360.0, 831.0, 10.0)
+SKY_SAMPLES = 256
+VERGE_HEIGHT_M = 0.002
+FAR_FIELD_M = (5000.0, -0.01)  # half size and height of the ground beyond the modelled area
+
+
+def sky_horizontal_irradiance(world: World) -> float:
+    """Irradiance of the sky model on a horizontal plane at 550 nm, for zenith radiance 1."""
+    t = (np.arange(SKY_SAMPLES) + 0.5) * (np.pi / 2 / SKY_SAMPLES)
+    p = (np.arange(2 * SKY_SAMPLES) + 0.5) * (np.pi / SKY_SAMPLES)
+    tt, pp = np.meshgrid(t, p, indexing="ij")
+    d = np.stack([np.sin(tt) * np.cos(pp), np.sin(tt) * np.sin(pp), np.cos(tt)], -1)
+    sun = world.sun_direction
+    radiance = sky.sky_radiance(np.cos(tt), d @ sun, float(sun[2]), spectrum=world.config.sky.spectrum)
+    return float(np.sum(radiance * np.cos(tt) * np.sin(tt)) * (np.pi / 2 / SKY_SAMPLES) * (np.pi / SKY_SAMPLES))
+
+
+@dataclass(frozen=True)
+class Illumination:
+    """Sky zenith radiance 1; the sun's normal irradiance at 550 nm; global horizontal irradiance."""
+
+    sun_normal_irradiance: float
+    global_horizontal: float
+
+    @classmethod
+    def of(cls, world: World) -> "Illumination":
+        f = world.config.sky.diffuse_fraction
+        e_sky = sky_horizontal_irradiance(world)
+        cos_sun = float(world.sun_direction[2])
+        transmittance = float(sky.sun_transmittance(cos_sun, spectrum=world.config.sky.spectrum))
+        e_sun = e_sky * (1.0 - f) / (f * transmittance * max(cos_sun, 1e-3))
+        return cls(e_sun, e_sky / f)
+
+
+def _emitters(mi: Any, world: World, light: Illumination) -> dict[str, Any]:
+    cfg = world.config.sky
+    sun = world.sun_direction
+    spectrum = sky.sun_transmittance(float(sun[2]), WAVELENGTHS_NM, spectrum=cfg.spectrum) * light.sun_normal_irradiance
+    return {
+        "sky": {"type": "rayleigh_sky", "sun_direction": mi.ScalarVector3f(*map(float, sun)),
+                "eta_max": cfg.eta_max, "spectrum": cfg.spectrum, "scale": 1.0},
+        "sun": {"type": "directional", "direction": mi.ScalarVector3f(*map(float, -sun)),
+                "irradiance": {"type": "regular", "wavelength_min": float(WAVELENGTHS_NM[0]),
+                               "wavelength_max": float(WAVELENGTHS_NM[-1]),
+                               "values": ", ".join(f"{v:.6g}" for v in spectrum)}},
+    }
+
+
+def make_mesh(mi: Any, name: str, mesh: shapes.Mesh, bsdf: Any, interior: Any = None, exterior: Any = None) -> Any:
+    """A Mitsuba mesh from numpy arrays; texture coordinates are world (x, y) [m]."""
+    vertices, faces = mesh
+    props = mi.Properties()
+    props["bsdf"] = bsdf if not isinstance(bsdf, dict) else mi.load_dict(bsdf)
+    if interior is not None:
+        props["interior"] = interior
+    if exterior is not None:
+        props["exterior"] = exterior
+    out = mi.Mesh(name, len(vertices), len(faces), props=props, has_vertex_normals=False, has_vertex_texcoords=True)
+    params = mi.traverse(out)
+    params["vertex_positions"] = mi.Float(vertices.ravel().astype(np.float32))
+    params["faces"] = mi.UInt32(faces.ravel().astype(np.uint32))
+    params["vertex_texcoords"] = mi.Float(vertices[:, :2].ravel().astype(np.float32))
+    params.update()
+    return out
+
+
+def _solid(mi: Any, solid: Solid) -> dict[str, Any]:
+    T = mi.ScalarTransform4f
+    bsdf = materials.solid(solid.material)
+    x, y, z = solid.centre
+    if solid.kind == "box":
+        sx, sy, sz = solid.size
+        to_world = T().translate([x, y, z]).rotate([0, 0, 1], solid.yaw_deg).scale([sx / 2, sy / 2, sz / 2])
+        return {"type": "cube", "to_world": to_world, "bsdf": bsdf}
+    if solid.kind == "cylinder":
+        radius, height = solid.size
+        return {"type": "cylinder", "p0": [x, y, z], "p1": [x, y, z + height], "radius": radius, "bsdf": bsdf}
+    if solid.kind == "sphere":
+        return {"type": "sphere", "center": [x, y, z], "radius": solid.size[0], "bsdf": bsdf}
+    raise ValueError(f"unknown solid kind {solid.kind!r}")
+
+
+def _puddle_shapes(mi: Any, puddle: Puddle, world: World, medium: Any, rng: np.random.Generator) -> dict[str, Any]:
+    pc = world.config.puddles
+    centre = np.asarray(puddle.centre)
+    surface = shapes.water_surface(puddle.outline, centre, pc.ripple_amplitude_m, pc.ripple_wavelength_m,
+                                   phase=float(rng.uniform(0, 2 * np.pi)))
+    kind = world.config.ground.kind
+    entries = {
+        f"water_{puddle.instance}": make_mesh(mi, f"water_{puddle.instance}", surface, materials.water(),
+                                              interior=medium),
+        f"bowl_{puddle.instance}": make_mesh(mi, f"bowl_{puddle.instance}",
+                                             shapes.bowl(puddle.outline, centre, puddle.depth_m),
+                                             materials.ground(kind), exterior=medium),
+    }
+    if puddle.rim_m > 0:
+        rim = shapes.ring(puddle.outline, puddle.rim_outline(), centre)
+        entries[f"rim_{puddle.instance}"] = make_mesh(mi, f"rim_{puddle.instance}", rim,
+                                                      materials.ground(kind, wet=True))
+    return entries
+
+
+def _ground(mi: Any, world: World) -> dict[str, Any]:
+    g = world.config.ground
+    half = g.road_width_m / 2
+    holes = [p.rim_outline() + np.asarray(p.centre) for p in world.puddles]
+    road_bsdf = materials.lane_markings(g.road_width_m) if g.markings else materials.ground(g.kind)
+    x_range = (world.config.drive.start_m - 20.0, g.length_m)
+    size, height = FAR_FIELD_M
+    far = materials.grass() if g.verges else materials.ground(g.kind)
+    entries = {
+        "road": make_mesh(mi, "road", shapes.holed_rectangle(x_range, (-half, half), holes), road_bsdf),
+        "far_field": {"type": "rectangle", "bsdf": far,
+                      "to_world": mi.ScalarTransform4f().translate([0, 0, height]).scale([size, size, 1])},
+    }
+    if g.verges and g.verge_width_m > 0:
+        T = mi.ScalarTransform4f
+        cx, length = (x_range[0] + x_range[1]) / 2, x_range[1] - x_range[0]
+        for side, name in ((1, "verge_left"), (-1, "verge_right")):
+            y = side * (half + g.verge_width_m / 2)
+            entries[name] = {"type": "rectangle", "bsdf": materials.grass(),
+                             "to_world": T().translate([cx, y, VERGE_HEIGHT_M]).scale([length / 2, g.verge_width_m / 2, 1])}
+    return entries
+
+
+def scene_dict(mi: Any, world: World, camera: PinholeCamera) -> tuple[dict[str, Any], Illumination]:
+    """The Mitsuba scene dict of ``world`` seen by ``camera``."""
+    cfg = world.config
+    light = Illumination.of(world)
+    medium = mi.load_dict(materials.particles(cfg.puddles.sigma_t_per_m, cfg.puddles.particle_albedo))
+    rng = np.random.default_rng(cfg.seed + 1)
+    entries: dict[str, Any] = {
+        "type": "scene",
+        "integrator": stokes_integrator(cfg.render.max_depth, volumetric=True),
+        "sensor": camera.to_mitsuba(spp=cfg.render.spp, seed=cfg.seed),
+        **_emitters(mi, world, light),
+        **_ground(mi, world),
+    }
+    for puddle in world.puddles:
+        entries.update(_puddle_shapes(mi, puddle, world, medium, rng))
+    for i, solid in enumerate(world.solids):
+        entries[f"solid_{i}_{solid.material}"] = _solid(mi, solid)
+    return entries, light
+
+
+def load_scene(mi: Any, world: World, camera: PinholeCamera) -> tuple[Any, Illumination]:
+    entries, light = scene_dict(mi, world, camera)
+    return mi.load_dict(entries), light
+
+
+def set_camera(mi: Any, scene: Any, camera: PinholeCamera) -> None:
+    """Move the scene's sensor 0 to ``camera``'s pose (same intrinsics)."""
+
+    params = mi.traverse(scene)
+    position = np.asarray(camera.position, dtype=float)
+    params["sensor.to_world"] = look_at(position, position + camera.forward(), camera.up())
+    params.update()

@@ -1,0 +1,128 @@
+"""Materials as Mitsuba BSDF dicts, with small procedural textures.
+
+Polarization matters here (see DEVELOPERS.md): ``diffuse`` and rough
+dielectrics depolarize, while ``pplastic`` (polarized plastic: a specular
+microfacet layer over a diffuse base) and the smooth ``dielectric`` keep
+polarization. Dry asphalt, wet ground, paint and car bodies therefore use
+``pplastic``, so that they polarize a little in the render, as they do in the
+real data and where the detector's false positives come from.
+
+Texture coordinates of the ground meshes are world (x, y) in metres; each
+bitmap's ``to_uv`` sets its tile size.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+WATER_IOR = 1.333
+TEXTURE_PX = 256
+
+
+@lru_cache(maxsize=None)
+def _noise(seed: int, size: int = TEXTURE_PX, octaves: int = 4) -> np.ndarray:
+    """Tileable value noise in [0, 1], (size, size): a sum of periodic random waves."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:size, 0:size] / size
+    field = np.zeros((size, size))
+    for octave in range(octaves):
+        freq = 2 ** (octave + 2)
+        for _ in range(6):
+            kx, ky = rng.integers(-freq, freq + 1, 2)
+            field += rng.normal() / (octave + 1) * np.cos(2 * np.pi * (kx * x + ky * y) + rng.uniform(0, 2 * np.pi))
+    field += 0.6 * rng.normal(size=(size, size)) * 0.3  # fine grain
+    field -= field.min()
+    return field / field.max()
+
+
+def _bitmap(rgb: np.ndarray, tile_m: float) -> dict[str, Any]:
+    import mitsuba as mi
+
+    # a Bitmap (not a raw "data" tensor) so that spectral variants upsample the RGB values
+    bitmap = mi.Bitmap(np.ascontiguousarray(rgb, dtype=np.float32), mi.Bitmap.PixelFormat.RGB)
+    return {"type": "bitmap", "bitmap": bitmap, "wrap_mode": "repeat", "filter_type": "bilinear",
+            "to_uv": mi.ScalarTransform4f().scale([1.0 / tile_m, 1.0 / tile_m, 1.0])}
+
+
+def _textured(base: tuple[float, float, float], spread: float, seed: int) -> np.ndarray:
+    noise = _noise(seed)[..., None]
+    return np.clip(np.asarray(base) * (1.0 + spread * (noise - 0.5) * 2.0), 0.0, 1.0)
+
+
+def asphalt(darken: float = 1.0, alpha: float = 0.35) -> dict[str, Any]:
+    """Dark, rough, textured asphalt (``pplastic``); ``darken`` < 1 and low alpha make it wet."""
+    albedo = _textured((0.10, 0.10, 0.095), 0.5, seed=11) * darken
+    return {"type": "pplastic", "diffuse_reflectance": _bitmap(albedo, 2.0), "alpha": alpha}
+
+
+def gravel(darken: float = 1.0, alpha: float = 0.5) -> dict[str, Any]:
+    albedo = _textured((0.24, 0.20, 0.15), 0.7, seed=12) * darken
+    return {"type": "pplastic", "diffuse_reflectance": _bitmap(albedo, 1.0), "alpha": alpha}
+
+
+def ground(kind: str, wet: bool = False) -> dict[str, Any]:
+    """The ground material; wet ground is darker and glossier (the paper's wet rim)."""
+    factory = {"asphalt": asphalt, "gravel": gravel}
+    if kind not in factory:
+        raise ValueError(f"unknown ground {kind!r}; choose one of {', '.join(factory)}")
+    return factory[kind](darken=0.55, alpha=0.06) if wet else factory[kind]()
+
+
+def lane_markings(road_width_m: float, dash_m: float = 3.0, period_m: float = 12.0) -> dict[str, Any]:
+    """Asphalt blended with white paint: a dashed centre line and two edge lines."""
+    import mitsuba as mi
+
+    nx, ny = 240, 140
+    x = (np.arange(nx) + 0.5) / nx * period_m
+    y = (np.arange(ny) + 0.5) / ny * road_width_m - road_width_m / 2
+    yy, xx = np.meshgrid(y, x, indexing="ij")
+    centre = (np.abs(yy) < 0.06) & (xx < dash_m)
+    edges = np.abs(np.abs(yy) - (road_width_m / 2 - 0.25)) < 0.075
+    weight = (centre | edges).astype(np.float32)[..., None]
+    to_uv = mi.ScalarTransform4f().scale([1 / period_m, 1 / road_width_m, 1]).translate([0, road_width_m / 2, 0])
+    paint = {"type": "pplastic", "diffuse_reflectance": {"type": "rgb", "value": [0.65, 0.65, 0.62]}, "alpha": 0.3}
+    return {"type": "blendbsdf",
+            "weight": {"type": "bitmap", "data": mi.TensorXf(weight), "wrap_mode": "repeat",
+                       "filter_type": "bilinear", "raw": True, "to_uv": to_uv},
+            "bsdf_0": asphalt(), "bsdf_1": paint}
+
+
+def grass() -> dict[str, Any]:
+    return {"type": "diffuse", "reflectance": _bitmap(_textured((0.06, 0.14, 0.04), 0.6, seed=13), 1.5)}
+
+
+def water() -> dict[str, Any]:
+    """A smooth water surface: keeps full polarization."""
+    return {"type": "dielectric", "int_ior": WATER_IOR, "ext_ior": 1.0}
+
+
+CAR_COLOURS = ((0.5, 0.05, 0.04), (0.05, 0.1, 0.35), (0.6, 0.6, 0.6), (0.04, 0.04, 0.04))
+
+
+def solid(name: str) -> dict[str, Any]:
+    """Materials of the objects above the ground."""
+    if name.startswith("car_paint_"):
+        colour = CAR_COLOURS[int(name.rsplit("_", 1)[1]) % len(CAR_COLOURS)]
+        return {"type": "pplastic", "diffuse_reflectance": {"type": "rgb", "value": list(colour)}, "alpha": 0.08}
+    table = {
+        "concrete": {"type": "pplastic", "diffuse_reflectance": {"type": "rgb", "value": [0.35, 0.34, 0.32]},
+                     "alpha": 0.4},
+        "metal": {"type": "roughconductor", "material": "Al", "alpha": 0.25},
+        "glass_dark": {"type": "pplastic", "diffuse_reflectance": {"type": "rgb", "value": [0.02, 0.02, 0.025]},
+                       "alpha": 0.02},
+        "bark": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.12, 0.08, 0.05]}},
+        "foliage": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.05, 0.12, 0.04]}},
+    }
+    if name not in table:
+        raise ValueError(f"unknown material {name!r}")
+    return table[name]
+
+
+def particles(sigma_t_per_m: float, albedo: float) -> dict[str, Any]:
+    """Suspended particles: a homogeneous medium with a depolarizing phase function."""
+    return {"type": "homogeneous", "sigma_t": float(sigma_t_per_m),
+            "albedo": {"type": "spectrum", "value": float(albedo)},
+            "phase": {"type": "depolarizing_hg", "g": 0.0}}

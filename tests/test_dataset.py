@@ -1,0 +1,203 @@
+"""The dataset generator: layout, determinism, resume after kill -9, exact ground truth."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+from simulator import dataset, generate
+from simulator.scene_config import parse_scene
+
+W, H = 96, 54
+SCENE = {
+    "name": "tiny", "seed": 5,
+    "sky": {"heading_deg": 180.0},  # sun behind the car: no glare off the road
+    "camera": {"width": W, "height": H, "focal_px": 54.0},
+    "ground": {"length_m": 80.0},
+    "puddles": {"count": 3, "distance_m": {"min": 5, "max": 25},
+                "spots": [{"distance_m": 5.0, "lateral_m": 0.0, "diameter_m": 2.5}]},
+    "drive": {"frames": 3, "speed_mps": 2.0, "fps": 1.0, "test_fraction": 0.34, "earlier_frames": 1},
+    "render": {"spp": 4, "max_depth": 4},
+}
+
+
+@pytest.fixture(scope="module")
+def tiny(mi, tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny")
+    summary = generate.generate(parse_scene(SCENE), out, mi.variant(), progress=False)
+    return out, summary
+
+
+def test_layout_matches_the_real_data(tiny):
+    out, summary = tiny
+    assert summary.rendered == [0, 1, 2]
+    for frame in range(3):
+        paths = dataset.frame_paths("tiny", frame)
+        image = cv2.imread(str(out / paths["image"]))
+        assert image.shape == (H, 2 * W, 3)
+        mask = cv2.imread(str(out / paths["mask"]), cv2.IMREAD_UNCHANGED)
+        assert mask.shape == (H, W) and mask.dtype == np.uint8 and set(np.unique(mask)) <= {0, 255}
+        stokes = np.load(out / paths["stokes_left"])
+        assert stokes.shape == (H, W, 3, 3) and stokes.dtype == np.float32
+        assert np.load(out / paths["angles"]).shape == (2, H, W)
+        meta = json.loads((out / paths["meta"]).read_text())
+        assert {"intrinsics", "extrinsics", "sun", "sky", "puddles", "seed", "spp", "variant",
+                "software"} <= set(meta)
+    calib = json.loads((out / "calibration.json").read_text())
+    assert {"fx", "fy", "cx", "cy", "baseline_m", "width", "height", "camera_height_m", "pitch_deg"} <= set(calib)
+    assert (out / "tiny_train.txt").is_file() and (out / "tiny_test.txt").is_file()
+    assert (out / "manifest.json").is_file() and (out / "timings.json").is_file()
+
+
+def test_first_frame_sees_water_and_the_polarizers_differ_on_it(tiny):
+    out, _ = tiny
+    paths = dataset.frame_paths("tiny", 0)
+    mask = cv2.imread(str(out / paths["mask"]), 0) > 0
+    assert mask.mean() > 0.02
+    s = np.load(out / paths["stokes_left"]).mean(-1)
+    ground = ~mask & (np.arange(H)[:, None] > H * 0.6)
+
+    def dolp(region):  # of the region's mean Stokes vector: per-pixel 4-spp noise averages out
+        mean = s[region].mean(axis=0)
+        return np.hypot(mean[1], mean[2]) / mean[0]
+
+    assert dolp(mask) > 2 * dolp(ground)  # water polarizes more than asphalt
+    assert dolp(ground) > 0.01  # ...but dry asphalt polarizes a little (pplastic)
+    image = cv2.imread(str(out / paths["image"])).astype(float)
+    left, right = image[:, :W], image[:, W:]
+    assert left[mask].mean() > right[mask].mean()  # horizontally polarized sky reflection
+
+
+def test_disparity_agrees_with_depth(tiny):
+    out, _ = tiny
+    paths = dataset.frame_paths("tiny", 1)
+    depth = np.load(out / paths["depth"])
+    kitti = cv2.imread(str(out / paths["disparity"]), cv2.IMREAD_UNCHANGED)
+    assert kitti.dtype == np.uint16
+    calib = json.loads((out / "calibration.json").read_text())
+    valid = np.isfinite(depth)
+    expected = calib["fx"] * calib["baseline_m"] / depth[valid]
+    np.testing.assert_allclose(kitti[valid] / 256.0, expected, atol=0.5 / 256 + 1e-6)
+    assert np.all(kitti[~valid] == 0)
+
+
+def test_split_lists_load_with_the_detector(tiny):
+    from detector.dataset import load_split
+
+    out, _ = tiny
+    test = load_split(out, "tiny", "test")
+    train = load_split(out, "tiny", "train")
+    assert len(test) + len(train) == 3
+    assert all(r.image.is_file() and r.mask.is_file() for r in test + train)
+    frame2 = [r for r in test + train if r.image.name.endswith("2.png")][0]
+    assert [p.name for p in frame2.earlier] == ["img_000000001.png"]
+
+
+def test_mask_equals_the_water_geometry_rendered_on_its_own(mi, tiny):
+    """Render only the water surfaces, as emitters, through Mitsuba; compare with the mask."""
+    from simulator import builder
+    from simulator.world import build_world
+
+    out, _ = tiny
+    config = parse_scene(SCENE)
+    world = build_world(config)
+    left = world.cameras(0)[0]
+    entries, _ = builder.scene_dict(mi, world, left)
+    only_water = {"type": "scene", "integrator": {"type": "direct"},
+                  "sensor": left.to_mitsuba(spp=64)}
+    for key, value in entries.items():
+        if key.startswith("water_"):
+            params = mi.traverse(value)
+            positions = np.array(params["vertex_positions"]).reshape(-1, 3)
+            only_water[key] = _emissive(mi, key, positions, np.array(params["faces"]).reshape(-1, 3))
+    coverage = np.array(mi.render(mi.load_dict(only_water), spp=64))[..., :3].mean(-1)
+    coverage /= coverage.max()
+    mask = cv2.imread(str(out / dataset.frame_paths("tiny", 0)["mask"]), 0) > 0
+    interior = (coverage > 0.99) | (coverage < 0.01)  # pixels not cut by an outline
+    assert np.array_equal(mask[interior], coverage[interior] > 0.5)
+    assert interior.mean() > 0.9
+
+
+def _emissive(mi, name, positions, faces):
+    props = mi.Properties()
+    props["emitter"] = mi.load_dict({"type": "area", "radiance": {"type": "spectrum", "value": 1.0}})
+    props["bsdf"] = mi.load_dict({"type": "diffuse", "reflectance": {"type": "spectrum", "value": 0.0}})
+    mesh = mi.Mesh(name, len(positions), len(faces), props=props)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = mi.Float(positions.ravel())
+    params["faces"] = mi.UInt32(faces.ravel().astype(np.uint32))
+    params.update()
+    return mesh
+
+
+def test_same_scene_seed_and_variant_give_identical_files(mi, tiny, tmp_path):
+    out, _ = tiny
+    generate.generate(parse_scene(SCENE), tmp_path, mi.variant(), progress=False)
+    first = json.loads((out / "manifest.json").read_text())["files"]
+    second = json.loads((tmp_path / "manifest.json").read_text())["files"]
+    assert first == second
+    assert dataset.verify(tmp_path) == {"missing": [], "corrupted": [], "unlisted": []}
+
+
+def test_verify_names_bad_files(tiny, tmp_path):
+    import shutil
+
+    out, _ = tiny
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    mask = copy / dataset.frame_paths("tiny", 1)["mask"]
+    mask.write_bytes(mask.read_bytes()[:-3] + b"xyz")
+    (copy / dataset.frame_paths("tiny", 2)["depth"]).unlink()
+    report = dataset.verify(copy)
+    assert report["corrupted"] == [dataset.frame_paths("tiny", 1)["mask"]]
+    assert report["missing"] == [dataset.frame_paths("tiny", 2)["depth"]]
+
+
+def test_resume_after_kill_renders_only_missing_frames(tiny, tmp_path):
+    out, _ = tiny
+    scene = tmp_path / "tiny.yaml"
+    scene.write_text(yaml.safe_dump(SCENE))
+    target = tmp_path / "run"
+    cmd = [sys.executable, "-m", "experiments", "render", str(scene), "--out", str(target)]
+    env = {**os.environ, "POLARWATER_VARIANT": "llvm_ad_spectral_polarized"}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    first_meta = target / dataset.frame_paths("tiny", 0)["meta"]
+    deadline = time.time() + 120
+    while not first_meta.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done_before = [f for f in range(3) if dataset.frame_done(target, "tiny", f)]
+    assert 0 in done_before and len(done_before) < 3
+    result = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert f"rendered {3 - len(done_before)} frame(s), skipped {len(done_before)} complete" in result.stdout
+    assert json.loads((target / "manifest.json").read_text()) == json.loads((out / "manifest.json").read_text())
+
+
+def test_ray_backend_on_a_local_instance_gives_the_same_files(mi, tiny, tmp_path):
+    pytest.importorskip("ray")
+    out, _ = tiny
+    config = parse_scene({**SCENE, "drive": {**SCENE["drive"], "frames": 3}})
+    generate.generate(config, tmp_path, mi.variant(), backend="ray", progress=False)
+    import ray
+
+    ray.shutdown()
+    assert json.loads((tmp_path / "manifest.json").read_text()) == json.loads((out / "manifest.json").read_text())
+
+
+def test_bad_backend_and_other_scene_in_the_same_folder(mi, tiny):
+    out, _ = tiny
+    with pytest.raises(ValueError, match="backend"):
+        generate.generate(parse_scene(SCENE), out, mi.variant(), backend="slurm", progress=False)
+    other = parse_scene({**SCENE, "seed": 6})
+    with pytest.raises(ValueError, match="different scene"):
+        generate.generate(other, out, mi.variant(), progress=False)
