@@ -4,20 +4,20 @@ The construction (Fig. 4): O camera centre, C principal point, R the pixel,
 I3 the horizon point above R, I4 the foot of the perpendicular from R to the
 horizon, I1 / I2 the same for C; omega is the horizon's angle to the rows.
 The water surface is assumed parallel to the plane through O and the horizon.
+
+Both angles are evaluated in closed form in the image frame of the horizon: with
+``e = (cos omega, sin omega)`` along the horizon and ``n = (-sin omega, cos omega)``
+across it, ``R - C = s e + t n`` and the horizon is the line ``t = t_h``, so that
+``I4 = C + s e + t_h n``, ``RI4 = t - t_h``, ``I2I4 = s`` and ``CI2 = |t_h|``.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from detector.ground import Horizon
-
-
-def _grid(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    if len(shape) != 2 or min(shape) <= 0:
-        raise ValueError(f"shape must be a positive (H, W), got {shape}")
-    v, u = np.mgrid[0 : shape[0], 0 : shape[1]].astype(np.float64)
-    return u, v
+from detector.ground import Horizon, ground_rows
 
 
 def reflection_angle(
@@ -45,18 +45,7 @@ def reflection_angle(
         ``(H, W)`` float32 theta [rad]: pi/2 at the horizon, smaller towards the car;
         NaN on and above the horizon.
     """
-    if focal_px <= 0:
-        raise ValueError(f"focal_px must be positive, got {focal_px}")
-    u, v = _grid(shape)
-    omega = horizon.omega
-    ri4 = (v - horizon.v_at(u)) * np.cos(omega)  # RI4
-    o_r = np.sqrt(focal_px**2 + (cx - u) ** 2 + (cy - v) ** 2)  # OR
-    u_i4 = u + ri4 * np.sin(omega)  # uI4
-    v_i4 = v - ri4 * np.cos(omega)
-    o_i4 = np.sqrt(focal_px**2 + (cx - u_i4) ** 2 + (cy - v_i4) ** 2)  # OI4
-    cos_alpha = (o_r**2 + o_i4**2 - ri4**2) / (2.0 * o_r * o_i4)
-    theta = np.pi / 2 - np.arccos(np.clip(cos_alpha, -1.0, 1.0))
-    return np.where(ri4 > 0, theta, np.nan).astype(np.float32)
+    return horizon_angles(horizon, _below(horizon, shape), focal_px, cx, cy)[0]
 
 
 def azimuth_angle(horizon: Horizon, shape: tuple[int, int], focal_px: float, cx: float, cy: float) -> np.ndarray:
@@ -75,12 +64,59 @@ def azimuth_angle(horizon: Horizon, shape: tuple[int, int], focal_px: float, cx:
     numpy.ndarray
         ``(H, W)`` float32 psi [rad], positive towards +u (right); NaN on and above the horizon.
     """
+    return horizon_angles(horizon, _below(horizon, shape), focal_px, cx, cy)[1]
+
+
+def horizon_angles(
+    horizon: Horizon, below: np.ndarray, focal_px: float, cx: float, cy: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Theta and psi of :func:`reflection_angle` and :func:`azimuth_angle`, evaluated together.
+
+    With ``q = f^2 + s^2``, ``OR = sqrt(q + t^2)``, ``OI4 = sqrt(q + t_h^2)`` and
+    ``OR . OI4 = q + t t_h``, so alpha is the angle between the 2-vectors ``(sqrt(q), t)``
+    and ``(sqrt(q), t_h)`` and ``theta = pi/2 - alpha = arctan2(q + t t_h, RI4 sqrt(q))``
+    (the cosine rule without its cancellation near the horizon); ``psi = arctan(s / sqrt(f^2 + t_h^2))``.
+    Only the rows holding ground pixels are evaluated, in float32.
+
+    Parameters
+    ----------
+    horizon : Horizon
+        Horizon line in the view [px].
+    below : numpy.ndarray
+        ``(H, W)`` boolean mask of the pixels below the horizon (:meth:`Horizon.below`).
+    focal_px, cx, cy
+        As in :func:`reflection_angle`.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(H, W)`` float32 theta and psi [rad], NaN where ``below`` is False.
+    """
     if focal_px <= 0:
         raise ValueError(f"focal_px must be positive, got {focal_px}")
-    u, v = _grid(shape)
-    omega = horizon.omega
-    ci2 = (cy - horizon.v_at(cx)) * np.cos(omega)  # CI2 from uI2
-    o_i2 = np.sqrt(focal_px**2 + ci2**2)
-    i2_i4 = (u - cx) * np.cos(omega) + (v - cy) * np.sin(omega)  # CR cos(eta - omega)
-    psi = np.arctan(i2_i4 / o_i2)  # phi
-    return np.where(horizon.below(shape), psi, np.nan).astype(np.float32)
+    theta, psi = (np.full(below.shape, np.nan, dtype=np.float32) for _ in range(2))
+    rows = ground_rows(below)
+    norm = math.hypot(horizon.a, horizon.b)
+    cos_w, sin_w = horizon.b / norm, -horizon.a / norm  # omega = atan2(-a, b)
+    u = np.arange(below.shape[1], dtype=np.float32)
+    v = np.arange(rows.start, rows.stop, dtype=np.float32)[:, None]
+    s = (u - np.float32(cx)) * np.float32(cos_w) + (v - np.float32(cy)) * np.float32(sin_w)  # I2I4
+    ri4 = (u * np.float32(horizon.a / norm) + (v * np.float32(horizon.b / norm) + np.float32(horizon.c / norm)))
+    t_h = -(horizon.a * cx + horizon.b * cy + horizon.c) / norm  # signed; CI2 = |t_h|
+    q = np.square(s)
+    q += np.float32(focal_px**2)
+    dot = ri4 * np.float32(t_h)  # q + t t_h with t = t_h + RI4
+    dot += q
+    dot += np.float32(t_h**2)
+    np.sqrt(q, out=q)
+    q *= ri4
+    np.copyto(theta[rows], np.arctan2(dot, q), where=below[rows])
+    s *= np.float32(1.0 / math.sqrt(focal_px**2 + t_h**2))
+    np.copyto(psi[rows], np.arctan(s, out=s), where=below[rows])
+    return theta, psi
+
+
+def _below(horizon: Horizon, shape: tuple[int, int]) -> np.ndarray:
+    if len(shape) != 2 or min(shape) <= 0:
+        raise ValueError(f"shape must be a positive (H, W), got {shape}")
+    return horizon.below(shape)

@@ -7,7 +7,7 @@ Names: ``sat_l`` / ``sat_r`` (HSV saturation of the left / warped right view),
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
@@ -40,14 +40,6 @@ def parse_features(features: str | Sequence[str]) -> tuple[str, ...]:
     return names
 
 
-def hsv_saturation_value(image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """HSV saturation and value of a BGR uint8 image, each float32 in [0, 1]."""
-    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-        raise ValueError(f"expected an HxWx3 uint8 BGR image, got {image.shape} {image.dtype}")
-    hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
-    return hsv[..., 1].astype(np.float32) / 255.0, hsv[..., 2].astype(np.float32) / 255.0
-
-
 def extract_features(
     left: np.ndarray, warped_right: np.ndarray, theta: np.ndarray, psi: np.ndarray,
     features: Sequence[str] = DEFAULT_FEATURES,
@@ -66,18 +58,33 @@ def extract_features(
     Returns
     -------
     numpy.ndarray
-        ``(H, W, F)`` float32.
+        ``(H, W, F)`` float32, a view of a feature-major ``(F, H, W)`` C-contiguous array
+        (``np.moveaxis(features, -1, 0)`` is contiguous: one plane per feature, as the mixtures read it).
     """
     names = parse_features(features)
     if not (left.shape == warped_right.shape and left.shape[:2] == theta.shape == psi.shape):
         raise ValueError(f"inconsistent shapes {left.shape}, {warped_right.shape}, {theta.shape}, {psi.shape}")
-    channels: dict[str, np.ndarray] = {"theta": theta, "psi": psi}
+    channels: dict[str, np.ndarray] = {"theta": theta, "psi": psi}  # uint8 HSV channels or float angles
     if {"sat_l", "val_l"} & set(names):
-        channels["sat_l"], channels["val_l"] = hsv_saturation_value(left)
+        hsv = _hsv(left)
+        channels["sat_l"], channels["val_l"] = hsv[..., 1], hsv[..., 2]
     if "sat_r" in names:
-        channels["sat_r"] = hsv_saturation_value(warped_right)[0]
-    return _stack(channels, names)
+        channels["sat_r"] = _hsv(warped_right)[..., 1]
+    planes = np.empty((len(names), *theta.shape), dtype=np.float32)
+    for plane, name in zip(planes, names):
+        if channels[name].dtype == np.uint8:
+            _unit(channels[name], out=plane)
+        else:
+            plane[...] = channels[name]
+    return np.moveaxis(planes, 0, -1)
 
 
-def _stack(channels: Mapping[str, np.ndarray], names: Sequence[str]) -> np.ndarray:
-    return np.stack([channels[n] for n in names], axis=-1).astype(np.float32, copy=False)
+def _hsv(image: np.ndarray) -> np.ndarray:
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise ValueError(f"expected an HxWx3 uint8 BGR image, got {image.shape} {image.dtype}")
+    return cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+
+
+def _unit(channel: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """uint8 channel scaled to float32 [0, 1] (the same rounding as ``channel.astype(float32) / 255``)."""
+    return np.divide(channel, np.float32(255.0), out=out, dtype=np.float32)

@@ -84,6 +84,12 @@ class Horizon:
         return self.a * u + self.b * v + self.c > 0
 
 
+def ground_rows(below: np.ndarray) -> slice:
+    """Rows ``start:stop`` spanning every pixel of a below-the-horizon mask ``(H, W)`` (empty if none)."""
+    rows = np.flatnonzero(below.any(axis=1))
+    return slice(int(rows[0]), int(rows[-1]) + 1) if rows.size else slice(0, 0)
+
+
 @dataclass(frozen=True)
 class PlaneFitConfig:
     """Ground-plane fit parameters.
@@ -117,13 +123,34 @@ class PlaneFitConfig:
 
 def ground_triangle(shape: tuple[int, int], config: PlaneFitConfig = PlaneFitConfig()) -> np.ndarray:
     """Boolean ``(H, W)`` mask of the triangular region in front of the car (Fig. 3)."""
-    height, width = shape
-    ax, ay = config.apex[0] * (width - 1), config.apex[1] * (height - 1)
-    yb = config.bottom * (height - 1)
-    xl, xr = config.base[0] * (width - 1), config.base[1] * (width - 1)
-    u, v = _axes(shape)
-    t = (v - ay) / max(yb - ay, 1e-9)
+    return _triangle(*_axes(shape), shape, config)
+
+
+def _triangle(u: np.ndarray, v: np.ndarray, shape: tuple[int, int], config: PlaneFitConfig) -> np.ndarray:
+    """:func:`ground_triangle` at the columns ``u`` (1, w) and rows ``v`` (h, 1) [px] of an ``(H, W)`` view."""
+    ax, xl, xr = _triangle_columns(shape, config)
+    t = _triangle_rows(v, shape, config)
     return (t >= 0) & (t <= 1) & (u >= ax + t * (xl - ax)) & (u <= ax + t * (xr - ax))
+
+
+def _triangle_columns(shape: tuple[int, int], config: PlaneFitConfig) -> tuple[float, float, float]:
+    """Apex, base-left and base-right columns of the triangle [px]."""
+    return tuple(f * (shape[1] - 1) for f in (config.apex[0], *config.base))
+
+
+def _triangle_rows(v: np.ndarray, shape: tuple[int, int], config: PlaneFitConfig) -> np.ndarray:
+    """Fraction of the way from apex to base row, in [0, 1] on the triangle's rows ``v`` [px]."""
+    ay, yb = config.apex[1] * (shape[0] - 1), config.bottom * (shape[0] - 1)
+    return (v - ay) / max(yb - ay, 1e-9)
+
+
+def _triangle_box(shape: tuple[int, int], config: PlaneFitConfig) -> tuple[slice, slice]:
+    """Rows and columns bounding :func:`ground_triangle` (columns with a 1 px margin against rounding)."""
+    t = _triangle_rows(_axes(shape)[1][:, 0], shape, config)
+    rows = np.flatnonzero((t >= 0) & (t <= 1))
+    corners = _triangle_columns(shape, config)
+    cols = slice(max(math.floor(min(corners)) - 1, 0), min(math.ceil(max(corners)) + 2, shape[1]))
+    return (slice(int(rows[0]), int(rows[-1]) + 1) if rows.size else slice(0, 0)), cols
 
 
 def fit_ground_plane(
@@ -154,8 +181,12 @@ def fit_ground_plane(
     """
     if disparity.ndim != 2:
         raise ValueError(f"disparity must be 2-D, got shape {disparity.shape}")
-    region = ground_triangle(disparity.shape, config) & np.isfinite(disparity) & (disparity > 0)
+    rows, cols = _triangle_box(disparity.shape, config)
+    u_axis, v_axis = _axes(disparity.shape)
+    window = disparity[rows, cols]
+    region = _triangle(u_axis[:, cols], v_axis[rows], disparity.shape, config) & np.isfinite(window) & (window > 0)
     v, u = np.nonzero(region)
+    v, u = v + rows.start, u + cols.start
     if u.size < config.min_points:
         raise NoGroundError(f"only {u.size} valid disparities in the ground triangle (need {config.min_points})")
     if u.size > config.max_points:

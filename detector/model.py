@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.special import logsumexp
 from sklearn.mixture import GaussianMixture
 
 from detector.calibration import StereoCalibration, calibration_from_dict, load_calibration
@@ -65,10 +64,15 @@ class GaussianMixtureParams:
         object.__setattr__(self, "weights", w)
         object.__setattr__(self, "means", m)
         object.__setattr__(self, "covariances", c)
-        # Whitening L_k^-1 and log normaliser -(F log 2 pi + log|S_k|) / 2 + log pi_k, per component.
-        object.__setattr__(self, "_whiten", np.linalg.inv(chol).astype(np.float32))
+        # Affine whitening [sqrt(1/2) L_k^-1 | -sqrt(1/2) L_k^-1 a_k] stacked over k (K F rows, F + 1 columns):
+        # applied to (x, 1), the squares of component k's F rows sum to (x - a_k)^T S_k^-1 (x - a_k) / 2.
+        whiten = np.sqrt(0.5) * np.linalg.inv(chol)
+        affine = np.concatenate([whiten, -np.einsum("kij,kj->ki", whiten, m)[:, :, None]], axis=2)
+        object.__setattr__(self, "_affine", affine.reshape(-1, m.shape[1] + 1).astype(np.float32))
+        # log pi_k - (F log 2 pi + log|S_k|) / 2
         log_det = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=1, axis2=2)), axis=1)
-        object.__setattr__(self, "_log_norm", np.log(w) - 0.5 * (m.shape[1] * np.log(2 * np.pi) + log_det))
+        log_norm = np.log(w) - 0.5 * (m.shape[1] * np.log(2 * np.pi) + log_det)
+        object.__setattr__(self, "_log_norm", log_norm[:, None].astype(np.float32))
 
     @classmethod
     def from_sklearn(cls, gmm: GaussianMixture) -> GaussianMixtureParams:
@@ -77,22 +81,68 @@ class GaussianMixtureParams:
 
     def log_likelihood(self, x: np.ndarray) -> np.ndarray:
         """``log p(x)`` per row of ``x`` ``(N, F)``; float32 ``(N,)``."""
-        if x.ndim != 2 or x.shape[1] != self.means.shape[1]:
-            raise ValueError(f"expected (N, {self.means.shape[1]}) features, got {x.shape}")
-        # Feature-major rows make each step a long contiguous vector operation (much faster than
-        # an (N, F) x (F, F) product for small F).
-        columns = np.ascontiguousarray(x.T, dtype=np.float32)
-        per_component = np.empty((self.weights.size, x.shape[0]), dtype=np.float32)
-        for k, (mean, whiten) in enumerate(zip(self.means.astype(np.float32), self._whiten)):
-            centred = columns - mean[:, None]
-            mahalanobis = np.zeros(x.shape[0], dtype=np.float32)
-            for i in range(whiten.shape[0]):  # y = L_k^-1 (x - a_k), lower triangular; (x-a)^T S^-1 (x-a) = |y|^2
-                y = whiten[i, 0] * centred[0]
-                for j in range(1, i + 1):
-                    y += whiten[i, j] * centred[j]
-                mahalanobis += y * y
-            per_component[k] = np.float32(self._log_norm[k]) - 0.5 * mahalanobis
-        return logsumexp(per_component, axis=0).astype(np.float32)
+        return log_likelihoods((self,), x)[0]
+
+
+_BLOCK_PIXELS = 2048  # pixels per block of log_likelihoods: its (K F, block) float32 temporaries stay in cache
+
+
+def log_likelihoods(mixtures: Sequence[GaussianMixtureParams], x: np.ndarray) -> np.ndarray:
+    """Log-densities of several mixtures over the same rows, in one float32 pass over the data.
+
+    Per block of pixels one matrix product whitens the block for every component of every
+    mixture (``y = sqrt(1/2) L_k^-1 (x - a_k)`` with ``S_k = L_k L_k^T``), and a log-sum-exp
+    over each mixture's components gives ``log p(x) = log sum_k pi_k N(x; a_k, S_k)``.
+
+    Parameters
+    ----------
+    mixtures : sequence of GaussianMixtureParams
+        Mixtures over the same F features.
+    x : numpy.ndarray
+        ``(N, F)`` features; fastest as float32 with contiguous columns (a transposed ``(F, N)`` array).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(M, N)`` float32, ``log p_m(x_n)`` for the M mixtures.
+
+    Raises
+    ------
+    ValueError
+        If ``x`` is not ``(N, F)``.
+    """
+    dims = mixtures[0].means.shape[1]
+    if x.ndim != 2 or x.shape[1] != dims or any(m.means.shape[1] != dims for m in mixtures):
+        raise ValueError(f"expected (N, {dims}) features, got {x.shape}")
+    columns = np.asarray(x, dtype=np.float32).T  # (F, N), copied block by block
+    affine = np.concatenate([m._affine for m in mixtures])
+    log_norm = np.concatenate([m._log_norm for m in mixtures])
+    bounds = np.cumsum([0] + [m.weights.size for m in mixtures])
+    out = np.empty((len(mixtures), x.shape[0]), dtype=np.float32)
+    homogeneous = np.ones((dims + 1, _BLOCK_PIXELS), dtype=np.float32)  # (x, 1) per pixel
+    log_norm_block = np.repeat(log_norm, _BLOCK_PIXELS, axis=1)
+    for start in range(0, x.shape[0], _BLOCK_PIXELS):
+        block = slice(start, start + _BLOCK_PIXELS)
+        size = columns[:, block].shape[1]
+        homogeneous[:dims, :size] = columns[:, block]
+        y = affine @ homogeneous[:, :size]
+        np.square(y, out=y)
+        # log pi_k N(x; a_k, S_k) per component row; then log-sum-exp within each mixture
+        per_component = np.subtract(log_norm_block[:, :size], y.reshape(log_norm.shape[0], dims, size).sum(axis=1))
+        for m in range(len(mixtures)):
+            out[m, block] = _log_sum_exp(per_component[bounds[m] : bounds[m + 1]])
+    return out
+
+
+def _log_sum_exp(rows: np.ndarray) -> np.ndarray:
+    """``log sum_k exp(rows[k])`` per column, stable for finite rows; overwrites ``rows``."""
+    top = rows.max(axis=0)
+    rows -= top
+    np.exp(rows, out=rows)
+    total = rows.sum(axis=0)
+    np.log(total, out=total)
+    total += top
+    return total
 
 
 @dataclass(frozen=True)
@@ -127,7 +177,8 @@ class WaterModel:
 
     def log_likelihood_ratio(self, x: np.ndarray) -> np.ndarray:
         """``log p(x | water) - log p(x | not water)`` per row of ``x`` ``(N, F)``; water where > 0."""
-        return self.water.log_likelihood(x) - self.ground.log_likelihood(x)
+        water, ground = log_likelihoods((self.water, self.ground), x)
+        return water - ground
 
     def save(self, path: str | Path) -> Path:
         """Write the model as a pickle-free ``.npz``; returns the path written."""

@@ -9,11 +9,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from detector.angles import azimuth_angle, reflection_angle
+from detector.angles import horizon_angles
 from detector.calibration import StereoCalibration
 from detector.errors import DataError, NoGroundError
 from detector.features import DEFAULT_FEATURES, extract_features, parse_features
-from detector.ground import GroundPlane, Horizon, PlaneFitConfig, fit_ground_plane, horizon_line
+from detector.ground import GroundPlane, Horizon, PlaneFitConfig, fit_ground_plane, ground_rows, horizon_line
 from detector.images import split_side_by_side
 from detector.stereo import StereoConfig, compute_disparity
 from detector.warp import warp_right_to_left
@@ -34,11 +34,20 @@ class PipelineConfig:
         Ground triangle and robust fit settings (step 2).
     seed : int
         Seed of the plane-fit subsampling.
+    classify_step : int
+        Score the mixtures on every ``classify_step``-th row and column only, each pixel taking
+        the ratio of the last pixel of its ``step x step`` block (nearest-neighbour upsampling; about
+        ``step^2`` times less classification work). 1 (default, used for evaluation) scores every pixel.
     """
 
     stereo: StereoConfig = StereoConfig()
     plane: PlaneFitConfig = PlaneFitConfig()
     seed: int = 0
+    classify_step: int = 1
+
+    def __post_init__(self) -> None:
+        if self.classify_step < 1:
+            raise ValueError(f"classify_step must be a positive integer, got {self.classify_step}")
 
 
 @dataclass
@@ -167,18 +176,38 @@ def process_frame(
     result.warped_right = warp_right_to_left(right, result.plane)
     result.ground = result.horizon.below(shape)
     watch.lap("warp")
-    result.theta = reflection_angle(result.horizon, shape, calib.fx, calib.cx, calib.cy)
-    result.psi = azimuth_angle(result.horizon, shape, calib.fx, calib.cx, calib.cy)
+    result.theta, result.psi = horizon_angles(result.horizon, result.ground, calib.fx, calib.cx, calib.cy)
     watch.lap("angles")
     result.features = extract_features(left, result.warped_right, result.theta, result.psi, names)
     watch.lap("features")
     if model is not None:
-        llr = np.full(shape, -np.inf, dtype=np.float32)
-        llr[result.ground] = model.log_likelihood_ratio(result.features[result.ground])
-        result.log_likelihood_ratio = llr
-        result.mask = llr > 0
+        result.log_likelihood_ratio = _classify(model, result.features, result.ground, config.classify_step)
+        result.mask = result.log_likelihood_ratio > 0
         watch.lap("classify")
     return result
+
+
+def _classify(model: WaterModel, features: np.ndarray, ground: np.ndarray, step: int = 1) -> np.ndarray:
+    """Log-likelihood ratio of the ground pixels, ``-inf`` elsewhere (see ``PipelineConfig.classify_step``).
+
+    Whole rows spanning the ground are scored straight from the feature-major planes of
+    :func:`~detector.features.extract_features` (no gather); the pixels above a tilted horizon
+    inside those rows are discarded afterwards. With ``step > 1`` each block is represented by
+    its bottom-right pixel, which lies below the horizon whenever any pixel of the block does
+    (for horizons within 45 degrees of the rows); a block without a finite ratio counts as not water.
+    """
+    llr = np.full(ground.shape, -np.inf, dtype=np.float32)
+    rows = ground_rows(ground)
+    planes = np.moveaxis(features[rows], -1, 0)  # (F, rows, W) view
+    if step > 1:
+        picks = [np.minimum(np.arange(step - 1, n + step - 1, step), n - 1) for n in planes.shape[1:]]
+        planes = planes[:, picks[0][:, None], picks[1]]
+    band = model.log_likelihood_ratio(planes.reshape(planes.shape[0], -1).T).reshape(planes.shape[1:])
+    if step > 1:
+        band = np.nan_to_num(band, nan=-np.inf).repeat(step, axis=0).repeat(step, axis=1)
+        band = band[: llr[rows].shape[0], : llr.shape[1]]
+    np.copyto(llr[rows], band, where=ground[rows])
+    return llr
 
 
 def _views(

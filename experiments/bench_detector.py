@@ -2,7 +2,9 @@
 
 Renders a synthetic puddled road (:mod:`detector.synthetic`), trains a model on a
 few frames, then times :func:`detector.pipeline.process_frame` (target 30 fps).
-Run ``python -m experiments.bench_detector [--frames N]``.
+Medians over the timed frames are printed, as the machine may be shared.
+Run ``python -m experiments.bench_detector [--frames N] [--stereo-scale S] [--classify-step K]``;
+the defaults are the evaluation settings (SGBM at half size, every pixel classified).
 """
 
 from __future__ import annotations
@@ -14,33 +16,42 @@ import time
 import numpy as np
 
 from detector.model import train
-from detector.pipeline import process_frame
+from detector.pipeline import PipelineConfig, process_frame
+from detector.stereo import StereoConfig
 from detector.synthetic import Puddle, SyntheticCamera, render, write_dataset
 
 TARGET_FPS = 30.0
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Print the measured frame rate and the mean time per stage [ms]."""
+    """Print the median frame rate and the median time per stage [ms]."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=20, help="frames timed")
+    parser.add_argument("--stereo-scale", type=float, default=StereoConfig.scale, help="SGBM resolution factor")
+    parser.add_argument("--classify-step", type=int, default=PipelineConfig.classify_step,
+                        help="classify every K-th row and column (PipelineConfig.classify_step)")
     args = parser.parse_args(argv)
+    config = PipelineConfig(stereo=StereoConfig(scale=args.stereo_scale), classify_step=args.classify_step)
     camera = SyntheticCamera(width=1280, height=720, focal_px=720.0)
     with tempfile.TemporaryDirectory() as tmp:
         model = train(write_dataset(tmp, camera, frames=4), "synth", pixels_per_class=2000)
     calib = camera.calibration()
     frame = render(camera, (Puddle(0.5, 8.0, 1.0, 2.0), Puddle(-2.0, 15.0, 1.5, 3.0))).side_by_side()
-    process_frame(frame, calib, model)  # warm-up
+    process_frame(frame, calib, model, config=config)  # warm-up
     stages: dict[str, list[float]] = {}
-    start = time.perf_counter()
+    frames: list[float] = []
     for _ in range(args.frames):
-        for stage, seconds in process_frame(frame, calib, model).timings.items():
+        start = time.perf_counter()
+        timings = process_frame(frame, calib, model, config=config).timings
+        frames.append(time.perf_counter() - start)
+        for stage, seconds in timings.items():
             stages.setdefault(stage, []).append(seconds)
-    per_frame = (time.perf_counter() - start) / args.frames
-    print(f"predict at {camera.width}x{camera.height} per view: {1 / per_frame:.1f} fps "
-          f"({per_frame * 1e3:.1f} ms/frame, target {TARGET_FPS:.0f} fps)")
+    per_frame = float(np.median(frames))
+    print(f"predict at {camera.width}x{camera.height} per view (stereo scale {args.stereo_scale:g}, "
+          f"classify step {args.classify_step}): {1 / per_frame:.1f} fps "
+          f"(median {per_frame * 1e3:.1f} ms/frame, target {TARGET_FPS:.0f} fps)")
     for stage, times in stages.items():
-        print(f"  {stage:<10} {np.mean(times) * 1e3:7.1f} ms")
+        print(f"  {stage:<10} {np.median(times) * 1e3:7.1f} ms")
 
 
 if __name__ == "__main__":

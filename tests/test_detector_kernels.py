@@ -1,0 +1,124 @@
+"""The vectorised kernels of the fast pipeline against independent references (sklearn, the cosine-rule formulas)."""
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from sklearn.mixture import GaussianMixture
+
+from detector.angles import horizon_angles
+from detector.calibration import StereoCalibration, nominal_calibration
+from detector.features import extract_features
+from detector.geometry import plane_from_pose
+from detector.ground import Horizon, PlaneFitConfig, _triangle_box, ground_rows, ground_triangle
+from detector.model import GaussianMixtureParams, WaterModel, log_likelihoods
+from detector.pipeline import PipelineConfig, _classify
+
+W, H, F = 320, 180, 180.0
+
+
+def _mixtures(seed=0):
+    rng = np.random.default_rng(seed)
+    x = np.vstack([rng.normal([0.1, 0.6, 0.8, 1.2, 0.0], 0.03, (2000, 5)),
+                   rng.normal([0.3, 0.3, 0.4, 1.0, 0.2], [0.1, 0.1, 0.15, 0.2, 0.3], (2000, 5))])
+    fits = [GaussianMixture(k, covariance_type="full", random_state=seed).fit(x) for k in (5, 3)]
+    far = rng.uniform(-1.0, 2.0, (3001, 5))  # far tails, and a count that is no multiple of the block size
+    return fits, np.vstack([x, far]).astype(np.float32)
+
+
+def test_log_likelihoods_match_sklearn_score_samples():
+    fits, x = _mixtures()
+    params = [GaussianMixtureParams.from_sklearn(g) for g in fits]
+    got = log_likelihoods(params, x)
+    assert got.shape == (2, x.shape[0]) and got.dtype == np.float32
+    for row, gmm in zip(got, fits):
+        np.testing.assert_allclose(row, gmm.score_samples(x.astype(np.float64)), rtol=1e-4, atol=1e-4)
+    np.testing.assert_array_equal(log_likelihoods(params, np.ascontiguousarray(x.T).T), got)  # feature-major input
+    assert log_likelihoods(params, x[:0]).shape == (2, 0)
+    with pytest.raises(ValueError, match=r"\(N, 5\)"):
+        log_likelihoods(params, x[:, :3])
+
+
+def _reference_angles(horizon, shape, f, cx, cy):
+    """The paper's cosine-rule construction (Fig. 4) evaluated literally in float64."""
+    v, u = np.mgrid[0 : shape[0], 0 : shape[1]].astype(np.float64)
+    omega = horizon.omega
+    ri4 = (v - horizon.v_at(u)) * np.cos(omega)
+    o_r = np.sqrt(f**2 + (cx - u) ** 2 + (cy - v) ** 2)
+    u_i4, v_i4 = u + ri4 * np.sin(omega), v - ri4 * np.cos(omega)
+    o_i4 = np.sqrt(f**2 + (cx - u_i4) ** 2 + (cy - v_i4) ** 2)
+    theta = np.pi / 2 - np.arccos(np.clip((o_r**2 + o_i4**2 - ri4**2) / (2.0 * o_r * o_i4), -1.0, 1.0))
+    o_i2 = np.sqrt(f**2 + ((cy - horizon.v_at(cx)) * np.cos(omega)) ** 2)
+    psi = np.arctan(((u - cx) * np.cos(omega) + (v - cy) * np.sin(omega)) / o_i2)
+    return np.where(ri4 > 0, theta, np.nan), np.where(ri4 > 0, psi, np.nan)
+
+
+@pytest.mark.parametrize("pitch, roll", [(5.0, 0.0), (0.0, 10.0), (-3.0, 30.0), (12.0, -20.0)])
+def test_horizon_angles_match_cosine_rule(pitch, roll):
+    calib = StereoCalibration(fx=F, fy=F, cx=160.3, cy=88.7, baseline_m=0.12, width=W, height=H)
+    plane = plane_from_pose(calib, 1.6, pitch, roll)
+    horizon = Horizon(plane.a, plane.b, plane.c)
+    below = horizon.below((H, W))
+    theta, psi = horizon_angles(horizon, below, F, calib.cx, calib.cy)
+    ref_theta, ref_psi = _reference_angles(horizon, (H, W), F, calib.cx, calib.cy)
+    assert theta.dtype == psi.dtype == np.float32
+    np.testing.assert_array_equal(np.isfinite(theta), below)
+    np.testing.assert_array_equal(np.isfinite(psi), below)
+    np.testing.assert_allclose(theta[below], ref_theta[below], atol=2e-6)
+    np.testing.assert_allclose(psi[below], ref_psi[below], atol=2e-6)
+
+
+def test_extract_features_equals_hsv_stack():
+    rng = np.random.default_rng(0)
+    left, right = (rng.integers(0, 256, (H, W, 3), dtype=np.uint8) for _ in range(2))
+    theta, psi = (rng.normal(size=(H, W)).astype(np.float32) for _ in range(2))
+    hsv_l, hsv_r = (cv2.cvtColor(view, cv2.COLOR_BGR2HSV).astype(np.float32) / 255.0 for view in (left, right))
+    names = ("psi", "val_l", "sat_r", "theta", "sat_l")
+    reference = np.stack([psi, hsv_l[..., 2], hsv_r[..., 1], theta, hsv_l[..., 1]], axis=-1)
+    got = extract_features(left, right, theta, psi, names)
+    np.testing.assert_array_equal(got, reference)
+    assert np.moveaxis(got, -1, 0).flags.c_contiguous
+
+
+@pytest.mark.parametrize("config", [PlaneFitConfig(), PlaneFitConfig(apex=(0.3, 0.2), base=(0.0, 1.0), bottom=1.0),
+                                    PlaneFitConfig(apex=(0.95, 0.5), base=(0.6, 0.7))])
+@pytest.mark.parametrize("shape", [(720, 1280), (37, 53)])
+def test_triangle_box_bounds_the_triangle(shape, config):
+    rows, cols = _triangle_box(shape, config)
+    outside = ground_triangle(shape, config).copy()
+    outside[rows, cols] = False
+    assert not outside.any()
+
+
+def _model(features, ground):
+    """Mixtures of the ground pixels split at the median saturation (a stand-in water / not-water model)."""
+    x = features[ground][::7]
+    water = x[:, 1] > np.median(x[:, 1])
+    params = [GaussianMixtureParams.from_sklearn(GaussianMixture(3, covariance_type="full", random_state=0).fit(rows))
+              for rows in (x[water], x[~water])]
+    return WaterModel(*params, features=("sat_l", "sat_r", "val_l", "theta", "psi"), calibration=nominal_calibration().to_dict())
+
+
+@pytest.mark.parametrize("roll", [0.0, 25.0])
+def test_classify_rows_and_decimation(roll):
+    calib = StereoCalibration(fx=F, fy=F, cx=159.5, cy=89.5, baseline_m=0.12, width=W, height=H)
+    plane = plane_from_pose(calib, 1.6, 4.0, roll)
+    horizon = Horizon(plane.a, plane.b, plane.c)
+    ground = horizon.below((H, W))
+    rng = np.random.default_rng(1)
+    smooth = cv2.GaussianBlur(rng.integers(0, 256, (H, W, 3), dtype=np.uint8), (15, 15), 5)
+    theta, psi = horizon_angles(horizon, ground, F, calib.cx, calib.cy)
+    features = extract_features(smooth, np.roll(smooth, 3, axis=1), theta, psi)
+    model = _model(features, ground)
+    llr = _classify(model, features, ground)
+    np.testing.assert_array_equal(llr[ground], model.log_likelihood_ratio(features[ground]))  # the gathered pixels
+    assert np.isneginf(llr[~ground]).all() and ground_rows(ground).stop == H
+    coarse = _classify(model, features, ground, step=2)
+    assert np.isfinite(coarse[ground]).all() and np.isneginf(coarse[~ground]).all()
+    rows = ground_rows(ground)
+    rep_v = rows.start + np.minimum((np.arange(H)[rows] - rows.start) // 2 * 2 + 1, rows.stop - rows.start - 1)
+    rep_u = np.minimum(np.arange(W) // 2 * 2 + 1, W - 1)  # each 2x2 block takes its bottom-right pixel's ratio
+    np.testing.assert_array_equal(coarse[rows][ground[rows]], llr[rep_v[:, None], rep_u][ground[rows]])
+    with pytest.raises(ValueError, match="classify_step"):
+        PipelineConfig(classify_step=0)
