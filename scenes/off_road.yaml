@@ -28,7 +28,7 @@ objects:
 drive:
   frames: 8
   speed_mps: 5.0
-  fps: 1.0
+  fps: 5.0
   test_fraction: 0.5
 render:
   spp: 64

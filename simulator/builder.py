@@ -30,7 +30,8 @@ def sky_horizontal_irradiance(world: World) -> float:
     tt, pp = np.meshgrid(t, p, indexing="ij")
     d = np.stack([np.sin(tt) * np.cos(pp), np.sin(tt) * np.sin(pp), np.cos(tt)], -1)
     sun = world.sun_direction
-    radiance = sky.sky_radiance(np.cos(tt), d @ sun, float(sun[2]), spectrum=world.config.sky.spectrum)
+    cfg = world.config.sky
+    radiance = sky.sky_radiance(np.cos(tt), d @ sun, float(sun[2]), tau_550=cfg.tau_550, spectrum=cfg.spectrum)
     return float(np.sum(radiance * np.cos(tt) * np.sin(tt)) * (np.pi / 2 / SKY_SAMPLES) * (np.pi / SKY_SAMPLES))
 
 
@@ -46,7 +47,8 @@ class Illumination:
         f = world.config.sky.diffuse_fraction
         e_sky = sky_horizontal_irradiance(world)
         cos_sun = float(world.sun_direction[2])
-        transmittance = float(sky.sun_transmittance(cos_sun, spectrum=world.config.sky.spectrum))
+        transmittance = float(sky.sun_transmittance(cos_sun, tau_550=world.config.sky.tau_550,
+                                                     spectrum=world.config.sky.spectrum))
         e_sun = e_sky * (1.0 - f) / (f * transmittance * max(cos_sun, 1e-3))
         return cls(e_sun, e_sky / f)
 
@@ -54,10 +56,10 @@ class Illumination:
 def _emitters(mi: Any, world: World, light: Illumination) -> dict[str, Any]:
     cfg = world.config.sky
     sun = world.sun_direction
-    spectrum = sky.sun_transmittance(float(sun[2]), WAVELENGTHS_NM, spectrum=cfg.spectrum) * light.sun_normal_irradiance
+    spectrum = sky.sun_transmittance(float(sun[2]), WAVELENGTHS_NM, cfg.tau_550, cfg.spectrum) * light.sun_normal_irradiance
     return {
         "sky": {"type": "rayleigh_sky", "sun_direction": mi.ScalarVector3f(*map(float, sun)),
-                "eta_max": cfg.eta_max, "spectrum": cfg.spectrum, "scale": 1.0},
+                "eta_max": cfg.eta_max, "spectrum": cfg.spectrum, "scale": 1.0, "tau_550": cfg.tau_550},
         "sun": {"type": "directional", "direction": mi.ScalarVector3f(*map(float, -sun)),
                 "irradiance": {"type": "regular", "wavelength_min": float(WAVELENGTHS_NM[0]),
                                "wavelength_max": float(WAVELENGTHS_NM[-1]),

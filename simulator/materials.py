@@ -23,17 +23,24 @@ TEXTURE_PX = 256
 
 
 @lru_cache(maxsize=None)
-def _noise(seed: int, size: int = TEXTURE_PX, octaves: int = 4) -> np.ndarray:
-    """Tileable value noise in [0, 1], (size, size): a sum of periodic random waves."""
+def _noise(seed: int, size: int = TEXTURE_PX, grain: float = 0.4) -> np.ndarray:
+    """Tileable texture in [0, 1], (size, size): aggregate-like grain over soft blotches.
+
+    ``grain`` weights the per-texel grain (stones a few mm across, blurred a
+    little) against smooth periodic waves (patches and stains). Fine texture
+    is what stereo matching locks onto, as on real asphalt.
+    """
     rng = np.random.default_rng(seed)
     y, x = np.mgrid[0:size, 0:size] / size
-    field = np.zeros((size, size))
-    for octave in range(octaves):
-        freq = 2 ** (octave + 2)
-        for _ in range(6):
+    blotches = np.zeros((size, size))
+    for octave in range(3):
+        freq = 2 ** (octave + 1)
+        for _ in range(4):
             kx, ky = rng.integers(-freq, freq + 1, 2)
-            field += rng.normal() / (octave + 1) * np.cos(2 * np.pi * (kx * x + ky * y) + rng.uniform(0, 2 * np.pi))
-    field += 0.6 * rng.normal(size=(size, size)) * 0.3  # fine grain
+            blotches += rng.normal() / (octave + 1) * np.cos(2 * np.pi * (kx * x + ky * y) + rng.uniform(0, 2 * np.pi))
+    fine = rng.normal(size=(size, size))
+    fine = 0.5 * fine + 0.125 * sum(np.roll(fine, shift, axis) for shift in (-1, 1) for axis in (0, 1))
+    field = grain * fine / fine.std() + (1 - grain) * blotches / max(blotches.std(), 1e-9)
     field -= field.min()
     return field / field.max()
 

@@ -50,6 +50,7 @@ class SkyConfig(Strict):
     eta_max: Fraction = 0.8
     spectrum: Literal["rayleigh", "flat"] = "rayleigh"
     diffuse_fraction: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.15
+    tau_550: Annotated[float, Field(gt=0.0, le=2.0)] = 0.0966
     heading_deg: Annotated[float, Field(ge=-360.0, le=360.0)] = 0.0
 
 
@@ -112,6 +113,7 @@ class PuddleConfig(Strict):
     sigma_t_per_m: Annotated[float, Field(ge=0.0, le=1000.0)] = 4.0
     particle_albedo: Fraction = 0.9
     wet_rim_m: Annotated[float, Field(ge=0.0, le=2.0)] = 0.15
+    free_tail_m: Annotated[float, Field(ge=0.0, le=5000.0)] = 0.0
 
     @model_validator(mode="after")
     def _depth(self) -> "PuddleConfig":

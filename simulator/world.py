@@ -123,7 +123,11 @@ def _overlaps(centre: np.ndarray, reach: float, placed: list[tuple[np.ndarray, f
 
 
 def place_puddles(config: SceneConfig, rng: np.random.Generator) -> list[Puddle]:
-    """Explicit spots first, then ``count`` random non-overlapping puddles along the drive."""
+    """Explicit spots first, then ``count`` random non-overlapping puddles along the drive.
+
+    No random puddle lies within ``free_tail_m`` of the far end of the route, so
+    the last frames of a drive can see no water at all.
+    """
     pc = config.puddles
     travel = config.drive.frames * config.drive.speed_mps / config.drive.fps
     start = config.drive.start_m  # distances count from the first rig position
@@ -142,7 +146,8 @@ def place_puddles(config: SceneConfig, rng: np.random.Generator) -> list[Puddle]
     for _ in range(pc.count):
         for _try in range(PLACEMENT_TRIES):
             diameter = float(rng.uniform(pc.diameter_m.min, pc.diameter_m.max))
-            x = rng.uniform(start + pc.distance_m.min, start + travel + pc.distance_m.max)
+            x = rng.uniform(start + pc.distance_m.min,
+                            max(start + pc.distance_m.min, start + travel + pc.distance_m.max - pc.free_tail_m))
             centre = np.array([x, rng.uniform(pc.lateral_m.min, pc.lateral_m.max)])
             reach = diameter / 2 * (1 + pc.irregularity) + pc.wet_rim_m
             if not _overlaps(centre, reach, placed):

@@ -138,3 +138,23 @@ def test_reflected_energy_rejects_bad_coefficients(kwargs, name):
 def test_bad_refractive_index_raises(n):
     with pytest.raises(ValueError, match="n2"):
         physics.fresnel_reflectance(0.2, 1.0, n)
+
+
+def test_internal_hemispherical_reflectance_obeys_reciprocity():
+    # Stokes/reciprocity relation: 1 - r_internal = (1 - r_external) / n^2
+    r_e = physics.hemispherical_reflectance(1.0, N)
+    r_i = physics.hemispherical_reflectance(N, 1.0)
+    assert 1 - r_i == pytest.approx((1 - r_e) / N**2, rel=2e-3)
+
+
+def test_refined_model_reduces_to_specular_without_scattering():
+    theta = np.radians(np.linspace(0, 89, 19))
+    e_s, e_p = physics.reflected_energy_refined(0.9, 0.1, theta, 0.0, 0.0)
+    r_s, r_p = physics.fresnel_reflectance(theta)
+    np.testing.assert_allclose(e_s, 0.9 * r_s)
+    np.testing.assert_allclose(e_p, 0.1 * r_p)
+    full_s, _ = physics.reflected_energy_refined(0.5, 0.5, theta, 0.2, 0.2)
+    paper_s, _ = physics.reflected_energy(0.5, 0.5, theta, 0.2, 0.2)
+    near = theta < np.radians(70)
+    assert np.all(full_s[near] < paper_s[near])  # n^2 compression outweighs internal reflection
+    assert full_s[-1] > paper_s[-1]  # at grazing incidence the whole sky still feeds the water

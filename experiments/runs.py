@@ -1,0 +1,86 @@
+"""Shared steps of the experiments: render a dataset, train and score the detector on it.
+
+Experiment sizes are named presets so that a run records exactly what it
+rendered: ``quick`` for the test suite and the demo, ``full`` for the
+numbers in the closing notes. Both are far below the paper's 1280x720 at 64
+spp, which this 2-core machine cannot render for hundreds of frames.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from simulator.camera import ZED_FOCAL_PX, ZED_WIDTH
+from simulator.generate import generate
+from simulator.scene_config import SceneConfig, load_scene
+
+SCENES_DIR = Path(__file__).resolve().parents[1] / "scenes"
+WITH_AZIMUTH = ("sat_l", "sat_r", "val_l", "theta", "psi")
+WITHOUT_AZIMUTH = ("sat_l", "sat_r", "val_l", "theta")
+LEFT_ONLY = ("sat_l", "val_l", "theta")
+SGBM_MAX_WIDTH = 640
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Rendering size of an experiment."""
+
+    name: str
+    width: int
+    height: int
+    spp: int
+    frame_scale: float  # fraction of the paper's split sizes
+
+    def overrides(self) -> dict[str, Any]:
+        return {"camera": {"width": self.width, "height": self.height,
+                           "focal_px": ZED_FOCAL_PX * self.width / ZED_WIDTH},
+                "render": {"spp": self.spp}}
+
+
+PRESETS = {
+    "quick": Preset("quick", 320, 180, 4, 0.06),
+    "full": Preset("full", 320, 180, 16, 1.0),
+}
+
+
+def scene(name: str, overrides: dict[str, Any] | None = None) -> SceneConfig:
+    """A shipped scene with overrides."""
+    return load_scene(SCENES_DIR / f"{name}.yaml", overrides or {})
+
+
+def render(config: SceneConfig, out: Path, variant: str, progress: bool = True) -> Path:
+    """Render (or finish rendering) ``config`` into ``out``; returns ``out``."""
+    generate(config, out, variant, progress=progress)
+    return out
+
+
+def pipeline_for(data: Path) -> Any:
+    """Detector settings for a dataset: SGBM at no more than 640 px wide (half size at 1280)."""
+    from detector.calibration import load_calibration
+    from detector.pipeline import PipelineConfig
+    from detector.stereo import StereoConfig
+
+    width = load_calibration(data).width
+    return PipelineConfig(stereo=StereoConfig(scale=min(1.0, SGBM_MAX_WIDTH / width)))
+
+
+def train_and_score(data: Path, seq: str, features: tuple[str, ...], temporal: bool = False,
+                    seed: int = 0, test_data: Path | None = None, test_seq: str | None = None) -> dict[str, Any]:
+    """Train on ``<seq>_train`` and score on ``<seq>_test`` (or another dataset's test split)."""
+    from detector.evaluate import evaluate
+    from detector.model import train
+
+    config = pipeline_for(data)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = train(data, seq, "train", features=features, seed=seed, config=config)
+        report = evaluate(model, test_data or data, test_seq or seq, "test", temporal=temporal, config=config)
+    report["features"] = list(features)
+    return report
+
+
+def describe(preset: Preset) -> dict[str, Any]:
+    return asdict(preset)

@@ -1,0 +1,92 @@
+"""The paper's Table I on synthetic on-road and off-road sequences.
+
+Split sizes follow the paper (on-road 54 train / 65 test, off-road 71 / 80);
+test frames are spread evenly over the drive, and the last stretch of each
+drive has no puddles, so some test frames contain no water. The detector is
+trained and scored without and with the azimuth feature.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from experiments.runs import PRESETS, WITH_AZIMUTH, WITHOUT_AZIMUTH, describe, render, scene, train_and_score
+
+PAPER = {
+    "on_road": {"train": 54, "test": 65, "accuracy": (0.956, 0.970), "recall": (0.906, 0.860),
+                "precision": (0.247, 0.378)},
+    "off_road": {"train": 71, "test": 80, "accuracy": (0.933, 0.931), "recall": (0.824, 0.837),
+                 "precision": (0.223, 0.220)},
+}
+METRICS = ("accuracy", "recall", "precision")
+MIN_FRAMES = 3
+QUICK_SPOTS = ({"distance_m": 7.0, "lateral_m": 0.6, "diameter_m": 2.5},
+               {"distance_m": 13.0, "lateral_m": -1.2, "diameter_m": 3.0})
+
+
+def split_sizes(seq: str, frame_scale: float) -> tuple[int, int]:
+    """Train and test frame counts: the paper's, scaled (at least 3 each)."""
+    paper = PAPER[seq]
+    return (max(MIN_FRAMES, round(paper["train"] * frame_scale)),
+            max(MIN_FRAMES, round(paper["test"] * frame_scale)))
+
+
+def sequence_config(seq: str, preset_name: str) -> Any:
+    preset = PRESETS[preset_name]
+    n_train, n_test = split_sizes(seq, preset.frame_scale)
+    frames = n_train + n_test
+    base = scene(seq)
+    travel = frames * base.drive.speed_mps / base.drive.fps
+    overrides = preset.overrides()
+    overrides["drive"] = {"frames": frames, "test_fraction": n_test / frames}
+    reach = base.puddles.distance_m.max
+    # the last ~12 % of a drive longer than the view range sees no puddle at all
+    tail = reach + 0.12 * travel if travel > reach else 0.0
+    overrides["puddles"] = {"free_tail_m": tail, "count": max(base.puddles.count, int(travel / 8))}
+    if travel <= reach:  # a short drive: make sure the first frames see water close by
+        overrides["puddles"]["spots"] = [dict(s) for s in QUICK_SPOTS]
+    overrides["ground"] = {"length_m": base.drive.start_m + travel + 150.0}
+    return scene(seq, overrides)
+
+
+def run_table1(out: str | Path, variant: str, quick: bool = False, progress: bool = True) -> dict[str, Any]:
+    """Render both sequences, train and score both feature sets; write ``table1.json``."""
+    out = Path(out)
+    preset = "quick" if quick else "full"
+    rows: dict[str, Any] = {}
+    for seq in tqdm(PAPER, desc="table1", unit="sequence", disable=not progress):
+        config = sequence_config(seq, preset)
+        data = render(config, out / "data" / seq, variant, progress)
+        n_train, n_test = split_sizes(seq, PRESETS[preset].frame_scale)
+        rows[seq] = {"train": n_train, "test": n_test,
+                     "without_azimuth": train_and_score(data, seq, WITHOUT_AZIMUTH, temporal=True),
+                     "with_azimuth": train_and_score(data, seq, WITH_AZIMUTH, temporal=True)}
+    result = {"preset": describe(PRESETS[preset]), "variant": variant, "quick": quick, "rows": rows, "paper": PAPER}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table1.json").write_text(json.dumps(result, indent=2, default=float))
+    return result
+
+
+def _pair(row: dict[str, Any], metric: str) -> str:
+    def fmt(value: float | None) -> str:
+        return "  n/a" if value is None else f"{value:.3f}"
+
+    return f"{fmt(row['without_azimuth'][metric])}/{fmt(row['with_azimuth'][metric])}"
+
+
+def format_table1(result: dict[str, Any]) -> str:
+    """Table I layout: 'without/with azimuth' per cell, the paper's row under ours."""
+    lines = [f"Table I (synthetic, {result['preset']['name']}: {result['preset']['width']}x"
+             f"{result['preset']['height']}, {result['preset']['spp']} spp) - cells are without/with azimuth",
+             f"{'Seq.':<18}{'Train':>6}{'Test':>6}  {'Accuracy':>13}  {'Recall':>13}  {'Precision':>13}"]
+    for seq, row in result["rows"].items():
+        cells = "  ".join(f"{_pair(row, m):>13}" for m in METRICS)
+        lines.append(f"{seq + ' (ours)':<18}{row['train']:>6}{row['test']:>6}  {cells}")
+        paper = result["paper"][seq]
+        cells = "  ".join(f"{paper[m][0]:.3f}/{paper[m][1]:.3f}".rjust(13) for m in METRICS)
+        lines.append(f"{seq + ' (paper)':<18}{paper['train']:>6}{paper['test']:>6}  {cells}")
+    return "\n".join(lines)
