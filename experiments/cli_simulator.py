@@ -115,7 +115,58 @@ def cmd_verify(args: argparse.Namespace) -> int:
     return 0 if not bad else 1
 
 
+def cmd_experiment(args: argparse.Namespace) -> int:
+    from simulator.backend import active_variant
+
+    _mitsuba(args)
+    variant = active_variant()
+    if args.name == "table1":
+        from experiments.table1 import format_table1, run_table1
+
+        print(format_table1(run_table1(args.out, variant, quick=args.quick)))
+    elif args.name == "range":
+        from experiments.range_study import key_points, run_range
+
+        print(key_points(run_range(args.out, variant, quick=args.quick)))
+    else:
+        from experiments.ablations import format_ablations, run_ablations
+
+        print(format_ablations(run_ablations(args.out, variant, quick=args.quick)))
+    print(f"wrote {Path(args.out) / (args.name + '.json')}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from experiments.report import write_report
+
+    page, summary = write_report(args.dir)
+    print(f"report: {page}\nsummary: {summary}")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from experiments.demo import run_demo
+
+    page = run_demo(args.out, _mitsuba(args))
+    print(f"report: {page}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("experiment", help="run an experiment: table1, range or ablations")
+    p.add_argument("name", choices=("table1", "range", "ablations"))
+    p.add_argument("--out", required=True)
+    p.add_argument("--quick", action="store_true", help="small version (tests, demo)")
+    p.set_defaults(handler=cmd_experiment)
+
+    p = sub.add_parser("report", help="write report.html and report.md from a results folder")
+    p.add_argument("dir")
+    p.set_defaults(handler=cmd_report)
+
+    p = sub.add_parser("demo", help="the main job: small end-to-end run and report")
+    p.add_argument("--out", default="out/demo")
+    p.set_defaults(handler=cmd_demo)
+
     p = sub.add_parser("render", help="render a synthetic dataset from a scene file")
     p.add_argument("scene", help="scene YAML, e.g. scenes/on_road.yaml")
     p.add_argument("--out", required=True, help="dataset folder")

@@ -61,3 +61,57 @@ def plot_sky_polarization(dop: np.ndarray, aop: np.ndarray, path: Path, title: s
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def plot_range(result: dict[str, Any], path: Path) -> Path:
+    """Detection rate against distance: base condition with the paper's curves, then each stress axis."""
+    def centres(bins: list[dict[str, Any]]) -> tuple[list[float], list[float]]:
+        pts = [((b["min_m"] * b["max_m"]) ** 0.5, b["detection_rate"]) for b in bins if b["detection_rate"] is not None]
+        return [p[0] for p in pts], [p[1] for p in pts]
+
+    axes_keys = ("base", "diameter_m", "sun_zenith_deg", "efficiency")
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.8), sharey=True)
+    base = [r for r in result["results"] if r["condition"]["vary"] == "base"]
+    for ax, key in zip(axes, axes_keys):
+        items = base + ([] if key == "base" else [r for r in result["results"] if r["condition"]["vary"] == key])
+        if key == "base":
+            for label, (x, y) in result["paper_curves"].items():
+                ax.plot(x, y, "--", alpha=0.7, label=label)
+        for item in items:
+            x, y = centres(item["per_distance"])
+            label = "ours" if key == "base" else f"{key} = {item['condition'][key]:g}"
+            ax.plot(x, y, "o-", label=label)
+        ax.set_xscale("log")
+        ax.set_xlabel("distance [m]")
+        ax.set_title("detection range" if key == "base" else f"vary {key}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("detection rate (TP / GT)")
+    axes[0].set_ylim(0, 1.05)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_examples(rows: list[dict[str, np.ndarray]], path: Path) -> Path:
+    """Per example frame: left image, likelihood ratio, predicted mask, ground-truth mask, DoLP map."""
+    titles = ("left image", "likelihood ratio (log10)", "predicted water", "ground truth", "DoLP (left view)")
+    fig, axes = plt.subplots(len(rows), 5, figsize=(17, 2.3 * len(rows)), squeeze=False)
+    for r, row in enumerate(rows):
+        panels = (row["left"][..., ::-1], np.log10(np.clip(row["ratio"], 1e-3, 1e3)), row["mask"], row["truth"],
+                  row["dolp"])
+        cmaps = (None, "coolwarm", "gray", "gray", "magma")
+        limits = ((None, None), (-3, 3), (0, 1), (0, 1), (0, 1))
+        for c, (panel, cmap, (lo, hi)) in enumerate(zip(panels, cmaps, limits)):
+            im = axes[r, c].imshow(panel, cmap=cmap, vmin=lo, vmax=hi)
+            axes[r, c].set_xticks([])
+            axes[r, c].set_yticks([])
+            if r == 0:
+                axes[r, c].set_title(titles[c], fontsize=9)
+            if c in (1, 4):
+                fig.colorbar(im, ax=axes[r, c], fraction=0.03)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return Path(path)

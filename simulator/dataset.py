@@ -111,10 +111,10 @@ def calibration(config: SceneConfig) -> dict[str, Any]:
             "right_polarizer_deg": sensor_model.RIGHT_POLARIZER_DEG}
 
 
-def test_frames(frames: int, fraction: float) -> list[int]:
+def evaluation_frames(frames: int, fraction: float) -> list[int]:
     """Frames for the test split, spread evenly over the sequence.
 
-    >>> test_frames(10, 0.3)
+    >>> evaluation_frames(10, 0.3)
     [0, 4, 9]
     """
     count = int(round(frames * fraction))
@@ -126,7 +126,7 @@ def test_frames(frames: int, fraction: float) -> list[int]:
 def split_lists(config: SceneConfig) -> dict[str, list[str]]:
     """The lines of ``<seq>_train.txt`` and ``<seq>_test.txt``."""
     seq, n = config.name, config.drive.frames
-    test = set(test_frames(n, config.drive.test_fraction))
+    test = set(evaluation_frames(n, config.drive.test_fraction))
     lists: dict[str, list[str]] = {"train": [], "test": []}
     for frame in range(n):
         paths = frame_paths(seq, frame)

@@ -358,7 +358,12 @@ def reflected_energy(
     scatter = _check_scattering(mu_particles, mu_bottom)
     r_perp, r_par = fresnel_reflectance(theta, n1, n2)
     f_s = entering_energy(E_perp_S, E_par_S, theta, n1, n2)
-    diffuse = 0.5 * f_s * scatter
+    return _emerging(E_perp_S, E_par_S, r_perp, r_par, 0.5 * f_s * scatter)
+
+
+def _emerging(E_perp_S: ArrayLike, E_par_S: ArrayLike, r_perp: Array, r_par: Array,
+              diffuse: ArrayLike) -> tuple[Array, Array]:
+    """Specular reflection plus a diffuse part refracted out, per polarization."""
     return (
         np.asarray(E_perp_S) * r_perp + diffuse * (1.0 - r_perp),
         np.asarray(E_par_S) * r_par + diffuse * (1.0 - r_par),
@@ -429,8 +434,4 @@ def reflected_energy_refined(
         entering = (np.asarray(E_perp_S) + np.asarray(E_par_S)) * (1.0 - r_e)
     inside = scatter * np.asarray(entering, dtype=float) / (1.0 - scatter * r_i)
     r_perp, r_par = fresnel_reflectance(theta, n1, n2)
-    diffuse = 0.5 * inside / n_rel**2
-    return (
-        np.asarray(E_perp_S) * r_perp + diffuse * (1.0 - r_perp),
-        np.asarray(E_par_S) * r_par + diffuse * (1.0 - r_par),
-    )
+    return _emerging(E_perp_S, E_par_S, r_perp, r_par, 0.5 * inside / n_rel**2)

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from simulator import materials
 from simulator.physics import N_WATER
 
 SLAB_HALF_SIZE_M = 1.0e4
@@ -87,7 +88,7 @@ class WaterSlab:
             "water_surface": {
                 "type": "cube",
                 "to_world": mi.ScalarTransform4f().translate([0, 0, -h / 2]).scale([half, half, h / 2]),
-                "bsdf": {"type": "dielectric", "int_ior": self.ior, "ext_ior": 1.0},
+                "bsdf": {**materials.water(), "int_ior": self.ior},
             },
             "bottom": {
                 "type": "rectangle",
@@ -96,12 +97,7 @@ class WaterSlab:
             },
         }
         if self.sigma_t > 0:
-            entries["particles"] = {
-                "type": "homogeneous",
-                "sigma_t": self.sigma_t,
-                "albedo": {"type": "spectrum", "value": self.particle_albedo},
-                "phase": {"type": "depolarizing_hg", "g": 0.0},
-            }
+            entries["particles"] = materials.particles(self.sigma_t, self.particle_albedo)
             entries["water_surface"]["interior"] = {"type": "ref", "id": "particles"}
             entries["bottom"]["interior"] = {"type": "ref", "id": "particles"}
             entries["bottom"]["exterior"] = {"type": "ref", "id": "particles"}

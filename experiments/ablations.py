@@ -1,0 +1,101 @@
+"""Ablations that test the paper's explanations instead of assuming them.
+
+1. Feature sets: left image only (no polarization), without and with azimuth.
+2. Open sky against a sky occluded by trees: does azimuth help only where the
+   water reflects open sky (the paper's reading of its off-road result)?
+3. Wet rims and objects above the ground on and off: the false-positive
+   sources the paper names.
+4. Temporal filtering off and on.
+
+Each variant is the on-road scene with one thing changed, rendered with the
+same seed and drive, trained and scored alike.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from experiments.runs import LEFT_ONLY, PRESETS, WITH_AZIMUTH, WITHOUT_AZIMUTH, describe, render, scene, train_and_score
+
+FRAMES = {"quick": 6, "full": 24}
+VARIANTS = {
+    "open_sky": {},
+    "trees": {"objects": {"trees": 60, "tree_offset_m": {"min": 0.3, "max": 3.0}}},
+    "no_rim_no_objects": {"puddles": {"wet_rim_m": 0.0}, "objects": {"kerbs": False, "poles": 0, "cars": 0}},
+}
+FEATURE_SETS = {"left_only": LEFT_ONLY, "without_azimuth": WITHOUT_AZIMUTH, "with_azimuth": WITH_AZIMUTH}
+SPOTS = [{"distance_m": 6.0, "lateral_m": 0.5, "diameter_m": 2.0}, {"distance_m": 15.0, "lateral_m": -1.0, "diameter_m": 3.0}]
+
+
+def variant_scene(name: str, preset_name: str) -> Any:
+    from simulator.scene_config import merge
+
+    preset = PRESETS[preset_name]
+    overrides = merge(preset.overrides(), VARIANTS[name])
+    overrides = merge(overrides, {"drive": {"frames": FRAMES[preset_name], "test_fraction": 0.5},
+                                  "puddles": {"spots": SPOTS}})
+    return scene("on_road", overrides)
+
+
+def _metrics(report: dict[str, Any]) -> dict[str, Any]:
+    keys = ("accuracy", "recall", "precision", "f1", "iou")
+    out = {k: report[k] for k in keys}
+    if "temporal" in report:
+        out["temporal"] = {k: report["temporal"][k] for k in keys}
+    return out
+
+
+def run_ablations(out: str | Path, variant: str, quick: bool = False, progress: bool = True) -> dict[str, Any]:
+    """Render every variant, score every feature set; write ``ablations.json``."""
+    out = Path(out)
+    preset_name = "quick" if quick else "full"
+    rows: dict[str, Any] = {}
+    for name in tqdm(VARIANTS, desc="ablations", unit="variant", disable=not progress):
+        data = render(variant_scene(name, preset_name), out / "data" / name, variant, progress)
+        rows[name] = {fs: _metrics(train_and_score(data, "on_road", feats, temporal=(fs == "with_azimuth")))
+                      for fs, feats in FEATURE_SETS.items()}
+    result = {"preset": describe(PRESETS[preset_name]), "variant": variant, "quick": quick, "rows": rows,
+              "findings": findings(rows)}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "ablations.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
+def _delta(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None else b - a
+
+
+def findings(rows: dict[str, Any]) -> list[str]:
+    """What the numbers say about each of the paper's explanations."""
+    notes = []
+    for name in ("open_sky", "trees"):
+        gain = _delta(rows[name]["without_azimuth"]["precision"], rows[name]["with_azimuth"]["precision"])
+        notes.append(f"{name}: azimuth changes precision by {gain:+.3f}" if gain is not None
+                     else f"{name}: precision undefined")
+    pol = _delta(rows["open_sky"]["left_only"]["f1"], rows["open_sky"]["without_azimuth"]["f1"])
+    if pol is not None:
+        notes.append(f"polarization (right view's saturation) changes F1 by {pol:+.3f} over the left image alone")
+    fp = _delta(rows["open_sky"]["with_azimuth"]["precision"], rows["no_rim_no_objects"]["with_azimuth"]["precision"])
+    if fp is not None:
+        notes.append(f"removing wet rims and objects changes precision by {fp:+.3f}")
+    temporal = rows["open_sky"]["with_azimuth"].get("temporal")
+    if temporal and temporal["precision"] is not None and rows["open_sky"]["with_azimuth"]["precision"] is not None:
+        notes.append(f"temporal filtering changes precision by "
+                     f"{temporal['precision'] - rows['open_sky']['with_azimuth']['precision']:+.3f} and recall by "
+                     f"{(temporal['recall'] or 0) - (rows['open_sky']['with_azimuth']['recall'] or 0):+.3f}")
+    return notes
+
+
+def format_ablations(result: dict[str, Any]) -> str:
+    lines = [f"{'variant':<20}{'features':<18}{'accuracy':>9}{'recall':>9}{'precision':>10}{'f1':>8}"]
+    for name, row in result["rows"].items():
+        for fs, m in row.items():
+            cells = "".join(("      n/a" if m[k] is None else f"{m[k]:9.3f}") for k in ("accuracy", "recall"))
+            cells += "       n/a" if m["precision"] is None else f"{m['precision']:10.3f}"
+            cells += "     n/a" if m["f1"] is None else f"{m['f1']:8.3f}"
+            lines.append(f"{name:<20}{fs:<18}{cells}")
+    return "\n".join(lines + [""] + result["findings"])

@@ -1,0 +1,44 @@
+"""Example frames for the report: what the detector sees and decides, next to the truth."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from experiments.figures import plot_examples
+from experiments.runs import WITH_AZIMUTH, pipeline_for
+
+
+def example_rows(data: Path, seq: str, count: int = 3) -> list[dict[str, np.ndarray]]:
+    """Train on the train split, run on ``count`` test frames; panels for :func:`plot_examples`."""
+    from detector.calibration import load_calibration
+    from detector.dataset import load_split
+    from detector.images import read_mask, read_stereo_frame
+    from detector.model import train
+    from detector.pipeline import process_frame
+
+    config = pipeline_for(data)
+    calib = load_calibration(data)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model = train(data, seq, "train", features=WITH_AZIMUTH, config=config)
+    records = load_split(data, seq, "test")
+    rows = []
+    for record in records[:: max(1, len(records) // count)][:count]:
+        result = process_frame(read_stereo_frame(record.image, (calib.width, calib.height)), calib, model,
+                               config=config)
+        stokes_path = data / "gt" / seq / record.image.name.replace("img_", "stokes_left_").replace(".png", ".npy")
+        stokes = np.load(stokes_path).mean(-1) if stokes_path.is_file() else None
+        dolp = (np.zeros(result.left.shape[:2]) if stokes is None
+                else np.hypot(stokes[..., 1], stokes[..., 2]) / np.maximum(stokes[..., 0], 1e-9))
+        ratio = result.likelihood_ratio if result.likelihood_ratio is not None else np.ones(result.left.shape[:2])
+        mask = result.mask if result.mask is not None else np.zeros(result.left.shape[:2], bool)
+        rows.append({"left": result.left, "ratio": ratio, "mask": mask.astype(float),
+                     "truth": read_mask(record.mask, result.left.shape[:2]).astype(float), "dolp": dolp})
+    return rows
+
+
+def write_examples(data: Path, seq: str, path: Path, count: int = 3) -> Path:
+    return plot_examples(example_rows(data, seq, count), path)

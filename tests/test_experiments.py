@@ -1,0 +1,83 @@
+"""Experiments: Table I (quick), the demo in a reduced form, the range study, the report."""
+
+import json
+
+import pytest
+
+from experiments import ablations, range_study, table1
+from experiments.demo import run_demo
+from experiments.report import write_report
+
+
+@pytest.fixture(scope="module")
+def demo(mi, tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    page = run_demo(out, mi, progress=False, steps=("validate", "sky", "table1", "examples"))
+    return out, page
+
+
+def test_table1_quick_has_the_paper_layout_and_sane_numbers(demo):
+    out, _ = demo
+    result = json.loads((out / "table1" / "table1.json").read_text())
+    assert result["quick"] is True and set(result["rows"]) == {"on_road", "off_road"}
+    for seq, row in result["rows"].items():
+        assert (row["train"], row["test"]) == table1.split_sizes(seq, 0.06)
+        for key in ("without_azimuth", "with_azimuth"):
+            report = row[key]
+            assert report["frames"] + report["skipped"] == row["test"]
+            assert report["frames"] >= 1
+            assert report["accuracy"] > 0.7  # better than calling everything water
+            assert report["recall"] is not None and report["recall"] > 0.05  # finds some water
+            assert "temporal" in report
+    text = table1.format_table1(result)
+    assert "0.956/0.970" in text and "on_road (ours)" in text
+
+
+def test_demo_writes_a_self_contained_report(demo):
+    out, page = demo
+    html = page.read_text()
+    assert page.name == "report.html" and (out / "report.md").is_file()
+    assert html.count("data:image/png;base64,") >= 3  # validator, sky, examples
+    for title in ("Energy model", "Sky polarization", "Table I", "Example frames", "Run configuration"):
+        assert title in html
+    assert "Not run: range, ablations" in html
+    run = json.loads((out / "run.json").read_text())
+    assert set(run["timings_s"]) == {"validate", "sky", "table1", "examples"}
+
+
+def test_range_quick_scores_every_distance_bin(mi, tmp_path):
+    result = range_study.run_range(tmp_path, mi.variant(), quick=True, progress=False)
+    assert len(result["results"]) == 1
+    bins = result["results"][0]["per_distance"]
+    assert [b["min_m"] for b in bins][:3] == [3.0, 5.0, 10.0]
+    near = [b for b in bins if b["max_m"] <= 10 and b["gt_pixels"] > 0]
+    assert near and all(b["detection_rate"] is not None for b in near)
+    assert "base" in range_study.key_points(result)
+    from experiments.figures import plot_range
+
+    assert plot_range(result, tmp_path / "range.png").stat().st_size > 10_000
+
+
+def test_ablation_findings_read_the_numbers():
+    def metrics(p, r=0.5):
+        return {"accuracy": 0.9, "recall": r, "precision": p, "f1": 2 * p * r / (p + r), "iou": 0.3}
+
+    rows = {
+        "open_sky": {"left_only": metrics(0.2), "without_azimuth": metrics(0.3),
+                     "with_azimuth": {**metrics(0.4), "temporal": metrics(0.45, 0.4)}},
+        "trees": {"left_only": metrics(0.2), "without_azimuth": metrics(0.3), "with_azimuth": metrics(0.3)},
+        "no_rim_no_objects": {"left_only": metrics(0.3), "without_azimuth": metrics(0.4), "with_azimuth": metrics(0.6)},
+    }
+    notes = ablations.findings(rows)
+    assert "open_sky: azimuth changes precision by +0.100" in notes
+    assert "trees: azimuth changes precision by +0.000" in notes
+    assert "removing wet rims and objects changes precision by +0.200" in notes
+    assert any(n.startswith("temporal filtering changes precision by +0.050 and recall by -0.100") for n in notes)
+    assert "no_rim_no_objects" in ablations.format_ablations({"rows": rows, "findings": notes})
+
+
+def test_report_of_an_empty_folder_is_a_user_error(tmp_path):
+    with pytest.raises(ValueError, match="no experiment results"):
+        write_report(tmp_path)
+    with pytest.raises(FileNotFoundError):
+        write_report(tmp_path / "missing")
