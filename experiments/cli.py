@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 
 from experiments import cli_detector, cli_simulator
 
-USER_ERRORS = (ValueError, TypeError, FileNotFoundError, NotADirectoryError, PermissionError)
+USER_ERRORS = (ValueError, FileNotFoundError, NotADirectoryError, PermissionError)
 
 
 class _Parser(argparse.ArgumentParser):

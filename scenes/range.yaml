@@ -1,4 +1,6 @@
 # Puddles of a set size at set distances, for the detection-range study.
+# They alternate left and right of the lane centre, so that the triangle in front
+# of the car, where the detector fits the ground plane, stays mostly dry.
 name: range
 seed: 3
 sky:
@@ -15,13 +17,13 @@ ground:
 puddles:
   count: 0
   spots:
-    - {distance_m: 3.0, lateral_m: 0.8, diameter_m: 1.2}
-    - {distance_m: 5.0, lateral_m: -1.0, diameter_m: 1.2}
-    - {distance_m: 10.0, lateral_m: 1.0, diameter_m: 1.2}
-    - {distance_m: 20.0, lateral_m: -1.2, diameter_m: 1.2}
-    - {distance_m: 35.0, lateral_m: 1.2, diameter_m: 1.2}
-    - {distance_m: 60.0, lateral_m: -1.2, diameter_m: 1.2}
-    - {distance_m: 100.0, lateral_m: 0.5, diameter_m: 1.2}
+    - {distance_m: 3.0, lateral_m: 1.6, diameter_m: 1.2}
+    - {distance_m: 5.0, lateral_m: -2.0, diameter_m: 1.2}
+    - {distance_m: 10.0, lateral_m: 2.2, diameter_m: 1.2}
+    - {distance_m: 20.0, lateral_m: -2.4, diameter_m: 1.2}
+    - {distance_m: 35.0, lateral_m: 2.4, diameter_m: 1.2}
+    - {distance_m: 60.0, lateral_m: -2.4, diameter_m: 1.2}
+    - {distance_m: 100.0, lateral_m: 2.0, diameter_m: 1.2}
   depth_m: {min: 0.02, max: 0.02}
   wet_rim_m: 0.1
 drive:

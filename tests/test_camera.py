@@ -1,0 +1,56 @@
+"""Pinhole cameras and the stereo rig against OpenCV and closed forms."""
+
+import cv2
+import numpy as np
+import pytest
+
+from simulator.camera import PinholeCamera, StereoRig
+from simulator.groundtruth import view_angles
+
+
+def test_projection_matches_opencv():
+    cam = PinholeCamera(width=640, height=360, focal_px=400, cx=330.5, cy=170.0, position=(1.0, -2.0, 1.5),
+                        yaw_deg=20, pitch_deg=7, roll_deg=-4)
+    rng = np.random.default_rng(0)
+    points = np.asarray(cam.position) + cam.forward() * 20 + rng.normal(scale=3, size=(50, 3))
+    uv, depth = cam.project(points)
+    R = cam.rotation().T  # world -> camera
+    t = -R @ np.asarray(cam.position)
+    expected, _ = cv2.projectPoints(points, cv2.Rodrigues(R)[0], t, cam.intrinsics(), None)
+    np.testing.assert_allclose(uv, expected[:, 0], atol=1e-6)
+    assert np.all(depth > 0)
+
+
+def test_pixel_rays_project_back_to_pixel_centres():
+    cam = PinholeCamera(width=64, height=36, focal_px=50, pitch_deg=10, roll_deg=5)
+    rays = cam.pixel_rays()
+    uv, _ = cam.project(np.asarray(cam.position) + 7.0 * rays)
+    v, u = np.mgrid[0:36, 0:64] + 0.5
+    np.testing.assert_allclose(uv[..., 0], u, atol=1e-9)
+    np.testing.assert_allclose(uv[..., 1], v, atol=1e-9)
+    assert cam.pixel_rays(3).shape == (36, 64, 9, 3)
+
+
+def test_stereo_rig_disparity_is_fB_over_Z():
+    rig = StereoRig(width=320, height=180, focal_px=180, pitch_deg=4, roll_deg=3)
+    left, right = rig.cameras(x=5.0)
+    assert np.linalg.norm(np.subtract(left.position, right.position)) == pytest.approx(0.12)
+    point = np.asarray(left.position) + left.forward() * 12.0 + left.rotation()[:, 0] * 1.0
+    (ul, vl), zl = left.project(point)
+    (ur, vr), _ = right.project(point)
+    assert vl == pytest.approx(vr, abs=1e-9)  # rectified: same row
+    assert ul - ur == pytest.approx(180 * 0.12 / zl, rel=1e-9)
+
+
+def test_view_angles_closed_form_for_a_level_camera():
+    cam = PinholeCamera(width=5, height=5, focal_px=5, pitch_deg=30)
+    theta, psi = view_angles(cam)
+    assert np.degrees(theta[2, 2]) == pytest.approx(60.0, abs=1e-4)  # 90 - pitch
+    assert psi[2, 2] == pytest.approx(0.0, abs=1e-6)
+    assert psi[2, 4] > 0 > psi[2, 0]  # positive to the right
+
+
+@pytest.mark.parametrize("kwargs", [dict(width=0), dict(focal_px=-1.0)])
+def test_bad_camera_raises(kwargs):
+    with pytest.raises(ValueError):
+        PinholeCamera(**kwargs)
