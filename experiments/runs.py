@@ -79,7 +79,17 @@ def train_and_score(data: Path, seq: str, features: tuple[str, ...], temporal: b
         model = train(data, seq, "train", features=features, seed=seed, config=config)
         report = evaluate(model, test_data or data, test_seq or seq, "test", temporal=temporal, config=config)
     report["features"] = list(features)
+    report["ground_truth_check"] = ground_truth_check(test_data or data, test_seq or seq, config)
     return report
+
+
+def ground_truth_check(data: Path, seq: str, config: Any) -> dict[str, Any]:
+    """Mean |error| of the fitted plane, horizon and angle maps against the generator's truth."""
+    from detector.groundtruth import groundtruth_report
+
+    report = groundtruth_report(data, seq, "test", config)
+    flagged = sum(1 for frame in report["frames"] if "flagged" in frame)
+    return {"mean_abs": report["mean_abs"], "frames": len(report["frames"]), "flagged": flagged}
 
 
 def describe(preset: Preset) -> dict[str, Any]:

@@ -89,4 +89,9 @@ def format_table1(result: dict[str, Any]) -> str:
         paper = result["paper"][seq]
         cells = "  ".join(f"{paper[m][0]:.3f}/{paper[m][1]:.3f}".rjust(13) for m in METRICS)
         lines.append(f"{seq + ' (paper)':<18}{paper['train']:>6}{paper['test']:>6}  {cells}")
+    for seq, row in result["rows"].items():
+        check = row["with_azimuth"].get("ground_truth_check")
+        if check:
+            errs = ", ".join(f"{k} {v:.2f}" for k, v in check["mean_abs"].items())
+            lines.append(f"{seq} ground truth check ({check['frames']} test frames, {check['flagged']} flagged): {errs}")
     return "\n".join(lines)

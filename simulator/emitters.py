@@ -126,16 +126,14 @@ class _Environment(mi.Emitter):
         return wavelengths, mi.mueller.depolarizer(mi.UnpolarizedSpectrum(weight)) if mi.is_polarized else weight
 
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
-        wavelengths, wav_weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
+        wavelengths, spectral_weight = mi.sample_rgb_spectrum(mi.sample_shifted(sample1))
         d, pdf = self.sample_dir(sample3)
         disk = mi.warp.square_to_uniform_disk_concentric(sample2) * BOUNDING_RADIUS
-        frame = mi.Frame3f(-d)
-        origin = mi.Point3f(d * BOUNDING_RADIUS + frame.to_world(mi.Vector3f(disk.x, disk.y, 0.0)))
-        ray = mi.Ray3f(origin, -d, time, wavelengths)
+        origin = mi.Point3f(d * BOUNDING_RADIUS + mi.Frame3f(-d).to_world(mi.Vector3f(disk.x, disk.y, 0.0)))
         ok = active & (pdf > 0)
-        area = dr.pi * BOUNDING_RADIUS**2
-        weight = self.stokes(d, wavelengths, ok) * (area / dr.select(ok, pdf, 1.0))
-        return ray, dr.select(ok, weight, 0.0) * wav_weight[0, 0] if mi.is_polarized else weight * wav_weight
+        scale = spectral_weight * (dr.pi * BOUNDING_RADIUS**2) / dr.select(ok, pdf, 1.0)
+        weight = self.stokes(d, wavelengths, ok) * mi.UnpolarizedSpectrum(dr.select(ok, scale, 0.0))
+        return mi.Ray3f(origin, -d, time, wavelengths), weight
 
     def sample_position(self, time, sample, active=True):
         return dr.zeros(mi.PositionSample3f), dr.full(mi.Float, dr.nan)

@@ -118,3 +118,24 @@ def test_sky_lit_plane_converges_at_64spp_without_fireflies(mi):
     assert s0.mean() == pytest.approx(expected, rel=0.02)
     assert s0.std() / s0.mean() < 0.05
     assert s0.max() / s0.mean() < 1.25
+
+
+def test_sample_ray_carries_the_emitted_power(mi):
+    import drjit as dr
+
+    from simulator.emitters import BOUNDING_RADIUS
+
+    emitter = mi.load_dict({"type": "polarized_source", "radiance": 2.0, "dop": 0.5})
+    n = 1 << 16
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(3, n)
+    u = sampler.next_1d()
+    ray, weight = emitter.sample_ray(0.0, u, sampler.next_2d(), sampler.next_2d())
+    # power through the emitting disk: L * area * 4 pi (uniform radiance over the sphere),
+    # times the spectral sampling weight that Mitsuba's film expects
+    _, spectral = mi.sample_rgb_spectrum(mi.sample_shifted(u))
+    expected = 2.0 * np.pi * BOUNDING_RADIUS**2 * 4 * np.pi * np.array(spectral).mean()
+    s0 = np.array(weight[0, 0]).mean(axis=0)
+    assert s0.mean() == pytest.approx(expected, rel=0.03)
+    inward = np.array(dr.dot(ray.d, -mi.Vector3f(ray.o) / BOUNDING_RADIUS))
+    assert np.median(inward) > 0.5  # rays start on the bounding sphere's side and head inwards
