@@ -17,7 +17,7 @@ demo: install
 	$(VENV)/bin/polarwater demo
 
 test: install
-	$(PY) -m pytest -n 2 -q
+	$(PY) -m pytest -n 2 --dist loadfile -q
 
 bench: install
 	$(PY) -m experiments.bench
