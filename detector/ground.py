@@ -118,7 +118,7 @@ class PlaneFitConfig:
     max_points: int = 3000
     cauchy_scale_px: float = 1.0
     min_points: int = 100
-    min_inlier_fraction: float = 0.3
+    min_inlier_fraction: float = 0.15
 
 
 def ground_triangle(shape: tuple[int, int], config: PlaneFitConfig = PlaneFitConfig()) -> np.ndarray:

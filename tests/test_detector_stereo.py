@@ -1,0 +1,39 @@
+"""SGBM preprocessing: the photometric difference between the polarised views must not bias the ground fit."""
+
+import numpy as np
+import pytest
+
+from detector.geometry import plane_from_pose
+from detector.groundtruth import pose_errors
+from detector.pipeline import process_frame
+from detector.stereo import StereoConfig, normalize_view
+from detector.synthetic import Puddle, SyntheticCamera, render
+
+
+def test_normalize_view_cancels_gain_and_offset():
+    grey = np.random.default_rng(0).uniform(40, 160, (90, 160)).astype(np.uint8)
+    dimmer = np.clip(0.6 * grey.astype(np.float32) + 10, 0, 255).astype(np.uint8)
+    a, b = (normalize_view(g, 1.0, 8.0).astype(np.float32) for g in (grey, dimmer))
+    assert np.median(np.abs(a - b)) <= 2.0
+
+
+def test_scale_defaults_to_full_size_below_max_width():
+    config = StereoConfig()
+    assert config.scale_for(320) == config.scale_for(640) == 1.0
+    assert config.scale_for(1280) == pytest.approx(config.max_width_px / 1280)
+    assert StereoConfig(scale=0.5).scale_for(320) == 0.5
+    with pytest.raises(ValueError):
+        StereoConfig(smooth_sigma_px=-1.0)
+
+
+@pytest.mark.parametrize("gain", [0.55, 1.6])
+def test_ground_fit_survives_polarizer_gain_difference(gain):
+    camera = SyntheticCamera(pitch_deg=5.0, roll_deg=0.0)
+    calib = camera.calibration()
+    frame = render(camera, (Puddle(0.5, 9.0, 0.8, 1.5),), seed=2)
+    right = np.clip(frame.right.astype(np.float32) * gain, 0, 255).astype(np.uint8)
+    result = process_frame((frame.left, right), calib)
+    assert result.flagged is None
+    errors = pose_errors(result.plane, calib)
+    assert abs(errors["horizon_row_error_px"]) < 3.0
+    assert abs(errors["horizon_angle_error_deg"]) < 1.0
