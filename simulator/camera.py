@@ -1,8 +1,10 @@
 """Pinhole cameras and the paper's polarized ZED stereo rig.
 
 World frame: z up; the car drives along the heading direction (+x at heading
-0, counter-clockwise about z). Image frame: u to the right, v down, principal
-point (cx, cy) in pixels. A camera's pose is its centre plus yaw (heading),
+0, counter-clockwise about z). Image frame: u to the right, v down, in
+OpenCV's convention: pixel (i, j) has its centre at u = i, v = j, so an image
+centred principal point is cx = (W - 1) / 2. calibration.json and
+:meth:`PinholeCamera.intrinsics` use that convention. A camera's pose is its centre plus yaw (heading),
 pitch (positive looks down) and roll (positive rolls the image clockwise).
 """
 
@@ -30,7 +32,7 @@ class PinholeCamera:
     focal_px : float
         Focal length [px].
     cx, cy : float, optional
-        Principal point [px]; the image centre when None.
+        Principal point [px, OpenCV convention]; the image centre when None.
     position : tuple of float
         Optical centre in the world [m].
     yaw_deg, pitch_deg, roll_deg : float
@@ -55,8 +57,9 @@ class PinholeCamera:
 
     @property
     def principal_point(self) -> tuple[float, float]:
-        cx = self.width / 2.0 if self.cx is None else float(self.cx)
-        cy = self.height / 2.0 if self.cy is None else float(self.cy)
+        """(cx, cy) [px, OpenCV convention: pixel centres at integers]."""
+        cx = (self.width - 1) / 2.0 if self.cx is None else float(self.cx)
+        cy = (self.height - 1) / 2.0 if self.cy is None else float(self.cy)
         return cx, cy
 
     def intrinsics(self) -> np.ndarray:
@@ -86,7 +89,7 @@ class PinholeCamera:
         Returns an array of shape (H, W, 3) or (H, W, s*s, 3).
         """
         s = int(supersample)
-        offsets = (np.arange(s) + 0.5) / s
+        offsets = (np.arange(s) + 0.5) / s - 0.5  # sub-pixel positions around each pixel centre
         u = np.arange(self.width)[None, :, None, None] + offsets[None, None, None, :]
         v = np.arange(self.height)[:, None, None, None] + offsets[None, None, :, None]
         u, v = np.broadcast_arrays(u, v)
@@ -118,8 +121,9 @@ class PinholeCamera:
             "type": "perspective",
             "fov": self.fov_x_deg(),
             "fov_axis": "x",
-            "principal_point_offset_x": (cx - self.width / 2.0) / self.width,
-            "principal_point_offset_y": (cy - self.height / 2.0) / self.height,
+            # Mitsuba measures the offset the other way round (checked in tests/test_camera.py)
+            "principal_point_offset_x": ((self.width - 1) / 2.0 - cx) / self.width,
+            "principal_point_offset_y": ((self.height - 1) / 2.0 - cy) / self.height,
             "to_world": look_at(position, target, self.up()),
             "film": {
                 "type": "hdrfilm", "width": int(self.width), "height": int(self.height),

@@ -37,6 +37,7 @@ import cv2
 import numpy as np
 
 from simulator import builder, sensor_model
+from simulator.camera import PinholeCamera
 from simulator.groundtruth import ground_truth, kitti_disparity, shape_ids
 from simulator.render import render_stokes
 from simulator.scene_config import SceneConfig
@@ -102,8 +103,7 @@ def software_versions() -> dict[str, str]:
 
 def calibration(config: SceneConfig) -> dict[str, Any]:
     c = config.camera
-    cx = c.width / 2 if c.cx is None else c.cx
-    cy = c.height / 2 if c.cy is None else c.cy
+    cx, cy = PinholeCamera(width=c.width, height=c.height, focal_px=c.focal_px, cx=c.cx, cy=c.cy).principal_point
     return {"fx": c.focal_px, "fy": c.focal_px, "cx": cx, "cy": cy, "baseline_m": c.baseline_m,
             "width": c.width, "height": c.height, "camera_height_m": c.height_m,
             "pitch_deg": c.pitch_deg, "roll_deg": c.roll_deg,

@@ -25,7 +25,7 @@ def test_pixel_rays_project_back_to_pixel_centres():
     cam = PinholeCamera(width=64, height=36, focal_px=50, pitch_deg=10, roll_deg=5)
     rays = cam.pixel_rays()
     uv, _ = cam.project(np.asarray(cam.position) + 7.0 * rays)
-    v, u = np.mgrid[0:36, 0:64] + 0.5
+    v, u = np.mgrid[0:36, 0:64].astype(float)  # OpenCV convention: centres at integers
     np.testing.assert_allclose(uv[..., 0], u, atol=1e-9)
     np.testing.assert_allclose(uv[..., 1], v, atol=1e-9)
     assert cam.pixel_rays(3).shape == (36, 64, 9, 3)
@@ -54,3 +54,21 @@ def test_view_angles_closed_form_for_a_level_camera():
 def test_bad_camera_raises(kwargs):
     with pytest.raises(ValueError):
         PinholeCamera(**kwargs)
+
+
+@pytest.mark.parametrize("cx,cy", [(None, None), (40.0, 20.0)])
+def test_mitsuba_render_agrees_with_the_numpy_camera(mi, cx, cy):
+    """A small emissive sphere lands where PinholeCamera.project puts its centre."""
+    cam = PinholeCamera(width=96, height=54, focal_px=60, cx=cx, cy=cy, position=(0, 0, 1.5),
+                        pitch_deg=6, roll_deg=4)
+    target = np.asarray(cam.position) + cam.forward() * 6 + cam.rotation()[:, 0] * 0.8 - cam.rotation()[:, 1] * 0.3
+    scene = mi.load_dict({
+        "type": "scene", "integrator": {"type": "direct"}, "sensor": cam.to_mitsuba(spp=64),
+        "ball": {"type": "sphere", "center": target.tolist(), "radius": 0.12,
+                 "emitter": {"type": "area", "radiance": {"type": "spectrum", "value": 1.0}}},
+    })
+    image = np.array(mi.render(scene))[..., :3].mean(-1)
+    v, u = np.mgrid[0:54, 0:96]
+    centroid = np.array([(image * u).sum(), (image * v).sum()]) / image.sum()
+    (pu, pv), _ = cam.project(target)
+    np.testing.assert_allclose(centroid, [pu, pv], atol=0.05)
