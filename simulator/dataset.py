@@ -165,6 +165,8 @@ class FrameRenderer:
         cam = self.config.camera
         linear = sensor_model.filtered_intensity(stokes, angle_deg, cam.polarizer.max_transmittance,
                                                  cam.polarizer.efficiency)
+        if self.config.render.denoise:
+            linear = sensor_model.denoise(linear)
         linear = sensor_model.camera_response(linear, cam.response, self.exposure)
         if cam.noise.enabled:
             linear = sensor_model.add_sensor_noise(linear, rng, cam.noise.full_well_e, cam.noise.read_noise_e,

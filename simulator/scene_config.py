@@ -142,6 +142,7 @@ class DriveConfig(Strict):
 class RenderConfig(Strict):
     spp: Annotated[int, Field(ge=1, le=65536)] = 64
     max_depth: Annotated[int, Field(ge=2, le=64)] = 8
+    denoise: bool = True
 
 
 class SceneConfig(Strict):

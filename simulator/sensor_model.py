@@ -1,5 +1,9 @@
 """From rendered Stokes images to the 8-bit frames a polarized ZED camera records.
 
+0. *Monte-Carlo denoising* (optional, on by default): Intel Open Image
+   Denoise on the radiance behind each polarizer, so that render noise does
+   not stand in for sensor noise (a real camera's ISP delivers clean images
+   at these exposures). The Stokes ground truth is stored undenoised.
 1. *Polarizer film*: a partial linear polarizer, Mueller matrix (Collett,
    *Field Guide to Polarization*, 2005, eq. 2.26) with principal
    transmittances ``k1`` (along its axis) and ``k2``, where ``k1`` is the
@@ -65,6 +69,15 @@ def filtered_intensity(stokes: np.ndarray, angle_deg: float, max_transmittance: 
         raise ValueError(f"expected Stokes images of shape (H, W, 4, C), got {stokes.shape}")
     row = polarizer_mueller(angle_deg, max_transmittance, efficiency)[0]
     return np.einsum("k,hwkc->hwc", row, stokes)
+
+
+def denoise(linear: np.ndarray) -> np.ndarray:
+    """Intel Open Image Denoise (HDR mode) on an (H, W, 3) linear radiance image."""
+    import pyoidn
+
+    image = np.ascontiguousarray(np.clip(linear, 0.0, None), dtype=np.float32)
+    scale = float(np.percentile(image, 99)) or 1.0  # OIDN's HDR mode expects values around 1
+    return pyoidn.denoise(image / scale, hdr=True).astype(np.float64) * scale
 
 
 @lru_cache(maxsize=None)

@@ -67,3 +67,13 @@ def test_shot_noise_statistics():
     striped = sm.add_sensor_noise(np.zeros((100, 50, 3)), rng, stripes=True, stripe_amplitude=0.05)
     row_means = striped.mean(axis=(1, 2))
     assert row_means.std() > 0.03  # whole rows move together in the dark
+
+
+def test_denoise_reduces_monte_carlo_noise_and_keeps_the_mean():
+    rng = np.random.default_rng(7)
+    clean = np.tile(np.linspace(0.1, 0.6, 64)[None, :, None], (48, 1, 3))
+    noisy = clean * rng.gamma(4.0, 0.25, clean.shape)  # multiplicative, like few-spp renders
+    out = sm.denoise(noisy)
+    assert np.abs(out - clean).mean() < 0.4 * np.abs(noisy - clean).mean()
+    assert out.mean() == pytest.approx(clean.mean(), rel=0.05)
+    np.testing.assert_array_equal(sm.denoise(noisy), out)  # deterministic
