@@ -35,6 +35,7 @@ from tqdm import tqdm
 from simulator import physics
 from simulator.camera import PinholeCamera
 from simulator.render import perp_par, render_stokes, stokes_integrator
+from simulator.sky import hemisphere_quadrature
 from simulator.water_slab import WaterSlab
 
 FULL_ANGLES = tuple(float(a) for a in range(0, 90, 5)) + (89.0,)
@@ -174,10 +175,7 @@ def entering_flux(source: Source, n: float, samples: int = 256) -> float:
     Integrates the source's s and p parts over the sky hemisphere, with the
     field rule of the ``polarized_source`` emitter.
     """
-    t = (np.arange(samples) + 0.5) * (0.5 * np.pi / samples)
-    p = (np.arange(2 * samples) + 0.5) * (np.pi / samples)
-    tt, pp = np.meshgrid(t, p, indexing="ij")
-    to_sky = np.stack([np.sin(tt) * np.cos(pp), np.sin(tt) * np.sin(pp), np.cos(tt)], -1)
+    mu, to_sky, d_omega = hemisphere_quadrature(samples)
     travel = -to_sky
     axis = np.asarray(SOURCE_AXIS)
     ref = axis - (travel @ axis)[..., None] * travel
@@ -187,10 +185,9 @@ def entering_flux(source: Source, n: float, samples: int = 256) -> float:
     s_dir = np.cross([0.0, 0.0, 1.0], travel)
     s_dir /= np.linalg.norm(s_dir, axis=-1, keepdims=True)
     frac_s = (1 - source.dop) / 2 + source.dop * np.sum(fld * s_dir, -1) ** 2
-    r_s, r_p = physics.fresnel_reflectance(tt, 1.0, n)
+    r_s, r_p = physics.fresnel_reflectance(np.arccos(mu), 1.0, n)
     entering = frac_s * (1 - r_s) + (1 - frac_s) * (1 - r_p)
-    d_omega = np.sin(tt) * (0.5 * np.pi / samples) * (np.pi / samples)
-    return float(np.sum(entering * np.cos(tt) * d_omega) / np.pi)
+    return float(np.sum(entering * mu * d_omega) / np.pi)
 
 
 def _case_models(config: ValidationConfig, source: Source, mu_p: float, mu_b: float) -> dict[str, Any]:

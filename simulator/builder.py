@@ -25,14 +25,11 @@ FAR_FIELD_M = (5000.0, -0.01)  # half size and height of the ground beyond the m
 
 def sky_horizontal_irradiance(world: World) -> float:
     """Irradiance of the sky model on a horizontal plane at 550 nm, for zenith radiance 1."""
-    t = (np.arange(SKY_SAMPLES) + 0.5) * (np.pi / 2 / SKY_SAMPLES)
-    p = (np.arange(2 * SKY_SAMPLES) + 0.5) * (np.pi / SKY_SAMPLES)
-    tt, pp = np.meshgrid(t, p, indexing="ij")
-    d = np.stack([np.sin(tt) * np.cos(pp), np.sin(tt) * np.sin(pp), np.cos(tt)], -1)
+    mu, d, d_omega = sky.hemisphere_quadrature(SKY_SAMPLES)
     sun = world.sun_direction
     cfg = world.config.sky
-    radiance = sky.sky_radiance(np.cos(tt), d @ sun, float(sun[2]), tau_550=cfg.tau_550, spectrum=cfg.spectrum)
-    return float(np.sum(radiance * np.cos(tt) * np.sin(tt)) * (np.pi / 2 / SKY_SAMPLES) * (np.pi / SKY_SAMPLES))
+    radiance = sky.sky_radiance(mu, d @ sun, float(sun[2]), tau_550=cfg.tau_550, spectrum=cfg.spectrum)
+    return float(np.sum(radiance * mu * d_omega))
 
 
 @dataclass(frozen=True)

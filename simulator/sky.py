@@ -164,3 +164,20 @@ def sun_transmittance(
     """
     tau = optical_depth(wavelength_nm, tau_550, spectrum, xp)
     return xp.exp(-tau * air_mass(cos_sun)) * sun_spectrum(wavelength_nm, spectrum, xp)
+
+
+def hemisphere_quadrature(samples: int = 256) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Midpoint rule over the upper hemisphere (z up).
+
+    Returns the zenith cosines (samples, 2 samples), the unit directions
+    (..., 3) and the solid angle of each cell [sr].
+
+    >>> mu, d, w = hemisphere_quadrature(512)
+    >>> round(float(w.sum()), 3), round(float(np.sum(mu * w)), 3)  # 2 pi and pi
+    (6.283, 3.142)
+    """
+    t = (np.arange(samples) + 0.5) * (0.5 * np.pi / samples)
+    p = (np.arange(2 * samples) + 0.5) * (np.pi / samples)
+    tt, pp = np.meshgrid(t, p, indexing="ij")
+    directions = np.stack([np.sin(tt) * np.cos(pp), np.sin(tt) * np.sin(pp), np.cos(tt)], -1)
+    return np.cos(tt), directions, np.sin(tt) * (0.5 * np.pi / samples) * (np.pi / samples)

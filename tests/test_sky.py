@@ -108,12 +108,8 @@ def test_sky_lit_plane_converges_at_64spp_without_fireflies(mi):
                          "env": {"type": "constant", "radiance": {"type": "spectrum", "value": 1.0}}})
     flat_to_srgb = render_stokes(unit, spp=256).mean(-1)[..., 0].mean()
     # reference: rho/pi * integral of L cos over the hemisphere (midpoint rule)
-    t = (np.arange(512) + 0.5) * (np.pi / 2 / 512)
-    p = (np.arange(1024) + 0.5) * (2 * np.pi / 1024)
-    tt, pp = np.meshgrid(t, p, indexing="ij")
-    d = np.stack([np.sin(tt) * np.cos(pp), np.sin(tt) * np.sin(pp), np.cos(tt)], -1)
-    L = sky.sky_radiance(np.cos(tt), d @ SUN, SUN[2], spectrum="flat")
-    irradiance = np.sum(L * np.cos(tt) * np.sin(tt)) * (np.pi / 2 / 512) * (2 * np.pi / 1024)
+    mu, d, d_omega = sky.hemisphere_quadrature(512)
+    irradiance = np.sum(sky.sky_radiance(mu, d @ SUN, SUN[2], spectrum="flat") * mu * d_omega)
     expected = rho / np.pi * irradiance * flat_to_srgb
     assert s0.mean() == pytest.approx(expected, rel=0.02)
     assert s0.std() / s0.mean() < 0.05
