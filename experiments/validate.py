@@ -280,7 +280,8 @@ def claim_checks(cases: dict[str, Any], angles: tuple[float, ...]) -> tuple[list
     return model_checks, claims
 
 
-def findings(cases: dict[str, Any], angles: tuple[float, ...], claims: list[dict[str, Any]]) -> list[str]:
+def findings(cases: dict[str, Any], angles: tuple[float, ...], claims: list[dict[str, Any]],
+             n: float = physics.N_WATER) -> list[str]:
     """Plain-language findings drawn from the measured numbers."""
     notes = []
     i0 = 0
@@ -298,10 +299,17 @@ def findings(cases: dict[str, Any], angles: tuple[float, ...], claims: list[dict
         "obliquely (a mean path of about 2h per pass for isotropic light), meets more particles and "
         "absorption, and so the slab returns less than 0.4 of what enters. The gap closes toward grazing "
         "angles, where Fresnel reflection dominates.")
+    brewster = float(np.degrees(np.arctan(n)))
     for claim in claims:
         if claim["side"] == "render" and not claim["holds"]:
-            notes.append(f"The render contradicts the paper's claim '{claim['claim']}' "
-                         f"(holds only at {claim['angles_deg']} deg).")
+            failing = [a for a in angles if a > 0 and a not in claim["angles_deg"]]
+            note = f"The render contradicts the paper's claim '{claim['claim']}' at {failing} deg."
+            if claim["claim"].startswith("par80") and all(abs(a - brewster) <= 10 for a in failing):
+                note += (f" Near Brewster's angle ({brewster:.1f} deg) R_par vanishes, so E_par^R exceeds E_perp^R "
+                         f"only by the diffuse part's extra transmission, (R_perp - R_par) times the diffuse "
+                         f"term, which the render finds about half as large as the printed model; there the "
+                         f"10 % perpendicular component's specular reflection matches it.")
+            notes.append(note)
     for side in ("model", "render"):
         values = cases["unpolarized"][side]
         diff = np.abs(np.asarray(values["perp"]) - np.asarray(values["par"]))
@@ -342,7 +350,7 @@ def run_validation(config: ValidationConfig, mi: Any, out_dir: Path, progress: b
         "cases": results,
         "specular_mirror": mirror,
         "claims": claims,
-        "findings": findings(results, angles, claims),
+        "findings": findings(results, angles, claims, config.n),
         "checks": checks,
         "passed": all(c["passed"] for c in checks),
     }
