@@ -171,7 +171,8 @@ class RayleighSky(_Environment):
 
     Sampling draws directions from a tabulated map of the 550 nm radiance
     times ``sin(theta)`` over the upper hemisphere (bilinear, Mitsuba's
-    ``MarginalContinuous2D0``), so the estimator's weight stays near constant.
+    ``Hierarchical2D0``, as its ``envmap`` uses), so the estimator's weight
+    stays near constant.
     """
 
     def __init__(self, props: mi.Properties) -> None:
