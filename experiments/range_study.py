@@ -21,10 +21,11 @@ from experiments.runs import Preset, WITH_AZIMUTH, describe, render, scene, trai
 
 PRESETS = {"quick": Preset("quick", 320, 180, 4, 0.0), "full": Preset("full", 640, 360, 16, 0.0)}
 TRAIN_FRAMES = {"quick": 4, "full": 12}
-DIAMETERS_M = {"quick": (1.2,), "full": (0.6, 1.2, 2.4)}
+DIAMETERS_M = {"quick": (3.0,), "full": (1.5, 3.0, 4.5)}
 SUN_ZENITHS_DEG = {"quick": (40.0,), "full": (20.0, 40.0, 70.0)}
 EFFICIENCIES = {"quick": (0.999,), "full": (0.999, 0.9, 0.5)}
-BASE = {"diameter_m": 1.2, "sun_zenith_deg": 40.0, "efficiency": 0.999}
+BASE = {"diameter_m": 3.0, "sun_zenith_deg": 40.0, "efficiency": 0.999}
+RANGE_FRAMES = {"quick": 1, "full": 6}  # the car approaches 2 m per frame: more distances per bin
 
 # The paper's Fig. 9 and Yan (2014), as the text describes them (approximate).
 PAPER_CURVES = {
@@ -50,12 +51,12 @@ def _look(preset: Preset, condition: dict[str, Any]) -> dict[str, Any]:
     return overrides
 
 
-def range_scene(preset: Preset, condition: dict[str, Any]) -> Any:
+def range_scene(preset: Preset, condition: dict[str, Any], frames: int = 1) -> Any:
     base = scene("range")
     spots = [dict(s.model_dump(), diameter_m=condition["diameter_m"]) for s in base.puddles.spots]
     overrides = _look(preset, condition)
     overrides["puddles"] = {"spots": spots}
-    overrides["name"] = "range"
+    overrides["drive"] = {"frames": frames, "speed_mps": 2.0, "fps": 1.0}
     return scene("range", overrides)
 
 
@@ -76,10 +77,10 @@ def run_range(out: str | Path, variant: str, quick: bool = False, progress: bool
     for condition in tqdm(_conditions(name), desc="range", unit="condition", disable=not progress):
         look = f"sun{condition['sun_zenith_deg']:g}_eff{condition['efficiency']:g}"
         train_dir = render(training_scene(preset, condition, TRAIN_FRAMES[name]), out / "train" / look, variant, progress)
-        test_dir = render(range_scene(preset, condition), out / "range" / f"{look}_d{condition['diameter_m']:g}",
-                          variant, progress)
+        test_dir = render(range_scene(preset, condition, RANGE_FRAMES[name]),
+                          out / "range" / f"{look}_d{condition['diameter_m']:g}", variant, progress)
         report = train_and_score(train_dir, "on_road", WITH_AZIMUTH, test_data=test_dir, test_seq="range")
-        results.append({"condition": condition, "per_distance": report["per_distance"],
+        results.append({"condition": condition, "frames": RANGE_FRAMES[name], "per_distance": report["per_distance"],
                         "recall": report["recall"], "precision": report["precision"]})
     result = {"preset": describe(preset), "variant": variant, "quick": quick, "results": results,
               "paper_curves": PAPER_CURVES}
@@ -94,7 +95,7 @@ def key_points(result: dict[str, Any]) -> str:
     for item in result["results"]:
         c = item["condition"]
         bins = ", ".join(f"{b['min_m']:g}-{b['max_m']:g} m: " + ("n/a" if b["detection_rate"] is None
-                                                                 else f"{b['detection_rate']:.2f}")
+                                                                 else f"{b['detection_rate']:.2f} ({b['gt_pixels']} px)")
                          for b in item["per_distance"])
         lines.append(f"{c['vary']:<15} d={c['diameter_m']:g} m, sun zenith {c['sun_zenith_deg']:g}, "
                      f"efficiency {c['efficiency']:g}: {bins}")

@@ -10,20 +10,20 @@ camera:
   pitch_deg: 5.0
 ground:
   kind: asphalt
-  road_width_m: 9.0
+  road_width_m: 12.0
   markings: true
   verges: true
   length_m: 200.0
 puddles:
   count: 0
   spots:
-    - {distance_m: 3.0, lateral_m: 1.6, diameter_m: 1.2}
-    - {distance_m: 5.0, lateral_m: -2.0, diameter_m: 1.2}
-    - {distance_m: 10.0, lateral_m: 2.2, diameter_m: 1.2}
-    - {distance_m: 20.0, lateral_m: -2.4, diameter_m: 1.2}
-    - {distance_m: 35.0, lateral_m: 2.4, diameter_m: 1.2}
-    - {distance_m: 60.0, lateral_m: -2.4, diameter_m: 1.2}
-    - {distance_m: 100.0, lateral_m: 2.0, diameter_m: 1.2}
+    - {distance_m: 3.0, lateral_m: 2.8, diameter_m: 3.0}
+    - {distance_m: 5.0, lateral_m: -3.0, diameter_m: 3.0}
+    - {distance_m: 10.0, lateral_m: 3.0, diameter_m: 3.0}
+    - {distance_m: 20.0, lateral_m: -3.0, diameter_m: 3.0}
+    - {distance_m: 35.0, lateral_m: 3.0, diameter_m: 3.0}
+    - {distance_m: 60.0, lateral_m: -3.0, diameter_m: 3.0}
+    - {distance_m: 100.0, lateral_m: 3.0, diameter_m: 3.0}
   depth_m: {min: 0.02, max: 0.02}
   wet_rim_m: 0.1
 drive:
