@@ -26,7 +26,10 @@ class TemporalConfig:
     Attributes
     ----------
     decay : float
-        Weight of the warped history, in [0, 1) [-].
+        Weight of the warped history, in [0, 1) [-]. Above 1/phi = 0.618, two
+        consistent earlier frames outweigh one saturated (clipped) current
+        frame, 0.8 + 0.64 > 1, so the filter can overturn single-frame flicker;
+        at 0.6 it could not (0.6 + 0.36 < 1) and changed no clipped decision.
     clip : float
         Per-frame log-likelihood ratio bound [nats].
     n_features : int
@@ -41,7 +44,7 @@ class TemporalConfig:
         Earlier frames used when a split list names none (neighbours in the video folder).
     """
 
-    decay: float = 0.6
+    decay: float = 0.8
     clip: float = 8.0
     n_features: int = 800
     track_px: float = 0.5
