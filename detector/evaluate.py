@@ -13,7 +13,7 @@ import numpy as np
 from detector.calibration import StereoCalibration, load_calibration
 from detector.dataset import FrameRecord, load_gt_depth, load_split
 from detector.errors import FrameSkippedWarning
-from detector.images import read_mask, read_stereo_frame, shifted_frame_path
+from detector.images import frame_index, read_mask, read_stereo_frame, shifted_frame_path
 from detector.model import WaterModel
 from detector.pipeline import FrameResult, PipelineConfig, process_frame
 from detector.temporal import TemporalConfig, TemporalFilter
@@ -88,7 +88,11 @@ def frame_distance(result: FrameResult, record: FrameRecord, calib: StereoCalibr
 def temporal_history(record: FrameRecord, history: int) -> list[Path]:
     """Earlier frames of a record, oldest first: those its split line names, else up to ``history`` predecessors on disk."""
     if record.earlier:
-        return [p for p in record.earlier if p.is_file()]
+        named = [p for p in record.earlier if p.is_file()]
+        # lists may name earlier frames newest first; order them by frame number when it parses
+        if all(frame_index(p) is not None for p in named):
+            named.sort(key=frame_index)
+        return named
     candidates = (shifted_frame_path(record.image, -k) for k in range(history, 0, -1))
     return [p for p in candidates if p is not None and p.is_file()]
 

@@ -74,3 +74,14 @@ def test_temporal_input_checks():
     result.log_likelihood_ratio = None
     with pytest.raises(ValueError, match="with a model"):
         TemporalFilter().update(result)
+
+
+def test_history_from_a_split_line_is_ordered_oldest_first(tmp_path):
+    from detector.dataset import FrameRecord
+    from detector.evaluate import temporal_history
+
+    paths = [tmp_path / f"img_{i:09d}.png" for i in range(4)]
+    for p in paths:
+        p.write_bytes(b"x")
+    record = FrameRecord(paths[3], paths[3], (paths[2], paths[1], paths[0]), "s", tmp_path)
+    assert temporal_history(record, 2) == paths[:3]
