@@ -27,7 +27,8 @@ def main(argv: list[str] | None = None) -> None:
     """Print the median frame rate and the median time per stage [ms]."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=20, help="frames timed")
-    parser.add_argument("--stereo-scale", type=float, default=StereoConfig.scale, help="SGBM resolution factor")
+    parser.add_argument("--stereo-scale", type=float, default=None,
+                        help="SGBM resolution factor (default: StereoConfig's automatic choice)")
     parser.add_argument("--classify-step", type=int, default=PipelineConfig.classify_step,
                         help="classify every K-th row and column (PipelineConfig.classify_step)")
     args = parser.parse_args(argv)
@@ -47,7 +48,7 @@ def main(argv: list[str] | None = None) -> None:
         for stage, seconds in timings.items():
             stages.setdefault(stage, []).append(seconds)
     per_frame = float(np.median(frames))
-    print(f"predict at {camera.width}x{camera.height} per view (stereo scale {args.stereo_scale:g}, "
+    print(f"predict at {camera.width}x{camera.height} per view (stereo scale {config.stereo.scale_for(camera.width):g}, "
           f"classify step {args.classify_step}): {1 / per_frame:.1f} fps "
           f"(median {per_frame * 1e3:.1f} ms/frame, target {TARGET_FPS:.0f} fps)")
     for stage, times in stages.items():
