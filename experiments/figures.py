@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+DISTANCE_TICKS_M = (3, 5, 10, 20, 35, 60, 100)
 TITLES = {
     "unpolarized": "unpolarized source",
     "perp80": "80 % polarized perpendicular",
@@ -82,6 +83,8 @@ def plot_range(result: dict[str, Any], path: Path) -> Path:
             label = "ours" if key == "base" else f"{key} = {item['condition'][key]:g}"
             ax.plot(x, y, "o-", label=label)
         ax.set_xscale("log")
+        ax.minorticks_off()
+        ax.set_xticks(DISTANCE_TICKS_M, [f"{t:g}" for t in DISTANCE_TICKS_M])
         ax.set_xlabel("distance [m]")
         ax.set_title("detection range" if key == "base" else f"vary {key}")
         ax.grid(alpha=0.3)
