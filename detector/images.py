@@ -27,12 +27,17 @@ def read_image(path: str | Path) -> np.ndarray:
     DataError
         If OpenCV cannot decode it or it is empty.
     """
+    return _imread(path, cv2.IMREAD_COLOR, "image")
+
+
+def _imread(path: str | Path, flags: int, what: str) -> np.ndarray:
+    """``cv2.imread`` with one-line errors naming the file."""
     path = Path(path)
     if not path.is_file():
-        raise MissingFileError(f"image not found: {path}")
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        raise MissingFileError(f"{what} not found: {path}")
+    image = cv2.imread(str(path), flags)
     if image is None or image.size == 0:
-        raise DataError(f"unreadable or empty image: {path}")
+        raise DataError(f"unreadable or empty {what}: {path}")
     return image
 
 
@@ -95,12 +100,7 @@ def read_mask(path: str | Path, shape: tuple[int, int]) -> np.ndarray:
     MissingFileError, DataError
         Missing, unreadable, or of a size different from ``shape``.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise MissingFileError(f"mask not found: {path}")
-    mask = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if mask is None or mask.size == 0:
-        raise DataError(f"unreadable or empty mask: {path}")
+    mask = _imread(path, cv2.IMREAD_GRAYSCALE, "mask")
     if mask.shape != tuple(shape):
         raise DataError(f"mask {path} is {mask.shape[1]}x{mask.shape[0]}, left view is {shape[1]}x{shape[0]}")
     return mask > 127
