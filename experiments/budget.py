@@ -22,10 +22,9 @@ and written as its own dataset. Against a reference rendered at
   every render of the chain, plus the measured guides, denoiser, sensor
   model, ground-truth and write times).
 
-A full-frame reference at ``reference_spp`` for the detector costs the
-whole drive again at 4x the largest budget; without it, the detector's
-reference is the largest budget whose images are closest to the band
-reference, and ``budget.json`` says so.
+The detector's reference is the chain's largest budget (256 spp over the
+whole frame in the full plan), raw or denoised, whichever is closer to the
+band reference; ``budget.json`` says which.
 
 The default budget is the cheapest whose detector metrics are all within
 ``DETECTOR_TOLERANCE`` of the reference's and whose water contrast error is
@@ -106,8 +105,11 @@ class BudgetPlan:
 
 PLANS = {
     "quick": BudgetPlan("quick", 320, 180, 4, (1, 4), 8, (0.47, 0.70), (3, 8), 1),
+    # The chain ends at 256 spp over the whole frame: the detector's reference. The pixel errors are
+    # measured against an independent 1024-spp band, whose own noise is then 1/4 of the 256-spp
+    # chain's and 1/16 of its variance, so it inflates a 64-spp error by about 3 %.
     "full": BudgetPlan(
-        "full", 1280, 720, 12, (1, 2, 4, 8, 16, 32, 64), 256, (0.47, 0.70), (3, 4, 6, 8, 16), 8
+        "full", 1280, 720, 12, (1, 2, 4, 8, 16, 32, 64, 256), 1024, (0.47, 0.70), (3, 4, 6, 8, 16), 8
     ),
 }
 
@@ -526,7 +528,7 @@ def detector_reference(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
     best = min(scored, key=error)
     return {
         "variant": best["variant"],
-        "why": f"no full-frame reference render; {best['variant']} is the largest budget closest "
+        "why": f"{best['variant']} is the largest budget (full frame), raw or denoised, closest "
         "to the band reference",
         **{m: best["detector"][m] for m in DETECTOR_METRICS},
     }
