@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from polarwater_detector.ground import PlaneFitConfig
+from polarwater_detector.plane_refinement import PlaneRefineConfig
 from polarwater_detector.stereo import StereoConfig
 
 DISPARITY_REGIONS = ("image", "triangle")
@@ -22,6 +23,9 @@ class PipelineConfig:
         SGBM settings (step 1).
     plane : PlaneFitConfig
         Ground triangle and robust fit settings (step 2).
+    refine : PlaneRefineConfig
+        Direct refinement of the fitted plane on the full-size views (step 2b), which makes the plane
+        independent of the SGBM settings that seeded it.
     seed : int
         Seed of the plane-fit subsampling.
     classify_step : int
@@ -41,6 +45,7 @@ class PipelineConfig:
 
     stereo: StereoConfig = field(default_factory=StereoConfig)
     plane: PlaneFitConfig = field(default_factory=PlaneFitConfig)
+    refine: PlaneRefineConfig = field(default_factory=PlaneRefineConfig)
     seed: int = 0
     classify_step: int = 1
     disparity_region: str = "image"
@@ -67,9 +72,15 @@ DEFAULT_PIPELINE = PipelineConfig()
 """The default settings (immutable, shared as the default argument of the pipeline's functions)."""
 
 FAST_PIPELINE = PipelineConfig(
-    stereo=StereoConfig(scale=0.25), disparity_region="triangle", classify_step=2, classify_refine=True
+    stereo=StereoConfig(scale=0.25),
+    plane=PlaneFitConfig(max_points=1000, grid_step=4, max_iterations=10),
+    disparity_region="triangle",
+    classify_step=2,
+    classify_refine=True,
 )
-"""Real-time settings at 1280x720: SGBM at quarter size on the triangle's rows only, mixtures scored on a
+"""Real-time settings at 1280x720: SGBM at quarter size on the triangle's rows only, its plane fitted to
+1000 points of a 4 px grid in 10 reweighting steps (it only seeds the refinement, which is the exact
+pipeline's), mixtures scored on a
 2x2 grid and again pixel by pixel near the decision (see ``experiments/bench_detector.py``)."""
 
 
@@ -89,7 +100,7 @@ def pipeline_config_from_dict(data: dict[str, Any]) -> PipelineConfig:
     """
     if not isinstance(data, dict):
         raise ValueError(f"pipeline settings must be a JSON object, got {type(data).__name__}")
-    nested = {"stereo": StereoConfig, "plane": PlaneFitConfig}
+    nested = {"stereo": StereoConfig, "plane": PlaneFitConfig, "refine": PlaneRefineConfig}
     values = dict(data)
     for key, kind in nested.items():
         if key in values:

@@ -113,8 +113,13 @@ class PlaneFitConfig:
         Row of the triangle base as a fraction of the height [-] (excludes the bonnet).
     max_points : int
         Valid disparities sampled for the fit.
+    grid_step : int
+        Candidate points lie on every ``grid_step``-th row and column [px] (1: every pixel; the
+        inverse of the SGBM scale loses nothing, as the upsampled map is constant on such blocks).
     cauchy_scale_px : float
         Soft inlier scale of the Cauchy loss [px] (``f_scale``).
+    max_iterations : int
+        Most reweighting steps of the robust fit (:func:`cauchy_fit`).
     min_points : int
         Fewest valid disparities accepted in the triangle.
     min_inlier_fraction : float
@@ -134,7 +139,9 @@ class PlaneFitConfig:
     base: tuple[float, float] = (0.1, 0.9)
     bottom: float = 0.97
     max_points: int = 3000
+    grid_step: int = 1
     cauchy_scale_px: float = 1.0
+    max_iterations: int = 50
     min_points: int = 100
     min_inlier_fraction: float = 0.15
     prior: str = "none"
@@ -145,6 +152,8 @@ class PlaneFitConfig:
     def __post_init__(self) -> None:
         if self.prior not in PLANE_PRIORS:
             raise ValueError(f"prior must be one of {', '.join(PLANE_PRIORS)}, got {self.prior!r}")
+        if self.grid_step < 1 or self.max_iterations < 1:
+            raise ValueError(f"grid_step and max_iterations must be positive integers, got {self}")
         if self.prior_height_m <= 0 or self.prior_points < 0:
             raise ValueError(f"prior_height_m must be > 0 and prior_points >= 0, got {self}")
 
@@ -156,6 +165,13 @@ DEFAULT_PLANE_FIT = PlaneFitConfig()
 def ground_triangle(shape: tuple[int, int], config: PlaneFitConfig = DEFAULT_PLANE_FIT) -> np.ndarray:
     """Boolean ``(H, W)`` mask of the triangular region in front of the car (Fig. 3)."""
     return _triangle(*_axes(shape), shape, config)
+
+
+def triangle_mask(shape: tuple[int, int], config: PlaneFitConfig, rows: slice, cols: slice) -> np.ndarray:
+    """:func:`ground_triangle` on the pixels ``[rows, cols]`` (slices, with steps) of an ``(H, W)`` view."""
+    u = np.arange(*cols.indices(shape[1]), dtype=np.float64)[None, :]
+    v = np.arange(*rows.indices(shape[0]), dtype=np.float64)[:, None]
+    return _triangle(u, v, shape, config)
 
 
 def _triangle(u: np.ndarray, v: np.ndarray, shape: tuple[int, int], config: PlaneFitConfig) -> np.ndarray:
@@ -179,10 +195,10 @@ def _triangle_rows(v: np.ndarray, shape: tuple[int, int], config: PlaneFitConfig
 
 def triangle_rows(shape: tuple[int, int], config: PlaneFitConfig = DEFAULT_PLANE_FIT) -> slice:
     """Rows ``start:stop`` of an ``(H, W)`` view that hold the ground triangle (where disparity is needed)."""
-    return _triangle_box(shape, config)[0]
+    return triangle_box(shape, config)[0]
 
 
-def _triangle_box(shape: tuple[int, int], config: PlaneFitConfig) -> tuple[slice, slice]:
+def triangle_box(shape: tuple[int, int], config: PlaneFitConfig) -> tuple[slice, slice]:
     """Rows and columns bounding :func:`ground_triangle` (columns with a 1 px margin against rounding)."""
     t = _triangle_rows(_axes(shape)[1][:, 0], shape, config)
     rows = np.flatnonzero((t >= 0) & (t <= 1))
@@ -282,14 +298,13 @@ def fit_ground_plane(
     """
     if disparity.ndim != 2:
         raise ValueError(f"disparity must be 2-D, got shape {disparity.shape}")
-    rows, cols = _triangle_box(disparity.shape, config)
-    u_axis, v_axis = _axes(disparity.shape)
+    box_rows, box_cols = triangle_box(disparity.shape, config)
+    step = config.grid_step
+    rows, cols = slice(box_rows.start, box_rows.stop, step), slice(box_cols.start, box_cols.stop, step)
     window = disparity[rows, cols]
-    region = (
-        _triangle(u_axis[:, cols], v_axis[rows], disparity.shape, config) & np.isfinite(window) & (window > 0)
-    )
+    region = triangle_mask(disparity.shape, config, rows, cols) & np.isfinite(window) & (window > 0)
     v, u = np.nonzero(region)
-    v, u = v + rows.start, u + cols.start
+    v, u = v * step + rows.start, u * step + cols.start
     if u.size < config.min_points:
         raise NoGroundError(
             f"only {u.size} valid disparities in the ground triangle (need {config.min_points})"
@@ -304,7 +319,7 @@ def fit_ground_plane(
     fixed = None
     if config.prior == "pose":
         fixed = _pose_prior_rows(disparity.shape, config, calib, su, sv)
-    params = cauchy_fit(design, d, config.cauchy_scale_px, fixed=fixed)
+    params = cauchy_fit(design, d, config.cauchy_scale_px, iterations=config.max_iterations, fixed=fixed)
     if params is None:
         raise NoGroundError("robust plane fit did not converge")
     pu, pv, p0 = params

@@ -5,7 +5,8 @@ class ``water`` / ``ground``, ``<class>_weights (K,)``, ``<class>_means (K, F)``
 ``<class>_covariances (K, F, F)``, plus ``features`` (F names),
 ``calibration`` and ``pipeline`` (JSON text: the training data's calibration and the
 :class:`~polarwater_detector.config.PipelineConfig` the model was trained with, and must be scored with)
-and ``format_version`` (2; version 1 files, which lack ``pipeline``, are refused).
+and ``format_version`` (3; older files are refused: version 1 lacks ``pipeline``, version 2 predates
+the plane refinement, so its settings would score it with another geometry than it was trained on).
 Training is in :mod:`polarwater_detector.training`.
 """
 
@@ -30,7 +31,11 @@ from polarwater_detector.fileio import write_npz
 if TYPE_CHECKING:  # scikit-learn is imported when a model is trained, not with the package
     from sklearn.mixture import GaussianMixture
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
+_OLD_FORMATS = {
+    1: "does not record its pipeline settings",
+    2: "was trained without the plane refinement of format 3",
+}
 _CLASSES = ("water", "ground")
 _PARAMS = ("weights", "means", "covariances")
 _KEYS = frozenset(
@@ -276,8 +281,9 @@ def load_model(path: str | Path) -> WaterModel:
     if version is None or version.shape != () or version.dtype.kind not in "iu":
         raise ModelFormatError(f"{path}: no model format version; not a water-detector model")
     if int(version) < FORMAT_VERSION:
+        reason = _OLD_FORMATS.get(int(version), "is outdated")
         raise ModelFormatError(
-            f"{path}: model format version {int(version)} does not record its pipeline settings; "
+            f"{path}: model format version {int(version)} {reason}; "
             f"retrain it with `polarwater train` (format {FORMAT_VERSION})"
         )
     if int(version) != FORMAT_VERSION:

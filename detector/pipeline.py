@@ -30,6 +30,7 @@ from polarwater_detector.ground import (
     triangle_rows,
 )
 from polarwater_detector.images import split_side_by_side
+from polarwater_detector.plane_refinement import refine_ground_plane
 from polarwater_detector.stereo import compute_disparity
 from polarwater_detector.warp import warp_right_to_left
 
@@ -138,7 +139,7 @@ def process_geometry(
     config: PipelineConfig = DEFAULT_PIPELINE,
     name: str = "frame",
 ) -> FrameGeometry:
-    """Run steps 1-4 on one stereo frame: disparity, ground plane, horizon, warp, angles.
+    """Run steps 1-4 on one stereo frame: disparity, ground plane (fitted and refined), horizon, warp, angles.
 
     Parameters
     ----------
@@ -175,8 +176,10 @@ def process_geometry(
     disparity = compute_disparity(left, right, config.stereo, rows=rows)
     watch.lap("disparity")
     plane = fit_ground_plane(disparity, config.plane, seed=config.seed, calib=calib)
-    horizon = horizon_line(plane, shape)
     watch.lap("plane")
+    plane = refine_ground_plane(left, right, plane, config.refine, config.plane)
+    horizon = horizon_line(plane, shape)
+    watch.lap("refine")
     ground = horizon.below(shape)
     warped_right = warp_right_to_left(right, plane, rows=ground_rows(ground))
     watch.lap("warp")

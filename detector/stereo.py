@@ -75,6 +75,88 @@ class StereoConfig:
         return self.scale if self.scale is not None else min(1.0, self.max_width_px / width)
 
 
+def contrast_normalized(
+    grey: np.ndarray,
+    smooth_sigma_px: float,
+    normalize_sigma_px: float,
+    coarse: bool = False,
+    row_step: int = 1,
+) -> np.ndarray:
+    """Locally contrast-normalised grey view ``(g - mean) / (std + 0.5)``, float32.
+
+    Parameters
+    ----------
+    grey : numpy.ndarray
+        ``(H, W)`` grey view (uint8 or float) [grey levels].
+    smooth_sigma_px, normalize_sigma_px : float
+        Gaussian pre-smoothing and normalisation window stds [px, this image]; 0 disables the
+        smoothing; the window must be positive.
+    coarse : bool
+        Compute the local mean and std on a copy reduced by the largest power of two up to
+        ``normalize_sigma_px / 4`` and interpolate them back (a few times faster for wide windows;
+        both are smooth on that scale).
+    row_step : int
+        ``grey`` holds every ``row_step``-th row of the view (with ``coarse`` only): the window is
+        ``normalize_sigma_px / row_step`` rows tall.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(H, W)`` float32 [-]; the 0.5 grey-level floor of the std keeps flat regions flat instead
+        of amplifying their noise.
+
+    Raises
+    ------
+    ValueError
+        If ``normalize_sigma_px`` is not positive, ``smooth_sigma_px`` is negative or ``row_step``
+        is not 1 without ``coarse``.
+    """
+    if normalize_sigma_px <= 0 or smooth_sigma_px < 0 or row_step < 1 or (row_step > 1 and not coarse):
+        raise ValueError(
+            "need normalize_sigma_px > 0, smooth_sigma_px >= 0 and row_step >= 1 (> 1 with coarse only), "
+            f"got {normalize_sigma_px}, {smooth_sigma_px}, {row_step}"
+        )
+    image: np.ndarray = grey.astype(np.float32)
+    if smooth_sigma_px > 0:
+        image = cv2.GaussianBlur(image, (0, 0), smooth_sigma_px)
+    if coarse:
+        return _coarse_normalized(image, normalize_sigma_px, row_step)
+    detail = image - cv2.GaussianBlur(image, (0, 0), normalize_sigma_px)
+    spread = np.sqrt(cv2.GaussianBlur(detail * detail, (0, 0), normalize_sigma_px))
+    normalized: np.ndarray = detail / (spread + 0.5)
+    return normalized
+
+
+def _coarse_normalized(image: np.ndarray, sigma_px: float, row_step: int) -> np.ndarray:
+    """:func:`contrast_normalized` with the local mean and ``1 / (std + 0.5)`` computed on a reduced copy.
+
+    The image is padded (edge values repeated) to whole multiples of the reduction, which keeps
+    OpenCV's area reduction on its fast integer-factor path.
+    """
+    factor = 2 ** max(int(np.log2(max(sigma_px / 4.0, 1.0))), 0)
+    factor_y = max(factor // row_step, 1)
+    height, width = image.shape
+    padded = (-(-height // factor_y) * factor_y, -(-width // factor) * factor)
+    small_size = (padded[1] // factor, padded[0] // factor_y)
+    sigma_x, sigma_y = sigma_px / factor, sigma_px / (row_step * factor_y)
+
+    def local_mean(values: np.ndarray) -> np.ndarray:
+        values = cv2.copyMakeBorder(
+            values, 0, padded[0] - height, 0, padded[1] - width, borderType=cv2.BORDER_REPLICATE
+        )
+        small = cv2.resize(values, small_size, interpolation=cv2.INTER_AREA)
+        blurred = cv2.GaussianBlur(
+            small, (0, 0), sigmaX=sigma_x, sigmaY=sigma_y, borderType=cv2.BORDER_REPLICATE
+        )
+        full: np.ndarray = cv2.resize(blurred, (padded[1], padded[0]), interpolation=cv2.INTER_LINEAR)
+        return full[:height, :width]
+
+    detail = cv2.subtract(image, local_mean(image))
+    gain = 1.0 / (np.sqrt(np.maximum(local_mean(cv2.multiply(detail, detail)), 0.0)) + 0.5)
+    normalized: np.ndarray = cv2.multiply(detail, gain.astype(np.float32))
+    return normalized
+
+
 def normalize_view(grey: np.ndarray, smooth_sigma_px: float, normalize_sigma_px: float) -> np.ndarray:
     """Smoothed, locally contrast-normalised grey view for matching.
 
@@ -88,17 +170,16 @@ def normalize_view(grey: np.ndarray, smooth_sigma_px: float, normalize_sigma_px:
     Returns
     -------
     numpy.ndarray
-        ``(H, W)`` uint8, ``128 + 32 (g - mean) / (std + 0.5)`` clipped to 0..255 (the 0.5 grey
-        level floor keeps flat regions flat instead of amplifying their noise).
+        ``(H, W)`` uint8, ``128 + 32 (g - mean) / (std + 0.5)`` (:func:`contrast_normalized`)
+        clipped to 0..255.
     """
-    image: np.ndarray = grey.astype(np.float32)
-    if smooth_sigma_px > 0:
-        image = cv2.GaussianBlur(image, (0, 0), smooth_sigma_px)
     if normalize_sigma_px <= 0:
+        image: np.ndarray = grey.astype(np.float32)
+        if smooth_sigma_px > 0:
+            image = cv2.GaussianBlur(image, (0, 0), smooth_sigma_px)
         return np.clip(np.rint(image), 0, 255).astype(np.uint8)
-    detail = image - cv2.GaussianBlur(image, (0, 0), normalize_sigma_px)
-    spread = np.sqrt(cv2.GaussianBlur(detail * detail, (0, 0), normalize_sigma_px))
-    return np.clip(np.rint(128.0 + 32.0 * detail / (spread + 0.5)), 0, 255).astype(np.uint8)
+    normalized = contrast_normalized(grey, smooth_sigma_px, normalize_sigma_px)
+    return np.clip(np.rint(128.0 + 32.0 * normalized), 0, 255).astype(np.uint8)
 
 
 DEFAULT_STEREO = StereoConfig()

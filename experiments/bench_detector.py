@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import tempfile
 import time
@@ -25,8 +24,10 @@ from typing import Any
 
 import numpy as np
 from polarwater_detector.config import FAST_PIPELINE, PipelineConfig
+from polarwater_detector.fileio import write_json
 from polarwater_detector.intrinsics import Intrinsics
 from polarwater_detector.pipeline import classify, process_geometry
+from polarwater_detector.plane_refinement import PlaneRefineConfig
 from polarwater_detector.stereo import StereoConfig
 from polarwater_detector.testing import Puddle, SyntheticCamera, render, write_dataset
 from polarwater_detector.training import train
@@ -34,8 +35,10 @@ from polarwater_detector.training import train
 TARGET_FPS = 30.0
 ACCURACY_TOLERANCE = 0.005
 METRICS = ("accuracy", "recall", "precision", "f1")
+UNREFINED = PlaneRefineConfig(method="none")
 SETTINGS: dict[str, PipelineConfig] = {
     "exact": PipelineConfig(),
+    "exact without plane refinement (format 2)": PipelineConfig(refine=UNREFINED),
     "SGBM 1/4 size": PipelineConfig(stereo=StereoConfig(scale=0.25)),
     "SGBM 1/4 size, triangle rows": PipelineConfig(
         stereo=StereoConfig(scale=0.25), disparity_region="triangle"
@@ -43,7 +46,11 @@ SETTINGS: dict[str, PipelineConfig] = {
     "+ 2x2 scoring": PipelineConfig(
         stereo=StereoConfig(scale=0.25), disparity_region="triangle", classify_step=2
     ),
-    "+ 2x2 scoring, exact near the decision (fast)": FAST_PIPELINE,
+    "+ 2x2 scoring, exact near the decision": PipelineConfig(
+        stereo=StereoConfig(scale=0.25), disparity_region="triangle", classify_step=2, classify_refine=True
+    ),
+    "+ 1000-point seed fit (fast)": FAST_PIPELINE,
+    "fast without plane refinement (format 2)": dataclasses.replace(FAST_PIPELINE, refine=UNREFINED),
 }
 
 
@@ -91,12 +98,20 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--data", type=Path, default=None, help="rendered dataset for the accuracy curve")
     parser.add_argument("--seq", default=None, help="its sequence name (with --data)")
     parser.add_argument("--json", type=Path, default=None, help="write the results as JSON")
+    parser.add_argument(
+        "--only", nargs="+", default=None, metavar="TEXT", help="run only the settings whose name holds TEXT"
+    )
     args = parser.parse_args(argv)
+    chosen = {
+        name: config
+        for name, config in SETTINGS.items()
+        if name == "exact" or args.only is None or any(text in name for text in args.only)
+    }
     camera = SyntheticCamera(Intrinsics.zed())
     frame = render(camera, (Puddle(0.5, 8.0, 1.0, 2.0), Puddle(-2.0, 15.0, 1.5, 3.0))).side_by_side()
     load_before = os.getloadavg()[0]
     results: dict[str, Any] = {"settings": {}, "cpus": os.cpu_count()}
-    for name, config in SETTINGS.items():
+    for name, config in chosen.items():
         entry: dict[str, Any] = {"config": dataclasses.asdict(config)}
         entry.update(time_setting(frame, camera, config, args.frames))
         if args.data is not None:
@@ -105,7 +120,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     results["load_average_1min"] = (load_before, os.getloadavg()[0])
     print(format_bench(results))
     if args.json is not None:
-        args.json.write_text(json.dumps(results, indent=2))
+        write_json(args.json, results, allow_nan=True)
     return results
 
 

@@ -11,7 +11,11 @@ ground plane is fitted several ways that each remove or change one possible erro
 - ``sgbm, all points``: no subsampling to ``max_points`` (too few points?);
 - ``sgbm, loss scale X``: another Cauchy scale;
 - ``sgbm, triangle ...``: another triangle;
-- ``sgbm, pose prior``: the named prior option (:data:`~polarwater_detector.ground.PlaneFitConfig.prior`).
+- ``sgbm, pose prior``: the named prior option (:data:`~polarwater_detector.ground.PlaneFitConfig.prior`);
+- ``sgbm, no pre-smoothing``: SGBM without its Gaussian pre-smoothing (which erases the road's fine grain);
+- ``... + refinement``: the plane refined by direct block alignment of the views
+  (:mod:`~polarwater_detector.plane_refinement`), the pipeline's default step 2b; every other row
+  is the SGBM fit alone, to measure one cause at a time.
 
 Each row reports the horizon row error at the principal point's column (median and 95th
 percentile of its absolute value), the roll error (median absolute), theta and psi (mean absolute
@@ -24,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -36,9 +39,11 @@ from polarwater_detector.angles import horizon_angles
 from polarwater_detector.calibration import StereoCalibration, load_calibration
 from polarwater_detector.dataset import load_gt_angles, load_split
 from polarwater_detector.errors import NoGroundError
+from polarwater_detector.fileio import write_json
 from polarwater_detector.ground import PlaneFitConfig, fit_ground_plane, ground_triangle, horizon_line
 from polarwater_detector.groundtruth import pose_errors, true_plane
 from polarwater_detector.images import read_mask, read_stereo_frame
+from polarwater_detector.plane_refinement import PlaneRefineConfig, refine_ground_plane
 from polarwater_detector.stereo import StereoConfig, compute_disparity
 
 TARGETS = {
@@ -60,13 +65,24 @@ class Variant:
     stereo_scale: float | None  # None: the generator's disparity
     plane: PlaneFitConfig = dataclasses.field(default_factory=PlaneFitConfig)
     road_only: bool = False
+    refine: PlaneRefineConfig = dataclasses.field(default_factory=lambda: PlaneRefineConfig(method="none"))
+    smooth_sigma_px: float = StereoConfig().smooth_sigma_px
+
+    @property
+    def stereo(self) -> StereoConfig | None:
+        """SGBM settings of the variant (None: the generator's disparity)."""
+        if self.stereo_scale is None:
+            return None
+        return StereoConfig(scale=self.stereo_scale, smooth_sigma_px=self.smooth_sigma_px)
 
 
+REFINED = PlaneRefineConfig()
 VARIANTS = (
     Variant("gt disparity", None),
     Variant("sgbm (default scale)", 0.625),
     Variant("sgbm 1/4 size", 0.25),
     Variant("sgbm full size", 1.0),
+    Variant("sgbm, no pre-smoothing", 0.625, smooth_sigma_px=0.0),
     Variant("sgbm, road points only", 0.625, road_only=True),
     Variant("sgbm, all points", 0.625, PlaneFitConfig(max_points=10**7)),
     Variant("sgbm, loss scale 0.3 px", 0.625, PlaneFitConfig(cauchy_scale_px=0.3)),
@@ -74,6 +90,10 @@ VARIANTS = (
     Variant("sgbm, triangle narrow low", 0.625, PlaneFitConfig(apex=(0.5, 0.7), base=(0.25, 0.75))),
     Variant("sgbm, triangle wide", 0.625, PlaneFitConfig(apex=(0.5, 0.5), base=(0.0, 1.0), bottom=1.0)),
     Variant("sgbm, pose prior", 0.625, PlaneFitConfig(prior="pose")),
+    Variant("default: sgbm + refinement", 0.625, refine=REFINED),
+    Variant("fast: sgbm 1/4 + refinement", 0.25, refine=REFINED),
+    Variant("sgbm + refinement, no coarse", 0.625, refine=PlaneRefineConfig(coarse_iterations=0)),
+    Variant("sgbm + refinement, 2 iterations", 0.625, refine=PlaneRefineConfig(iterations=2)),
 )
 
 
@@ -96,14 +116,13 @@ def frame_rows(record: Any, calib: StereoCalibration) -> list[dict[str, Any]]:
         record.mask, shape
     )
     gt_angles = load_gt_angles(record.gt_path("angles"), shape) if record.gt_path("angles") else None
-    maps: dict[float | None, np.ndarray] = {None: truth_disparity}
+    maps: dict[StereoConfig | None, np.ndarray] = {None: truth_disparity}
     rows = []
     for variant in VARIANTS:
-        if variant.stereo_scale not in maps:
-            maps[variant.stereo_scale] = compute_disparity(
-                left, right, StereoConfig(scale=variant.stereo_scale)
-            )
-        disparity = maps[variant.stereo_scale]
+        stereo = variant.stereo
+        if stereo not in maps and stereo is not None:
+            maps[stereo] = compute_disparity(left, right, stereo)
+        disparity = maps[stereo]
         if variant.road_only:
             disparity = np.where(road, disparity, np.nan)
         row: dict[str, Any] = {"image": str(record.image), "variant": variant.name}
@@ -115,6 +134,7 @@ def frame_rows(record: Any, calib: StereoCalibration) -> list[dict[str, Any]]:
         row["road_fraction"] = float(road[triangle].mean())
         try:
             plane = fit_ground_plane(disparity, variant.plane, calib=calib)
+            plane = refine_ground_plane(left, right, plane, variant.refine, variant.plane)
             horizon = horizon_line(plane, shape)
         except NoGroundError as exc:
             row["flagged"] = str(exc)
@@ -178,7 +198,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
 def format_summary(summary: dict[str, dict[str, Any]], frames: str) -> str:
     """Plain-text table of :func:`summarise`, with the targets and whether each is met."""
     keys = list(TARGETS)
-    head = f"{'variant':<28}{'n':>4}" + "".join(f"{k.replace('_', ' '):>17}" for k in keys)
+    head = f"{'variant':<34}{'n':>4}" + "".join(f"{k.replace('_', ' '):>17}" for k in keys)
     head += f"{'sgbm med/MAD px':>17}{'road':>6}"
     lines = [
         f"ground-plane error by cause on {frames}",
@@ -197,7 +217,7 @@ def format_summary(summary: dict[str, dict[str, Any]], frames: str) -> str:
             "" if row["sgbm_median_px"] is None else f"{row['sgbm_median_px']:+.2f}/{row['sgbm_mad_px']:.2f}"
         )
         lines.append(
-            f"{name:<28}{row['frames'] - row['flagged']:>4}"
+            f"{name:<34}{row['frames'] - row['flagged']:>4}"
             + "".join(cell(row[k], TARGETS[k]) for k in keys)
             + f"{sgbm:>17}{row['road_fraction'] or 0:6.2f}"
         )
@@ -223,7 +243,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print(format_summary(summary, "; ".join(names)))
     result = {"datasets": names, "summary": summary, "frames": rows, "targets": TARGETS}
     if args.json is not None:
-        args.json.write_text(json.dumps(result, indent=2))
+        write_json(args.json, result, allow_nan=True)
     return result
 
 

@@ -10,7 +10,7 @@ from polarwater_detector.angles import horizon_angles
 from polarwater_detector.calibration import StereoCalibration, nominal_calibration
 from polarwater_detector.features import extract_features
 from polarwater_detector.geometry import plane_from_pose
-from polarwater_detector.ground import Horizon, PlaneFitConfig, _triangle_box, ground_rows, ground_triangle
+from polarwater_detector.ground import Horizon, PlaneFitConfig, ground_rows, ground_triangle, triangle_box
 from polarwater_detector.model import GaussianMixtureParams, WaterModel, log_likelihoods
 from polarwater_detector.pipeline import PipelineConfig, _classify
 from sklearn.mixture import GaussianMixture
@@ -98,8 +98,8 @@ def test_extract_features_equals_hsv_stack():
     ],
 )
 @pytest.mark.parametrize("shape", [(720, 1280), (37, 53)])
-def test_triangle_box_bounds_the_triangle(shape, config):
-    rows, cols = _triangle_box(shape, config)
+def testtriangle_box_bounds_the_triangle(shape, config):
+    rows, cols = triangle_box(shape, config)
     outside = ground_triangle(shape, config).copy()
     outside[rows, cols] = False
     assert not outside.any()

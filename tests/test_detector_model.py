@@ -129,15 +129,28 @@ def test_model_file_carries_its_pipeline_settings(tmp_path):
         pipeline_config_from_dict({"stereo": {"scale": 2.0}})
 
 
-def test_version_1_model_is_refused_with_one_line(tmp_path):
+@pytest.mark.parametrize(
+    ("version", "changes"),
+    [(1, {"pipeline": None}), (2, {})],
+    ids=["without pipeline", "before the plane refinement"],
+)
+def test_older_model_formats_are_refused_with_one_line(tmp_path, version, changes):
     x, y = _data()
     good = fit_water_model(x, y, DEFAULT_FEATURES, nominal_calibration(), n_components=2).save(
         tmp_path / "g.npz"
     )
-    old = _rewrite(good, tmp_path / "old.npz", format_version=np.array(1), pipeline=None)
+    old = _rewrite(good, tmp_path / "old.npz", format_version=np.array(version), **changes)
     with pytest.raises(ModelFormatError) as info:
         load_model(old)
     message = str(info.value)
-    assert "old.npz" in message and "version 1" in message and "retrain" in message and "\n" not in message
+    assert f"old.npz: model format version {version} " in message and "retrain" in message
+    assert "\n" not in message
+
+
+def test_bad_pipeline_settings_in_a_model_are_refused(tmp_path):
+    x, y = _data()
+    good = fit_water_model(x, y, DEFAULT_FEATURES, nominal_calibration(), n_components=2).save(
+        tmp_path / "g.npz"
+    )
     with pytest.raises(ModelFormatError, match="stereo: expected a JSON object"):
         load_model(_rewrite(good, tmp_path / "badcfg.npz", pipeline=np.array('{"stereo": 3}')))

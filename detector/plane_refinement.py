@@ -1,0 +1,309 @@
+"""Step 2b: refine the ground plane by direct alignment of the two views on the ground triangle.
+
+SGBM fits a fronto-parallel surface inside each block and along its smoothing paths, so on the strongly
+slanted road it shrinks the disparity's growth with the row (the fitted slope came out about 10 % low)
+and its sub-pixel step is biased towards whole pixels. Both bias the plane, and the horizon is an
+extrapolation of the plane 100 to 400 rows above the triangle, which multiplies the bias.
+
+The refinement removes the slant before it measures anything: the right view is warped onto the left
+through the current plane (:func:`~polarwater_detector.warp.warp_right_to_left`), so that the road's
+remaining disparity ``delta`` is small and nearly constant in each block. One Lucas-Kanade step per block
+(Lucas and Kanade 1981) measures it on locally contrast-normalised views (which cancels the brightness
+difference the polarizers cause)::
+
+    delta_k = sum_k(g (W - L)) / sum_k(g^2),    g = dW/du                                  (1)
+
+with ``W`` the warped right view, ``L`` the left and the sums over block ``k``. A Cauchy fit of
+``delta_k`` over the block centres (:func:`~polarwater_detector.ground.cauchy_fit`, each block weighted
+by its ``sum g^2``) updates the plane, so blocks of water, cars or kerbs inside the triangle are outliers
+of the fit rather than pixels mixed into a block average. A coarse level (both views at half size)
+first widens the reach; the fine levels run at full size, where the road texture is.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from polarwater_detector.ground import (
+    DEFAULT_PLANE_FIT,
+    GroundPlane,
+    PlaneFitConfig,
+    cauchy_fit,
+    triangle_box,
+    triangle_mask,
+)
+from polarwater_detector.stereo import REFERENCE_WIDTH_PX, contrast_normalized
+from polarwater_detector.warp import warp_right_to_left
+
+REFINE_METHODS = ("none", "blocks")
+
+
+@dataclass(frozen=True)
+class PlaneRefineConfig:
+    """Settings of the direct plane refinement.
+
+    Attributes
+    ----------
+    method : str
+        ``"blocks"`` (default): Lucas-Kanade block shifts on the plane-warped views, eq. (1), then a
+        robust plane update; ``"none"``: keep the plane fitted to the SGBM disparities.
+    block_px : tuple of int
+        Block height and width [px, full resolution].
+    coarse_iterations : int
+        Updates on the half-size views first (each block covers the same scene area) [-].
+    iterations : int
+        Most updates at full size [-]; they stop earlier once an update moves the plane by less than
+        ``tol_px`` everywhere in the triangle.
+    tol_px : float
+        Convergence threshold on the plane's change at the triangle's corners [px].
+    row_step : int
+        Use every ``row_step``-th row of the triangle (2 halves the work; the shifts are horizontal,
+        so the rows left out change nothing but the number of samples) [-].
+    normalize_sigma_px : float
+        Gaussian window of the local contrast normalisation [px at a 320 px wide image, scaled with
+        the width] (as :attr:`~polarwater_detector.stereo.StereoConfig.normalize_sigma_px`); no
+        pre-smoothing, which would erase the road's fine texture. 0: align the grey views as they are.
+    min_texture : float
+        Least mean squared gradient ``sum g^2 / n`` of a block on the normalised views [-].
+    max_shift_px : float
+        Blocks whose shift (1) is larger are left out of the update [px].
+    cauchy_scale_px : float
+        Cauchy scale of the plane update over the block shifts [px].
+    min_blocks : int
+        Fewest usable blocks for an update; with fewer, the plane is kept as it is.
+    """
+
+    method: str = "blocks"
+    block_px: tuple[int, int] = (16, 32)
+    coarse_iterations: int = 1
+    iterations: int = 6
+    tol_px: float = 0.02
+    row_step: int = 2
+    normalize_sigma_px: float = 8.0
+    min_texture: float = 1e-3
+    max_shift_px: float = 1.5
+    cauchy_scale_px: float = 0.2
+    min_blocks: int = 12
+
+    def __post_init__(self) -> None:
+        if self.method not in REFINE_METHODS:
+            raise ValueError(f"method must be one of {', '.join(REFINE_METHODS)}, got {self.method!r}")
+        height, width = self.block_px
+        if height < 2 or width < 2 or height % max(self.row_step, 1):
+            raise ValueError(
+                f"block_px must be at least 2x2 and its height a multiple of row_step, got {self.block_px}"
+            )
+        if min(self.coarse_iterations, self.iterations) < 0 or self.row_step < 1 or self.min_blocks < 3:
+            raise ValueError(f"invalid iteration counts, row_step or min_blocks in {self}")
+        if (
+            min(self.max_shift_px, self.cauchy_scale_px, self.tol_px) <= 0
+            or min(self.min_texture, self.normalize_sigma_px) < 0
+        ):
+            raise ValueError(f"scales must be positive and min_texture >= 0 in {self}")
+
+
+DEFAULT_PLANE_REFINE = PlaneRefineConfig()
+"""The default refinement settings."""
+
+
+def refine_ground_plane(
+    left: np.ndarray,
+    right: np.ndarray,
+    plane: GroundPlane,
+    config: PlaneRefineConfig = DEFAULT_PLANE_REFINE,
+    region: PlaneFitConfig = DEFAULT_PLANE_FIT,
+) -> GroundPlane:
+    """Refine a ground disparity plane by aligning the views block by block on the ground triangle.
+
+    Parameters
+    ----------
+    left, right : numpy.ndarray
+        Rectified views, ``(H, W, 3)`` BGR uint8 of equal shape.
+    plane : GroundPlane
+        Starting plane [px] (from :func:`~polarwater_detector.ground.fit_ground_plane`); it must be
+        within about one pixel of disparity in the triangle's lower half (two with the coarse level).
+    config : PlaneRefineConfig
+        Refinement settings.
+    region : PlaneFitConfig
+        Its triangle is the region aligned.
+
+    Returns
+    -------
+    GroundPlane
+        The refined plane (``inlier_fraction``: fraction of the blocks used within the Cauchy
+        scale); ``plane`` itself when ``config.method`` is ``"none"`` or the triangle holds fewer than
+        ``min_blocks`` textured blocks (views narrower than about 500 px).
+
+    Raises
+    ------
+    ValueError
+        If the views differ in shape or are not colour uint8 images.
+    """
+    if left.shape != right.shape or left.ndim != 3 or left.dtype != np.uint8 or right.dtype != np.uint8:
+        raise ValueError(
+            "views must be equal-shape HxWx3 uint8, "
+            f"got {left.shape} {left.dtype} and {right.shape} {right.dtype}"
+        )
+    if config.method == "none":
+        return plane
+    shape = (left.shape[0], left.shape[1])
+    rows, cols = triangle_box(shape, region)
+    if rows.stop - rows.start < 2 * config.block_px[0]:
+        return plane
+    # the right view is sampled up to the plane's disparity left of each left pixel: widen the box
+    base = [(cols.start, rows.stop - 1.0), (cols.stop - 1.0, rows.stop - 1.0)]
+    reach = max(plane.a * u + plane.b * v + plane.c for u, v in base) + 2 * config.max_shift_px + 2
+    box = _Box(rows.start, max(cols.start - max(math.ceil(reach), 0), 0), config.row_step)
+    cols = slice(box.col0, cols.stop)
+    triangle = triangle_mask(shape, region, rows, cols)
+    views = [_normalized_band(view, rows, cols, config) for view in (left, right)]
+    levels = [_Level.build(views, 1.0, box, triangle, config)] * config.iterations
+    if config.coarse_iterations:
+        coarse = [cv2.resize(v, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA) for v in views]
+        levels = [_Level.build(coarse, 0.5, box, triangle, config)] * config.coarse_iterations + levels
+    corners = _triangle_corners(shape, region)
+    for index, level in enumerate(levels):
+        update = level.update(plane, shape, config)
+        if update is None:
+            break
+        change = np.abs(_plane_at(update, corners) - _plane_at(plane, corners)).max()
+        plane = update
+        if index >= config.coarse_iterations and change < config.tol_px:
+            break
+    return plane
+
+
+def _triangle_corners(shape: tuple[int, int], region: PlaneFitConfig) -> np.ndarray:
+    """``(3, 2)`` apex and base corners ``(u, v)`` of the triangle [px]."""
+    last_u, last_v = shape[1] - 1.0, shape[0] - 1.0
+    return np.array(
+        [
+            [region.apex[0] * last_u, region.apex[1] * last_v],
+            [region.base[0] * last_u, region.bottom * last_v],
+            [region.base[1] * last_u, region.bottom * last_v],
+        ]
+    )
+
+
+def _plane_at(plane: GroundPlane, points: np.ndarray) -> np.ndarray:
+    """Plane disparity [px] at ``(N, 2)`` points ``(u, v)`` [px]."""
+    result: np.ndarray = plane.a * points[:, 0] + plane.b * points[:, 1] + plane.c
+    return result
+
+
+def _normalized_band(view: np.ndarray, rows: slice, cols: slice, config: PlaneRefineConfig) -> np.ndarray:
+    """Float32 contrast-normalised grey ``view[rows, cols]``, every ``row_step``-th row.
+
+    The normalisation runs with a margin of half a window above and below.
+    """
+    sigma = config.normalize_sigma_px * view.shape[1] / REFERENCE_WIDTH_PX
+    step = config.row_step
+    margin = step * math.ceil(sigma / (2 * step))
+    start, stop = max(rows.start - margin, rows.start % step), min(rows.stop + margin, view.shape[0])
+    grey = cv2.cvtColor(view[start:stop:step, cols], cv2.COLOR_BGR2GRAY)
+    if sigma == 0:
+        band: np.ndarray = grey.astype(np.float32) / 32.0  # about the normalised views' contrast
+    else:
+        band = contrast_normalized(grey, 0.0, sigma, coarse=True, row_step=step)
+    first = (rows.start - start) // step
+    return band[first : first + len(range(rows.start, rows.stop, step))]
+
+
+@dataclass(frozen=True)
+class _Box:
+    """Where the pixel grid of a level lies in the view: rows ``row0 + k row_step``, columns from ``col0``.
+
+    A level at ``scale`` (1 or 0.5, the latter made with ``INTER_AREA``) has its pixel ``(x, y)`` at
+    ``u = col0 + (x + 0.5) / scale - 0.5`` and ``v = row0 + row_step ((y + 0.5) / scale - 0.5)``.
+    """
+
+    row0: int
+    col0: int
+    row_step: int
+
+    def to_view(self, x: np.ndarray, y: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+        """View coordinates ``(u, v)`` [px] of level pixels ``(x, y)``."""
+        return self.col0 + (x + 0.5) / scale - 0.5, self.row0 + self.row_step * ((y + 0.5) / scale - 0.5)
+
+    def plane_in_level(self, plane: GroundPlane, scale: float) -> GroundPlane:
+        """The disparity plane in a level's pixels and units, ``scale d(u(x, y), v(x, y))``."""
+        half = 0.5 - 0.5 * scale
+        return GroundPlane(
+            a=plane.a,
+            b=plane.b * self.row_step,
+            c=scale * plane.c
+            + plane.a * (scale * self.col0 + half)
+            + plane.b * (scale * self.row0 + self.row_step * half),
+        )
+
+
+@dataclass(frozen=True)
+class _Level:
+    """The normalised views at one scale and their block grid."""
+
+    views: list[np.ndarray]
+    scale: float
+    box: _Box
+    block: tuple[int, int]  # rows, columns of a block [level px]
+    inside: np.ndarray  # blocks whose four corners lie in the triangle
+    centres: tuple[np.ndarray, np.ndarray]  # view (u, v) of the block centres along each axis [px]
+
+    @classmethod
+    def build(
+        cls, views: list[np.ndarray], scale: float, box: _Box, triangle: np.ndarray, config: PlaneRefineConfig
+    ) -> _Level:
+        block_h = max(2, round(config.block_px[0] * scale / box.row_step))
+        block_w = max(2, round(config.block_px[1] * scale))
+        n_rows, n_cols = views[0].shape[0] // block_h, views[0].shape[1] // block_w
+        first_x, first_y = np.arange(n_cols) * block_w, np.arange(n_rows) * block_h
+        inside = np.ones((n_rows, n_cols), dtype=bool)
+        for dy in (0, block_h - 1):
+            for dx in (0, block_w - 1):
+                u, v = box.to_view(first_x + dx, first_y + dy, scale)
+                u_index = np.clip(np.rint(u).astype(int) - box.col0, 0, triangle.shape[1] - 1)
+                v_index = np.clip(np.rint(v).astype(int) - box.row0, 0, triangle.shape[0] - 1)
+                inside &= triangle[v_index[:, None], u_index[None, :]]
+        centres = box.to_view(first_x + (block_w - 1) / 2, first_y + (block_h - 1) / 2, scale)
+        return cls(views, scale, box, (block_h, block_w), inside, centres)
+
+    def update(
+        self, plane: GroundPlane, shape: tuple[int, int], config: PlaneRefineConfig
+    ) -> GroundPlane | None:
+        """One plane update from the block shifts (1) (None: too few usable blocks)."""
+        left, right = self.views
+        (n_rows, n_cols), (block_h, block_w) = self.inside.shape, self.block
+        crop = np.s_[: n_rows * block_h, : n_cols * block_w]
+        warped = warp_right_to_left(right[crop], self.box.plane_in_level(plane, self.scale))
+        error = cv2.subtract(warped, left[crop])
+        gradient = cv2.Sobel(warped, cv2.CV_32F, 1, 0, ksize=1, scale=0.5)
+        grid = (n_cols, n_rows)
+        texture = cv2.resize(cv2.multiply(gradient, gradient), grid, interpolation=cv2.INTER_AREA)
+        push = cv2.resize(cv2.multiply(gradient, error), grid, interpolation=cv2.INTER_AREA)
+        textured = self.inside & (texture > config.min_texture)
+        shift = np.zeros(push.shape, dtype=np.float64)
+        np.divide(push, texture * self.scale, out=shift, where=textured)  # -> view disparity [px]
+        usable = textured & (np.abs(shift) <= config.max_shift_px)
+        if usable.sum() < config.min_blocks:
+            return None
+        v_index, u_index = np.nonzero(usable)
+        u, v = self.centres[0][u_index], self.centres[1][v_index]
+        su, sv = shape[1] / 2.0, shape[0] / 2.0
+        design = np.column_stack([u / su - 1.0, v / sv - 1.0, np.ones_like(u)])
+        weight = np.sqrt(texture[usable] / texture[usable].mean()).astype(np.float64)
+        target = shift[usable].astype(np.float64)
+        delta = cauchy_fit(
+            design * weight[:, None], target * weight, config.cauchy_scale_px, iterations=10, tol=1e-6
+        )
+        if delta is None:
+            return None
+        du, dv, d0 = delta
+        residual = design @ delta - target
+        return GroundPlane(
+            a=plane.a + du / su,
+            b=plane.b + dv / sv,
+            c=plane.c + d0 - du - dv,
+            inlier_fraction=float(np.mean(np.abs(residual) <= config.cauchy_scale_px)),
+        )

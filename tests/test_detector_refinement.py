@@ -1,0 +1,82 @@
+"""Direct plane refinement (step 2b) against the true plane of ray-cast frames."""
+
+import numpy as np
+import pytest
+from polarwater_detector.config import PipelineConfig, pipeline_config_from_dict
+from polarwater_detector.geometry import plane_from_pose
+from polarwater_detector.ground import DEFAULT_PLANE_FIT, GroundPlane
+from polarwater_detector.intrinsics import Intrinsics
+from polarwater_detector.plane_refinement import (
+    PlaneRefineConfig,
+    _plane_at,
+    _triangle_corners,
+    refine_ground_plane,
+)
+from polarwater_detector.testing import Puddle, SyntheticCamera, render
+
+W, H = 1280, 720  # the resolution of the targets
+
+
+def _horizon_error(plane: GroundPlane, truth: GroundPlane) -> float:
+    """Horizon row difference [px] of two planes at the principal point's column."""
+    u = (W - 1) / 2
+    return abs((plane.a * u + plane.c) / plane.b - (truth.a * u + truth.c) / truth.b)
+
+
+def _corner_error(plane: GroundPlane, truth: GroundPlane) -> float:
+    """Largest disparity difference [px] of two planes at the triangle's corners."""
+    corners = _triangle_corners((H, W), DEFAULT_PLANE_FIT)
+    return float(np.abs(_plane_at(plane, corners) - _plane_at(truth, corners)).max())
+
+
+@pytest.fixture(scope="module", params=[0.0, 2.0], ids=["level", "rolled"])
+def scene(request):
+    camera = SyntheticCamera(Intrinsics.zed(W, H), roll_deg=request.param)
+    frame = render(camera, (Puddle(0.3, 8.0, 1.0, 2.0),))  # water inside the triangle: an outlier
+    return frame, plane_from_pose(camera.calibration(), camera.height_m, camera.pitch_deg, camera.roll_deg)
+
+
+@pytest.mark.parametrize(
+    "wrong",
+    [(0.0, 0.93, 1.0), (0.002, 1.05, -0.5)],
+    ids=["flatter, nearer", "steeper, tilted"],
+)
+def test_refinement_recovers_the_true_plane_from_a_wrong_start(scene, wrong):
+    frame, truth = scene
+    da, fb, dc = wrong
+    start = GroundPlane(truth.a + da, truth.b * fb, truth.c + dc)
+    assert _corner_error(start, truth) > 0.6  # the start is off by more than half a pixel somewhere
+    assert _horizon_error(start, truth) > 4.0
+    refined = refine_ground_plane(frame.left, frame.right, start)
+    assert _corner_error(refined, truth) < 0.1
+    assert _horizon_error(refined, truth) < 2.0  # the target on rendered data
+    assert refined.inlier_fraction > 0.5
+
+
+def test_refinement_does_not_depend_on_its_start(scene):
+    frame, truth = scene
+    starts = [
+        GroundPlane(truth.a, truth.b * 0.95, truth.c + 0.8),
+        GroundPlane(truth.a, truth.b * 1.04, truth.c),
+    ]
+    first, second = (refine_ground_plane(frame.left, frame.right, s) for s in starts)
+    assert _corner_error(first, second) < 0.05 < _corner_error(*starts)
+
+
+def test_method_none_keeps_the_plane_and_bad_settings_are_refused(scene):
+    frame, truth = scene
+    start = GroundPlane(truth.a, truth.b, truth.c + 1.0)
+    assert refine_ground_plane(frame.left, frame.right, start, PlaneRefineConfig(method="none")) is start
+    with pytest.raises(ValueError, match="method"):
+        PlaneRefineConfig(method="sgbm")
+    with pytest.raises(ValueError, match="block_px"):
+        PlaneRefineConfig(block_px=(15, 32), row_step=2)
+    with pytest.raises(ValueError, match="equal-shape"):
+        refine_ground_plane(frame.left, frame.right[:-1], start)
+
+
+def test_refinement_settings_travel_with_the_pipeline_settings():
+    config = PipelineConfig(refine=PlaneRefineConfig(block_px=(8, 16), iterations=2))
+    assert pipeline_config_from_dict(config.to_dict()) == config
+    with pytest.raises(ValueError, match="refine: unknown setting"):
+        pipeline_config_from_dict({"refine": {"blocks": 3}})
