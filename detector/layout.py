@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import configparser
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -61,6 +61,8 @@ ZED_RESOLUTIONS = {"2K": (2208, 1242), "FHD": (1920, 1080), "HD": (ZED_WIDTH, ZE
 GT_FILES = {
     "stokes_left": "npy",  # float32 (H, W, 3, 3): S0, S1, S2 x RGB
     "stokes_right": "npy",
+    "guides_left": "npy",  # float16 (H, W, 6): OIDN's albedo and normal guides (denoised, with Stokes)
+    "guides_right": "npy",
     "depth": "npy",  # float32 [m], inf where nothing is hit
     "disparity": "png",  # uint16, KITTI: d * 256, 0 = invalid
     "instance": "png",  # uint16 puddle ids, 0 = not water
@@ -110,12 +112,27 @@ def meta_path(seq: str, frame: int) -> str:
     return f"meta/{seq}/img_{frame:09d}.json"
 
 
-def frame_paths(seq: str, frame: int, image_format: ImageFormat = "ppm") -> dict[str, str]:
-    """Relative paths of every file of one synthetic frame, keyed by layer."""
+STOKES_LAYERS = ("stokes_left", "stokes_right")
+GUIDE_LAYERS = ("guides_left", "guides_right")
+OPTIONAL_LAYERS = STOKES_LAYERS + GUIDE_LAYERS
+
+
+def frame_paths(
+    seq: str, frame: int, image_format: ImageFormat = "ppm", optional: Iterable[str] | None = None
+) -> dict[str, str]:
+    """Relative paths of every file of one synthetic frame, keyed by layer.
+
+    ``optional`` names the optional layers (:data:`STOKES_LAYERS`, :data:`GUIDE_LAYERS`) the frame
+    has; ``None`` means all of them.
+
+    >>> sorted(frame_paths("s", 3, "png", optional=()))
+    ['angles', 'depth', 'disparity', 'image', 'instance', 'mask', 'meta']
+    """
+    kinds = [k for k in GT_FILES if optional is None or k in set(optional) or k not in OPTIONAL_LAYERS]
     return {
         "image": image_path(seq, frame, image_format),
         "mask": mask_path(seq, frame),
-        **{kind: gt_path(seq, kind, frame) for kind in GT_FILES},
+        **{kind: gt_path(seq, kind, frame) for kind in kinds},
         "meta": meta_path(seq, frame),
     }
 
@@ -169,6 +186,9 @@ class SequenceLayout:
         Frame rate of the drive [1/s].
     test_fraction : float
         Fraction of the listed frames in the test split [-].
+    optional_layers : tuple of str
+        The optional layers each frame has (of :data:`OPTIONAL_LAYERS`): the Stokes images, and
+        with them, in a denoised dataset, the denoiser's guides.
     """
 
     seq: str
@@ -179,6 +199,7 @@ class SequenceLayout:
     frames: int = 1
     fps: float = DRIVE_FPS
     test_fraction: float = 0.5
+    optional_layers: tuple[str, ...] = STOKES_LAYERS
 
     def __post_init__(self) -> None:
         if self.layout == "real":
@@ -220,7 +241,7 @@ class SequenceLayout:
 
     def paths(self, frame: int) -> dict[str, str]:
         """:func:`frame_paths` of ``frame`` in this sequence's image format."""
-        return frame_paths(self.seq, frame, self.image_format)
+        return frame_paths(self.seq, frame, self.image_format, self.optional_layers)
 
     def earlier(self, frame: int) -> list[int]:
         """Earlier frames of a list line, newest first (none in the compact layout)."""

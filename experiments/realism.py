@@ -69,12 +69,13 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
     ``film="lens_plane"`` applies each view's dichroic film per pixel
     (:func:`polarwater_simulator.sensor_model.film_angles_deg`);
     ``film="per_ray"`` the former fixed angle in the per-ray Stokes frame.
-    Everything else (response, exposure, noise stream) is the generator's, so
-    the two differ only by the film. Denoising is the one exception: the
-    generator guides OIDN with albedo and normal images rendered beside the
-    views, which a dataset does not store, so a denoised dataset is recorded
-    again with unguided OIDN (logged), and only an undenoised one reproduces
-    the generator byte for byte.
+    Everything else (response, exposure, noise stream, and OIDN with the
+    render's albedo and normal guides, ``gt/<seq>/guides_*.npy``) is the
+    generator's, so the two differ only by the film, and ``lens_plane``
+    reproduces the generator's images byte for byte. A denoised dataset
+    written before the guides were stored is denoised without them (logged).
+    The copy leaves out the Stokes and guide layers (88 MB a frame at
+    1280x720): its images no longer come from them.
     """
     import cv2
     from polarwater_simulator import capture, sensor_model
@@ -86,11 +87,9 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
         raise ValueError(f"unknown film {film!r}; choose one of {', '.join(FILMS)}")
     if out.exists():
         shutil.rmtree(out)
-    shutil.copytree(data, out)
+    shutil.copytree(data, out, ignore=shutil.ignore_patterns("stokes_*.npy", "guides_*.npy"))
     (out / "manifest.json").unlink(missing_ok=True)  # the images change: the old manifest no longer holds
     config = SceneConfig.model_validate(json.loads((data / scene_path(seq)).read_text()))
-    if config.render.denoise:
-        logger.warning("%s: denoised without the render's albedo/normal guides (not stored)", data)
     world = build_world(config)  # the generator's cameras, frame by frame
     cam = config.camera
     for frame in config.sequence.rendered_frames:
@@ -111,9 +110,22 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
             stokes3 = np.load(data / paths[f"stokes_{name}"])
             stokes = np.concatenate([stokes3, np.zeros_like(stokes3[:, :, :1])], axis=2)
             angles = sensor_model.film_angles_deg(camera, angle) if film == "lens_plane" else angle
-            views.append(capture.capture(stokes, angles, settings, rng))
+            guides = _stored_guides(data, paths, name) if config.render.denoise else None
+            views.append(capture.capture(stokes, angles, settings, rng, guides))
         write_png(out / paths["image"], cv2.cvtColor(np.concatenate(views, axis=1), cv2.COLOR_RGB2BGR))
     return out
+
+
+def _stored_guides(data: Path, paths: dict[str, str], view: str) -> Any:
+    """The render's OIDN guides of one view, or None (logged) when the dataset does not store them."""
+    from polarwater_simulator.render import Guides
+
+    path = data / paths[f"guides_{view}"]
+    if not path.is_file():
+        logger.warning("%s: no stored guides; OIDN runs without albedo and normal", path)
+        return None
+    stored = np.load(path).astype(np.float32)
+    return Guides(stored[..., :3], stored[..., 3:])
 
 
 def _table1_config(sizes: Sizes, model: str) -> Any:

@@ -15,6 +15,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+from polarwater_detector import fileio
 from polarwater_detector.layout import ImageFormat
 from polarwater_simulator.dataset import frame_paths, write_json, write_npy, write_png
 from polarwater_simulator.groundtruth import GroundTruth, kitti_disparity
@@ -29,6 +30,10 @@ def _stokes_npy(path: Path, stokes: np.ndarray) -> None:
     write_npy(path, stokes[:, :, :3, :])  # S0, S1, S2: S3 is zero for everything in these scenes
 
 
+def _guides_npy(path: Path, guides: np.ndarray) -> None:
+    fileio.write_npy(path, guides, dtype=np.float16)  # the render's guides are float16 already: exact
+
+
 def _kitti_png(path: Path, disparity: np.ndarray) -> None:
     write_png(path, kitti_disparity(disparity))
 
@@ -36,6 +41,8 @@ def _kitti_png(path: Path, disparity: np.ndarray) -> None:
 LAYER_WRITERS: dict[str, Callable[[Path, np.ndarray], object]] = {
     "stokes_left": _stokes_npy,
     "stokes_right": _stokes_npy,
+    "guides_left": _guides_npy,
+    "guides_right": _guides_npy,
     "image": _rgb_image,
     "mask": write_png,
     "depth": write_npy,
@@ -46,8 +53,15 @@ LAYER_WRITERS: dict[str, Callable[[Path, np.ndarray], object]] = {
 
 
 def frame_layers(image: np.ndarray, stokes: StereoStokes | None, gt: GroundTruth) -> dict[str, np.ndarray]:
-    """Collect the arrays of one frame, by layer name (without the Stokes layers if ``stokes`` is None)."""
+    """Collect the arrays of one frame, by layer name.
+
+    Without the Stokes layers if ``stokes`` is None; with the denoiser's guides (albedo and normal,
+    (H, W, 6)) when ``stokes`` holds them.
+    """
     views = {} if stokes is None else {"stokes_left": stokes.left, "stokes_right": stokes.right}
+    if stokes is not None and stokes.guides is not None:
+        for name, guide in zip(("guides_left", "guides_right"), stokes.guides, strict=True):
+            views[name] = np.concatenate([guide.albedo, guide.normal], axis=-1)
     return {
         **views,
         "image": image,
@@ -74,7 +88,7 @@ def write_frame(
     images, and then its metadata does not list them).
     """
     start = time.perf_counter()
-    paths = frame_paths(seq, frame, image_format)
+    paths = frame_paths(seq, frame, image_format)  # every layer's path; ``layers`` picks
     named = set(meta.get("files", {}))
     if named != set(layers) or not named <= set(LAYER_WRITERS):
         missing, extra = sorted(named - set(layers)), sorted(set(layers) - named)

@@ -89,7 +89,7 @@ def pending_frames(
     """
     todo, done, damaged = [], [], []
     for frame in config.sequence.rendered_frames:
-        rels = frame_files(config.name, frame, config.sequence.image_format)
+        rels = frame_files(config.sequence, frame)
         if trusted and manifest.verified(rels):
             done.append(frame)
             continue
@@ -105,7 +105,7 @@ def pending_frames(
 
 def _frame_rendered(out: Path, manifest: Manifest, config: SceneConfig, frame: int, timings: dict) -> None:
     """Record a frame just written: its files' digests in the manifest, then its timings."""
-    manifest.add_written(frame_files(config.name, frame, config.sequence.image_format))
+    manifest.add_written(frame_files(config.sequence, frame))
     manifest.write()
     record_timings(out, config.name, frame, timings)
 
@@ -262,9 +262,7 @@ def generate(
         manifest.add_written(write_sequence_files(config, out, manifest.previous))
         todo, done, damaged = pending_frames(config, manifest, trusted)
         if not trusted:  # this sequence's old entries vouch for nothing
-            own = {
-                rel for frame in todo for rel in frame_files(config.name, frame, config.sequence.image_format)
-            }
+            own = {rel for frame in todo for rel in frame_files(config.sequence, frame)}
             manifest.previous = {rel: d for rel, d in manifest.previous.items() if rel not in own}
         for rel in manifest.keep_unchanged():
             logger.warning("%s: changed or missing since manifest.json listed it; no longer listed", rel)

@@ -165,14 +165,14 @@ class Manifest:
         return sorted(set(dataset_files(self.out)) - set(self.files))
 
 
-def frame_files(seq: str, frame: int, image_format: layout.ImageFormat = "ppm") -> list[str]:
+def frame_files(sequence: layout.SequenceLayout, frame: int) -> list[str]:
     """List the relative paths of every file of one frame, its metadata last."""
-    return list(layout.frame_paths(seq, frame, image_format).values())
+    return list(sequence.paths(frame).values())
 
 
-def frame_done(out: str | Path, seq: str, frame: int, image_format: layout.ImageFormat = "ppm") -> bool:
+def frame_done(out: str | Path, sequence: layout.SequenceLayout, frame: int) -> bool:
     """Tell whether every file of ``frame`` is listed in ``out``'s manifest and unchanged."""
-    return Manifest.resume(out).matches(frame_files(seq, frame, image_format))
+    return Manifest.resume(out).matches(frame_files(sequence, frame))
 
 
 def verify(out: str | Path) -> dict[str, list[str]]:

@@ -82,7 +82,12 @@ class SequenceRenderer:
         truth_s = time.perf_counter() - truth_start
         meta = frame_meta(cfg, self.world, frame, gt.instance, self.light, self.capture.exposure, variant)
         write_s = write_frame(
-            out, cfg.name, frame, frame_layers(recorded.image, stokes, gt), meta, cfg.sequence.image_format
+            out,
+            cfg.name,
+            frame,
+            frame_layers(recorded.image, stokes if cfg.render.stokes_layers else None, gt),
+            meta,
+            cfg.sequence.image_format,
         )
         return {
             "render_s": stokes.seconds,

@@ -97,7 +97,14 @@ def render_guides(scene: Any, integrator: Any, spp: int = GUIDE_SPP, seed: int =
     image = np.array(mi.render(scene, spp=int(spp), seed=mi.UInt32(int(seed)), integrator=integrator))
     albedo, normal = image[..., 0:3], image[..., 3:6]
     specular = albedo.max(axis=-1, keepdims=True) < SPECULAR_ALBEDO
-    return Guides(np.where(specular, 1.0, albedo), normal)
+    # rounded to float16, the precision a dataset stores them at, so that recording the frame again
+    # from its files (experiments.realism.recapture) denoises exactly as the render did
+    return Guides(
+        *(
+            np.asarray(g, dtype=np.float16).astype(np.float32)
+            for g in (np.where(specular, 1.0, albedo), normal)
+        )
+    )
 
 
 class SensorPose:

@@ -25,7 +25,14 @@ import yaml
 from polarwater_detector.errors import ConfigError
 from polarwater_detector.fileio import read_text
 from polarwater_detector.intrinsics import ZED_BASELINE_M, ZED_FOCAL_PX, ZED_HEIGHT, ZED_HEIGHT_M, ZED_WIDTH
-from polarwater_detector.layout import DEFAULT_IMAGE_FORMAT, DRIVE_FPS, LOADER_HISTORY, SequenceLayout
+from polarwater_detector.layout import (
+    DEFAULT_IMAGE_FORMAT,
+    DRIVE_FPS,
+    GUIDE_LAYERS,
+    LOADER_HISTORY,
+    STOKES_LAYERS,
+    SequenceLayout,
+)
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -300,8 +307,18 @@ class RenderConfig(Strict):
     # 8 bounces lose 0.01 % of the light on water and nothing on the road against 16 (same file)
     max_depth: Annotated[int, Field(ge=2, le=64)] = 8
     denoise: bool = True
+    # gt/<seq>/stokes_*.npy (66 MB a frame at 1280x720) and, when denoised, OIDN's guides
+    # gt/<seq>/guides_*.npy (22 MB): what `recapture` needs to record the frames again
+    stokes_layers: bool = True
     layout: Literal["real", "compact"] = "real"
     image_format: Literal["ppm", "png"] | None = None
+
+    @property
+    def optional_layers(self) -> tuple[str, ...]:
+        """The optional layers of each frame (:data:`polarwater_detector.layout.OPTIONAL_LAYERS`)."""
+        if not self.stokes_layers:
+            return ()
+        return STOKES_LAYERS + (GUIDE_LAYERS if self.denoise else ())
 
 
 class SceneConfig(Strict):
@@ -334,6 +351,7 @@ class SceneConfig(Strict):
             frames=drive.frames,
             fps=drive.fps,
             test_fraction=drive.test_fraction,
+            optional_layers=self.render.optional_layers,
         )
 
     @model_validator(mode="after")

@@ -209,7 +209,7 @@ def test_resume_after_kill_renders_only_missing_frames(tiny, variant, tmp_path):
     assert killed.returncode == -signal.SIGKILL, killed.stderr.decode()[-2000:]
     # frame 1 is on disk but not yet in the manifest, so only frame 0 counts as done
     assert (target / PATHS(1)["meta"]).is_file()
-    assert [f for f in range(3) if manifest.frame_done(target, "tiny", f, "png")] == [0]
+    assert [f for f in range(3) if manifest.frame_done(target, parse_scene(SCENE).sequence, f)] == [0]
     cmd = [sys.executable, "-m", "polarwater_experiments", *args]
     result = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
@@ -239,3 +239,23 @@ def test_bad_backend_and_other_scene_in_the_same_folder(mi, tiny):
     other = parse_scene({**SCENE, "seed": 6})
     with pytest.raises(ValueError, match="different scene"):
         generate.generate(other, out, mi.variant(), progress=False)
+
+
+def test_denoised_frames_store_the_guides_and_stokes_layers_can_be_left_out(tiny, mi, tmp_path):
+    out, _ = tiny
+    guides = np.load(out / PATHS(0)["guides_left"])
+    assert guides.shape == (H, W, 6) and guides.dtype == np.float16  # albedo, normal
+    assert np.all((guides[..., :3] >= 0) & (guides[..., :3] <= 1))
+    norms = np.linalg.norm(guides[..., 3:].astype(float), axis=-1)  # averaged over the guide spp
+    assert abs(np.median(norms[norms > 0]) - 1) < 0.01
+    lean = dict(
+        SCENE, drive=dict(SCENE["drive"], frames=2), render=dict(SCENE["render"], stokes_layers=False)
+    )
+    config = parse_scene(lean)
+    generate.generate(config, tmp_path, mi.variant(), progress=False)
+    assert not list(tmp_path.rglob("stokes_*")) and not list(tmp_path.rglob("guides_*"))
+    meta = json.loads((tmp_path / config.sequence.paths(0)["meta"]).read_text())
+    assert not any(k.startswith(("stokes", "guides")) for k in meta["files"])
+    assert all(manifest.frame_done(tmp_path, config.sequence, f) for f in range(2))  # resumable as is
+    again = generate.generate(config, tmp_path, mi.variant(), progress=False)
+    assert again.rendered == []

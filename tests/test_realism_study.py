@@ -14,9 +14,8 @@ SCENE = {
     "ground": {"length_m": 60.0},
     "puddles": {"count": 2, "distance_m": {"min": 5, "max": 20}},
     "drive": {"frames": 2, "speed_mps": 2.0, "fps": 1.0, "test_fraction": 0.0},
-    # no denoising: the generator guides OIDN with albedo and normal images that a dataset does not
-    # store, so only an undenoised dataset can be recorded again byte for byte
-    "render": {"spp": 2, "max_depth": 3, "layout": "compact", "denoise": False},
+    # denoised: the dataset stores OIDN's albedo and normal guides, so recording it again is exact
+    "render": {"spp": 2, "max_depth": 3, "layout": "compact", "denoise": True},
 }
 
 
@@ -36,5 +35,6 @@ def test_recapture_reproduces_the_generator_and_the_old_film_changes_only_the_ri
         diff = np.abs(per_ray[:, w:] - original[:, w:]).max(axis=-1)
         assert diff.max() > 0  # the vertical film's frame differs off axis...
         assert diff[22:32, 40:56].max() <= 1  # ...and not near the optical axis
+    assert not list(same.rglob("stokes_*")) and not list(same.rglob("guides_*"))  # the copy is lean
     with pytest.raises(ValueError, match="film"):
         realism.recapture(data, tmp_path / "x", "tilted", "tiny")
