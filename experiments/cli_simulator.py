@@ -193,32 +193,57 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
-    """``polarwater experiment``: Table I, the range study or the ablations."""
+    """``polarwater experiment``: Table I, the range study, the realism study, the ablations or the budget."""
     from polarwater_simulator.backend import active_variant
 
+    size = _experiment_size(args)
     ensure_folder(args.out)  # a bad --out fails now, not after the renders
     _mitsuba(args)
     variant = active_variant()
     if args.name == "table1":
         from polarwater_experiments.table1 import format_table1, run_table1
 
-        print(format_table1(run_table1(args.out, variant, quick=args.quick)))
+        print(format_table1(run_table1(args.out, variant, size=size)))
+    elif args.name == "realism":
+        from polarwater_experiments.realism import format_realism, run_realism
+
+        print(format_realism(run_realism(args.out, variant, size=size)))
     elif args.name == "budget":
         from polarwater_experiments.budget import format_budget, plot_budget, run_budget
 
-        result = run_budget(args.out, variant, quick=args.quick)
+        result = run_budget(args.out, variant, quick=size == "quick")
         print(format_budget(result))
         print(f"figure {plot_budget(result, Path(args.out) / 'budget.png')}")
     elif args.name == "range":
         from polarwater_experiments.range_study import key_points, run_range
 
-        print(key_points(run_range(args.out, variant, quick=args.quick)))
+        print(key_points(run_range(args.out, variant, size=size)))
     else:
         from polarwater_experiments.ablations import format_ablations, run_ablations
 
-        print(format_ablations(run_ablations(args.out, variant, quick=args.quick)))
+        print(format_ablations(run_ablations(args.out, variant, preset=size)))
     print(f"wrote {Path(args.out) / (args.name + '.json')}")
     return 0
+
+
+EXPERIMENT_SIZES = {  # experiment -> its sizes, the default first
+    "table1": ("paper", "full", "quick"),
+    "range": ("paper", "full", "quick"),
+    "realism": ("paper", "reduced", "quick"),
+    "ablations": ("full_resolution", "full", "quick"),
+    "budget": ("full", "quick"),
+}
+
+
+def _experiment_size(args: argparse.Namespace) -> str:
+    """The size an experiment runs at: ``--size``, ``quick`` with ``--quick``, else its default."""
+    sizes = EXPERIMENT_SIZES[args.name]
+    size = "quick" if args.quick else (args.size or sizes[0])
+    if args.quick and args.size not in (None, "quick"):
+        raise ConfigError(f"--quick and --size {args.size}: give one of them")
+    if size not in sizes:
+        raise ConfigError(f"--size {size}: experiment {args.name} has sizes {', '.join(sizes)}")
+    return size
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -242,10 +267,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the simulator and experiment subcommands to the root parser's subparsers."""
-    p = sub.add_parser("experiment", help="run an experiment: table1, range, ablations or budget")
-    p.add_argument("name", choices=("table1", "range", "ablations", "budget"))
+    p = sub.add_parser("experiment", help="run an experiment: table1, range, realism, ablations or budget")
+    p.add_argument("name", choices=tuple(EXPERIMENT_SIZES))
     p.add_argument("--out", required=True)
-    p.add_argument("--quick", action="store_true", help="small version (tests, demo)")
+    p.add_argument("--quick", action="store_true", help="small version (tests, demo): --size quick")
+    p.add_argument(
+        "--size",
+        help="paper (1280x720 at the measured budget; the default), full or reduced (the first "
+        "generation's reduced sizes), quick; ablations: full_resolution, full, quick",
+    )
     p.set_defaults(handler=cmd_experiment)
 
     p = sub.add_parser("report", help="write report.html and report.md from a results folder")

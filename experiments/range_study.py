@@ -11,20 +11,33 @@ two that change what the camera sees everywhere.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Any
 
 from polarwater_detector.fileio import ensure_folder, write_json
-from polarwater_experiments.runs import WITH_AZIMUTH, Preset, describe, render, scene, train_and_score
+from polarwater_experiments.runs import (
+    BUDGET_SPP,
+    WITH_AZIMUTH,
+    Preset,
+    describe,
+    render,
+    scene,
+    train_and_score,
+)
 from tqdm import tqdm
 
-PRESETS = {"quick": Preset("quick", 320, 180, 4, 0.0), "full": Preset("full", 640, 360, 16, 0.0)}
-TRAIN_FRAMES = {"quick": 4, "full": 12}
-DIAMETERS_M = {"quick": (3.0,), "full": (1.5, 3.0, 4.5)}
-SUN_ZENITHS_DEG = {"quick": (40.0,), "full": (20.0, 40.0, 70.0)}
-EFFICIENCIES = {"quick": (0.999,), "full": (0.999, 0.9, 0.5)}
+PRESETS = {
+    "quick": Preset("quick", 320, 180, 4, 0.0),
+    "full": Preset("full", 640, 360, 16, 0.0),
+    "paper": Preset("paper", 1280, 720, BUDGET_SPP, 0.0, stokes=False),  # the measured budget
+}
+TRAIN_FRAMES = {"quick": 4, "full": 12, "paper": 12}
+DIAMETERS_M = {"quick": (3.0,), "full": (1.5, 3.0, 4.5), "paper": (1.5, 3.0, 4.5)}
+SUN_ZENITHS_DEG = {"quick": (40.0,), "full": (20.0, 40.0, 70.0), "paper": (20.0, 40.0, 70.0)}
+EFFICIENCIES = {"quick": (0.999,), "full": (0.999, 0.9, 0.5), "paper": (0.999, 0.9, 0.5)}
 BASE = {"diameter_m": 3.0, "sun_zenith_deg": 40.0, "efficiency": 0.999}
-RANGE_FRAMES = {"quick": 1, "full": 6}  # the car approaches 2 m per frame: more distances per bin
+RANGE_FRAMES = {"quick": 1, "full": 6, "paper": 6}  # the car approaches 2 m per frame: more distances per bin
 
 # The paper's Fig. 9 and Yan (2014), as the text describes them (approximate).
 PAPER_CURVES = {
@@ -80,13 +93,24 @@ def training_scene(preset: Preset, condition: dict[str, Any], frames: int) -> An
     return scene("on_road", overrides)
 
 
-def run_range(out: str | Path, variant: str, quick: bool = False, progress: bool = True) -> dict[str, Any]:
-    """Render, train and score every condition; write ``range.json``."""
+def run_range(
+    out: str | Path, variant: str, quick: bool = False, progress: bool = True, size: str | None = None
+) -> dict[str, Any]:
+    """Render, train and score every condition; write ``range.json``.
+
+    ``size`` is a key of :data:`PRESETS` (``paper``: 1280x720 at the measured budget); without it
+    ``quick`` picks ``quick`` or ``full``. The result records the wall time of each condition [s].
+    """
     out = Path(out)
-    name = "quick" if quick else "full"
+    name = size or ("quick" if quick else "full")
+    if name not in PRESETS:
+        from polarwater_detector.errors import ConfigError
+
+        raise ConfigError(f"unknown range-study size {name!r}; choose one of {', '.join(PRESETS)}")
     preset = PRESETS[name]
     results = []
     for condition in tqdm(_conditions(name), desc="range", unit="condition", disable=not progress):
+        start = time.perf_counter()
         look = f"sun{condition['sun_zenith_deg']:g}_eff{condition['efficiency']:g}"
         train_dir = render(
             training_scene(preset, condition, TRAIN_FRAMES[name]), out / "train" / look, variant, progress
@@ -97,7 +121,10 @@ def run_range(out: str | Path, variant: str, quick: bool = False, progress: bool
             variant,
             progress,
         )
-        report = train_and_score(train_dir, "on_road", WITH_AZIMUTH, test_data=test_dir, test_seq="range")
+        report = train_and_score(
+            train_dir, "on_road", WITH_AZIMUTH, temporal=True, test_data=test_dir, test_seq="range"
+        )
+        tracked = report.get("temporal", {})
         results.append(
             {
                 "condition": condition,
@@ -105,6 +132,9 @@ def run_range(out: str | Path, variant: str, quick: bool = False, progress: bool
                 "per_distance": report["per_distance"],
                 "recall": report["recall"],
                 "precision": report["precision"],
+                # the temporal filter over the approach's earlier frames (the first has none)
+                "temporal": {k: tracked.get(k) for k in ("per_distance", "recall", "precision")},
+                "seconds": time.perf_counter() - start,
             }
         )
     result = {

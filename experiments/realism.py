@@ -31,6 +31,7 @@ import numpy as np
 from polarwater_detector.fileio import ensure_folder, write_figure, write_json
 from polarwater_experiments import range_study, table1
 from polarwater_experiments.runs import (
+    BUDGET_SPP,
     WITH_AZIMUTH,
     WITHOUT_AZIMUTH,
     Preset,
@@ -60,6 +61,12 @@ class Sizes:
 SIZES = {
     "quick": Sizes(Preset("quick", 160, 90, 2, 0.06), Preset("quick", 160, 90, 2, 0.0), 3, 1),
     "reduced": Sizes(Preset("reduced", 320, 180, 8, 0.25), Preset("reduced", 640, 360, 8, 0.0), 12, 6),
+    # the paper's operating point at the measured budget, on a quarter of the on-road split (14 / 16
+    # frames per sky model: the whole split, twice, does not fit this machine's session); the Stokes
+    # and guide layers are kept, for recording the frames again through the other film
+    "paper": Sizes(
+        Preset("paper", 1280, 720, BUDGET_SPP, 0.25), Preset("paper", 1280, 720, BUDGET_SPP, 0.0), 12, 6
+    ),
 }
 
 

@@ -236,12 +236,16 @@ def table1_tables(result: dict[str, Any]) -> tuple[Table, ...]:
     for seq, row in result["rows"].items():
         ours = (row[f][m] for m in metrics for f in ("without_azimuth", "with_azimuth"))
         rows.append((seq, "ours", row["train"], row["test"], *ours))
+        if all("temporal" in row[f] for f in ("without_azimuth", "with_azimuth")):
+            tracked = (row[f]["temporal"][m] for m in metrics for f in ("without_azimuth", "with_azimuth"))
+            rows.append((seq, "ours, temporal filter", row["train"], row["test"], *tracked))
         paper = result["paper"][seq]
         rows.append((seq, "paper", paper["train"], paper["test"], *(v for m in metrics for v in paper[m])))
     table = Table(
         f"Table I on synthetic sequences ({preset['name']} preset: {preset['width']}x{preset['height']} px, "
         f"{preset['spp']} spp) and the paper's values. Pixel fractions over the test frames, without "
-        "and with the azimuth feature ψ.",
+        "and with the azimuth feature ψ; 'temporal filter' accumulates the evidence over the earlier "
+        "frames in world-fixed ground coordinates (the paper's tracking).",
         columns,
         rows,
     )
@@ -277,20 +281,26 @@ def range_tables(result: dict[str, Any]) -> tuple[Table, ...]:
         Column("polarizer efficiency", fmt="{:g}"),
     )
 
-    def rows(key: str) -> list[tuple[Any, ...]]:
+    def rows(key: str, temporal: bool = False) -> list[tuple[Any, ...]]:
         out = []
         for item in result["results"]:
             c = item["condition"]
-            values = {(b["min_m"], b["max_m"]): b[key] for b in item["per_distance"]}
-            out.append(
-                (
-                    quantity(c["vary"])[0],
-                    c["diameter_m"],
-                    c["sun_zenith_deg"],
-                    c["efficiency"],
-                    *(values.get(b) for b in bins),
+            label = quantity(c["vary"])[0]
+            runs = [("single frame", item["per_distance"])]
+            if temporal and (item.get("temporal") or {}).get("per_distance"):
+                runs.append(("temporal filter", item["temporal"]["per_distance"]))
+            for name, per_distance in runs:
+                values = {(b["min_m"], b["max_m"]): b[key] for b in per_distance}
+                head = (label, name) if temporal else (label,)
+                out.append(
+                    (
+                        *head,
+                        c["diameter_m"],
+                        c["sun_zenith_deg"],
+                        c["efficiency"],
+                        *(values.get(b) for b in bins),
+                    )
                 )
-            )
         return out
 
     def bin_columns(unit: str, fmt: str) -> tuple[Column, ...]:
@@ -301,9 +311,10 @@ def range_tables(result: dict[str, Any]) -> tuple[Table, ...]:
     return (
         Table(
             f"Detection rate per distance bin{size}: detected / ground-truth water pixels "
-            "(fraction); n/a where a bin holds no water.",
-            condition + bin_columns(FRACTION, "{:.2f}"),
-            rows("detection_rate"),
+            "(fraction); n/a where a bin holds no water. 'temporal filter' rows accumulate the "
+            "evidence over the approach's earlier frames.",
+            (condition[0], Column("detector"), *condition[1:], *bin_columns(FRACTION, "{:.2f}")),
+            rows("detection_rate", temporal=True),
         ),
         Table(
             "Ground-truth water pixels per distance bin: how much water each rate above is measured on.",

@@ -1,12 +1,13 @@
 """Shared steps of the experiments: render a dataset, train and score the detector on it.
 
 Experiment sizes are named presets so that a run records exactly what it
-rendered: ``quick`` for the test suite and the demo, ``full`` for the
-numbers in the closing notes. Both are far below the paper's 1280x720 at 64
-spp, which this 2-core machine cannot render for hundreds of frames. Both
-render the compact layout (PNG, no history frames before the first listed
-frame; see :mod:`polarwater_detector.layout`), which the detector reads as it
-reads the real one.
+rendered: ``quick`` for the test suite and the demo, ``full`` (320x180, the
+first generation's numbers) and ``paper``, the paper's operating point:
+1280x720 at the measured render budget (``render.spp``'s default, chosen by
+:mod:`polarwater_experiments.budget`), denoised. Every preset renders the
+compact layout (PNG, no history frames before the first listed frame; see
+:mod:`polarwater_detector.layout`), which the detector reads as it reads the
+real one.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 from polarwater_detector.intrinsics import zed_focal_px
 from polarwater_scenes import path as scene_path
 from polarwater_simulator.generate import generate
-from polarwater_simulator.scene_config import SceneConfig, load_scene
+from polarwater_simulator.scene_config import RenderConfig, SceneConfig, load_scene
 
 WITH_AZIMUTH = ("sat_l", "sat_r", "val_l", "theta", "psi")
 WITHOUT_AZIMUTH = ("sat_l", "sat_r", "val_l", "theta")
@@ -34,6 +35,7 @@ class Preset:
     height: int
     spp: int
     frame_scale: float  # fraction of the paper's split sizes
+    stokes: bool = True  # write the Stokes layers (66 MB a frame at 1280x720); only recapture needs them
 
     def overrides(self) -> dict[str, Any]:
         """Scene overrides for this size: camera resolution and focal length, samples per pixel."""
@@ -43,14 +45,27 @@ class Preset:
                 "height": self.height,
                 "focal_px": zed_focal_px(self.width),
             },
-            "render": {"spp": self.spp, "layout": "compact"},
+            "render": {"spp": self.spp, "layout": "compact", "stokes_layers": self.stokes},
         }
 
 
+BUDGET_SPP: int = RenderConfig.model_fields["spp"].default  # the measured budget
 PRESETS = {
     "quick": Preset("quick", 320, 180, 4, 0.06),
     "full": Preset("full", 320, 180, 16, 1.0),
+    "paper": Preset("paper", 1280, 720, BUDGET_SPP, 1.0, stokes=False),
 }
+SIZES = tuple(PRESETS)
+
+
+def size_name(size: str | None, quick: bool) -> str:
+    """The preset a run uses: ``size`` when given, else ``quick`` or ``full``; refuses an unknown one."""
+    name = size or ("quick" if quick else "full")
+    if name not in PRESETS:
+        from polarwater_detector.errors import ConfigError
+
+        raise ConfigError(f"unknown experiment size {name!r}; choose one of {', '.join(PRESETS)}")
+    return name
 
 
 def scene(name: str, overrides: dict[str, Any] | None = None) -> SceneConfig:

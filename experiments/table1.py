@@ -8,6 +8,8 @@ trained and scored without and with the azimuth feature.
 
 from __future__ import annotations
 
+import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +23,7 @@ from polarwater_experiments.runs import (
     geometry_cache,
     render,
     scene,
+    size_name,
     train_and_score,
 )
 from tqdm import tqdm
@@ -77,14 +80,23 @@ def sequence_config(seq: str, preset_name: str | Preset) -> Any:
     return scene(seq, overrides)
 
 
-def run_table1(out: str | Path, variant: str, quick: bool = False, progress: bool = True) -> dict[str, Any]:
-    """Render both sequences, train and score both feature sets; write ``table1.json``."""
+def run_table1(
+    out: str | Path, variant: str, quick: bool = False, progress: bool = True, size: str | None = None
+) -> dict[str, Any]:
+    """Render both sequences, train and score both feature sets; write ``table1.json``.
+
+    ``size`` names a preset of :data:`polarwater_experiments.runs.PRESETS` (``paper``: 1280x720 at
+    the measured budget); without it ``quick`` picks ``quick`` or ``full``. Each row records its
+    render and detector wall times [s].
+    """
     out = Path(out)
-    preset = "quick" if quick else "full"
+    preset = size_name(size, quick)
     rows: dict[str, Any] = {}
     for seq in tqdm(PAPER, desc="table1", unit="sequence", disable=not progress):
         config = sequence_config(seq, preset)
+        start = time.perf_counter()
         data = render(config, out / "data" / seq, variant, progress)
+        rendered = time.perf_counter()
         n_train, n_test = split_sizes(seq, PRESETS[preset].frame_scale)
         cache = geometry_cache(data)  # both feature sets score the same frames: geometry once
         rows[seq] = {
@@ -92,6 +104,11 @@ def run_table1(out: str | Path, variant: str, quick: bool = False, progress: boo
             "test": n_test,
             "without_azimuth": train_and_score(data, seq, WITHOUT_AZIMUTH, temporal=True, cache=cache),
             "with_azimuth": train_and_score(data, seq, WITH_AZIMUTH, temporal=True, cache=cache),
+            "seconds": {
+                "render": rendered - start,  # this call's: 0 when every frame was already on disk
+                "render_recorded": recorded_render_seconds(data),
+                "detector": time.perf_counter() - rendered,
+            },
         }
     result = {
         "preset": describe(PRESETS[preset]),
@@ -105,11 +122,22 @@ def run_table1(out: str | Path, variant: str, quick: bool = False, progress: boo
     return result
 
 
-def _pair(row: dict[str, Any], metric: str) -> str:
-    def fmt(value: float | None) -> str:
+def recorded_render_seconds(data: Path) -> float | None:
+    """Sum of the frames' total times in a dataset's ``timings.json`` [s] (None without one)."""
+    path = data / "timings.json"
+    if not path.is_file():
+        return None
+    timings = json.loads(path.read_text())
+    totals = [t.get("total_s", 0.0) for t in timings.get("frames", {}).values()]
+    return float(sum(totals)) if totals else None
+
+
+def _pair(row: dict[str, Any], metric: str, temporal: bool = False) -> str:
+    def fmt(report: dict[str, Any]) -> str:
+        value = (report.get("temporal") or {}).get(metric) if temporal else report[metric]
         return "  n/a" if value is None else f"{value:.3f}"
 
-    return f"{fmt(row['without_azimuth'][metric])}/{fmt(row['with_azimuth'][metric])}"
+    return f"{fmt(row['without_azimuth'])}/{fmt(row['with_azimuth'])}"
 
 
 def format_table1(result: dict[str, Any]) -> str:
@@ -122,6 +150,9 @@ def format_table1(result: dict[str, Any]) -> str:
     for seq, row in result["rows"].items():
         cells = "  ".join(f"{_pair(row, m):>13}" for m in METRICS)
         lines.append(f"{seq + ' (ours)':<18}{row['train']:>6}{row['test']:>6}  {cells}")
+        if "temporal" in row["with_azimuth"]:
+            cells = "  ".join(f"{_pair(row, m, temporal=True):>13}" for m in METRICS)
+            lines.append(f"{seq + ' (temporal)':<18}{row['train']:>6}{row['test']:>6}  {cells}")
         paper = result["paper"][seq]
         cells = "  ".join(f"{paper[m][0]:.3f}/{paper[m][1]:.3f}".rjust(13) for m in METRICS)
         lines.append(f"{seq + ' (paper)':<18}{paper['train']:>6}{paper['test']:>6}  {cells}")
