@@ -115,14 +115,14 @@ def _puddle_shapes(
             mi,
             f"bowl_{puddle.instance}",
             shapes.bowl(puddle.outline, centre, puddle.depth_m),
-            materials.ground(kind),
+            materials.ground(kind, seeds=world.textures),
             exterior=medium,
         ),
     }
     if puddle.rim_m > 0:
         rim = shapes.ring(puddle.outline, puddle.rim_outline(), centre)
         entries[f"rim_{puddle.instance}"] = make_mesh(
-            mi, f"rim_{puddle.instance}", rim, materials.ground(kind, wet=True)
+            mi, f"rim_{puddle.instance}", rim, materials.ground(kind, wet=True, seeds=world.textures)
         )
     return entries
 
@@ -131,10 +131,15 @@ def _ground(mi: Any, world: World) -> dict[str, Any]:
     g = world.config.ground
     half = g.road_width_m / 2
     holes = [p.rim_outline() + np.asarray(p.centre) for p in world.puddles]
-    road_bsdf = materials.lane_markings(g.road_width_m) if g.markings else materials.ground(g.kind)
+    textures = world.textures
+    road_bsdf = (
+        materials.lane_markings(g.road_width_m, seeds=textures)
+        if g.markings
+        else materials.ground(g.kind, seeds=textures)
+    )
     x_range = (world.config.drive.start_m - ROAD_BEHIND_START_M, g.length_m)
     size, height = FAR_FIELD_M
-    far = materials.grass() if g.verges else materials.ground(g.kind)
+    far = materials.grass(textures) if g.verges else materials.ground(g.kind, seeds=textures)
     entries = {
         "road": make_mesh(mi, "road", shapes.holed_rectangle(x_range, (-half, half), holes), road_bsdf),
         "far_field": {
@@ -150,7 +155,7 @@ def _ground(mi: Any, world: World) -> dict[str, Any]:
             y = side * (half + g.verge_width_m / 2)
             entries[name] = {
                 "type": "rectangle",
-                "bsdf": materials.grass(),
+                "bsdf": materials.grass(textures),
                 "to_world": T()
                 .translate([cx, y, VERGE_HEIGHT_M])
                 .scale([length / 2, g.verge_width_m / 2, 1]),
@@ -176,7 +181,7 @@ def scene_dict(mi: Any, world: World, camera: PinholeCamera, light: Illumination
         entries[f"solid_{i}_{solid.material}"] = _solid(mi, solid)
     for i, patch in enumerate(world.patches):
         mesh = shapes.flat_polygon(patch.outline, np.asarray(patch.centre), confusers.PATCH_HEIGHT_M)
-        bsdf = confusers.material(patch.kind, cfg.ground.kind)
+        bsdf = confusers.material(patch.kind, cfg.ground.kind, world.textures)
         entries[f"confuser_{i}_{patch.kind}"] = make_mesh(mi, f"confuser_{i}_{patch.kind}", mesh, bsdf)
     return entries
 

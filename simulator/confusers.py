@@ -132,12 +132,16 @@ def shadow_casters(config: SceneConfig, sun_direction: np.ndarray, rng: np.rando
     return solids
 
 
-def material(kind: str, ground_kind: str) -> dict[str, Any]:
-    """Return the BSDF of a confuser patch (see the module docstring)."""
+def material(kind: str, ground_kind: str, textures: Any = None) -> dict[str, Any]:
+    """Return the BSDF of a confuser patch (see the module docstring).
+
+    ``textures`` are the scene's :class:`~polarwater_simulator.materials.TextureSeeds` (the fixed
+    ones by default).
+    """
     from polarwater_simulator import materials
 
     if kind == "wet":
-        return materials.ground(ground_kind, wet=True)
+        return materials.ground(ground_kind, wet=True, seeds=textures or materials.FIXED_TEXTURES)
     if kind == "stain":
         return {
             "type": "pplastic",

@@ -13,6 +13,7 @@ bitmap's ``to_uv`` sets its tile size.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
@@ -23,6 +24,22 @@ TEXTURE_PX = 256
 ASPHALT_TILE_M = 2.0
 ASPHALT_TEXTURE_PX = 1024  # 2 mm texels: the ZED's pixel covers 7 mm of road across at 5 m
 STONE_SPACING_MM = 9.0  # mean distance between aggregate centres: stones of about 4 to 20 mm
+
+
+@dataclass(frozen=True)
+class TextureSeeds:
+    """Seeds of the procedural textures of one scene (drawn from its ``textures`` stream).
+
+    The defaults are the fixed seeds textures used before they had a stream of their own; a scene
+    gets its own from :func:`polarwater_simulator.world.texture_seeds`.
+    """
+
+    asphalt: int = 11
+    gravel: int = 12
+    grass: int = 13
+
+
+FIXED_TEXTURES = TextureSeeds()
 
 
 @cache
@@ -107,35 +124,37 @@ def _textured(base: tuple[float, float, float], spread: float, seed: int) -> np.
     return np.clip(np.asarray(base) * (1.0 + spread * (noise - 0.5) * 2.0), 0.0, 1.0)
 
 
-def asphalt(darken: float = 1.0, alpha: float = 0.35) -> dict[str, Any]:
+def asphalt(darken: float = 1.0, alpha: float = 0.35, seeds: TextureSeeds = FIXED_TEXTURES) -> dict[str, Any]:
     """Dark, rough asphalt (``pplastic``) with visible aggregate; ``darken`` < 1 and low alpha make it wet.
 
     The albedo is the :func:`aggregate` pattern (stones of 4 to 20 mm) over
     soft patches and stains at the scale of metres.
     """
-    stones = aggregate(11)
-    blotches = _noise(11, size=ASPHALT_TEXTURE_PX, grain=0.0)
+    stones = aggregate(seeds.asphalt)
+    blotches = _noise(seeds.asphalt, size=ASPHALT_TEXTURE_PX, grain=0.0)
     pattern = (0.7 * stones + 0.3 * blotches)[..., None]
     base = np.asarray((0.10, 0.10, 0.095))
     albedo = np.clip(base * (1.0 + 0.6 * (pattern - 0.5) * 2.0), 0.0, 1.0) * darken
     return {"type": "pplastic", "diffuse_reflectance": _bitmap(albedo, ASPHALT_TILE_M), "alpha": alpha}
 
 
-def gravel(darken: float = 1.0, alpha: float = 0.5) -> dict[str, Any]:
+def gravel(darken: float = 1.0, alpha: float = 0.5, seeds: TextureSeeds = FIXED_TEXTURES) -> dict[str, Any]:
     """Brown, rough, textured gravel (``pplastic``); ``darken`` < 1 and low alpha make it wet."""
-    albedo = _textured((0.24, 0.20, 0.15), 0.7, seed=12) * darken
+    albedo = _textured((0.24, 0.20, 0.15), 0.7, seed=seeds.gravel) * darken
     return {"type": "pplastic", "diffuse_reflectance": _bitmap(albedo, 1.0), "alpha": alpha}
 
 
-def ground(kind: str, wet: bool = False) -> dict[str, Any]:
+def ground(kind: str, wet: bool = False, seeds: TextureSeeds = FIXED_TEXTURES) -> dict[str, Any]:
     """Return the ground material; wet ground is darker and glossier (the paper's wet rim)."""
     factory = {"asphalt": asphalt, "gravel": gravel}
     if kind not in factory:
         raise ValueError(f"unknown ground {kind!r}; choose one of {', '.join(factory)}")
-    return factory[kind](darken=0.55, alpha=0.06) if wet else factory[kind]()
+    return factory[kind](darken=0.55, alpha=0.06, seeds=seeds) if wet else factory[kind](seeds=seeds)
 
 
-def lane_markings(road_width_m: float, dash_m: float = 3.0, period_m: float = 12.0) -> dict[str, Any]:
+def lane_markings(
+    road_width_m: float, dash_m: float = 3.0, period_m: float = 12.0, seeds: TextureSeeds = FIXED_TEXTURES
+) -> dict[str, Any]:
     """Asphalt blended with white paint: a dashed centre line and two edge lines."""
     import mitsuba as mi
 
@@ -164,14 +183,15 @@ def lane_markings(road_width_m: float, dash_m: float = 3.0, period_m: float = 12
             "raw": True,
             "to_uv": to_uv,
         },
-        "bsdf_0": asphalt(),
+        "bsdf_0": asphalt(seeds=seeds),
         "bsdf_1": paint,
     }
 
 
-def grass() -> dict[str, Any]:
+def grass(seeds: TextureSeeds = FIXED_TEXTURES) -> dict[str, Any]:
     """Green, textured, matte verges (``diffuse``: grass depolarizes)."""
-    return {"type": "diffuse", "reflectance": _bitmap(_textured((0.06, 0.14, 0.04), 0.6, seed=13), 1.5)}
+    texture = _textured((0.06, 0.14, 0.04), 0.6, seed=seeds.grass)
+    return {"type": "diffuse", "reflectance": _bitmap(texture, 1.5)}
 
 
 def water() -> dict[str, Any]:

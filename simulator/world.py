@@ -16,13 +16,14 @@ no puddle either.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from datetime import datetime
 from typing import Any
 
 import numpy as np
 from polarwater_detector.intrinsics import Intrinsics
 from polarwater_simulator.camera import PinholeCamera, StereoRig
+from polarwater_simulator.materials import TextureSeeds
 from polarwater_simulator.scene_config import SceneConfig, SunAngles
 from polarwater_simulator.shapes import polygon_area, puddle_outline
 from polarwater_simulator.sun import SunPosition, sun_from_site
@@ -53,6 +54,16 @@ def stream(seed: int, family: str, *sub: int) -> np.random.Generator:
         raise ValueError(f"unknown random stream {family!r}; choose one of {', '.join(STREAMS)}")
     sequence = np.random.SeedSequence(int(seed), spawn_key=(STREAMS.index(family), *map(int, sub)))
     return np.random.default_rng(sequence)
+
+
+def texture_seeds(seed: int) -> TextureSeeds:
+    """Seeds of a scene's procedural textures, from its ``textures`` stream.
+
+    >>> texture_seeds(3) == texture_seeds(3), texture_seeds(3) == texture_seeds(4)
+    (True, False)
+    """
+    rng = stream(seed, "textures")
+    return TextureSeeds(*(int(rng.integers(2**31)) for _ in fields(TextureSeeds)))
 
 
 @dataclass(frozen=True)
@@ -130,6 +141,11 @@ class World:
             pitch_deg=c.pitch_deg,
             roll_deg=c.roll_deg,
         )
+
+    @property
+    def textures(self) -> TextureSeeds:
+        """Seeds of the scene's procedural textures (:func:`texture_seeds`)."""
+        return texture_seeds(self.config.seed)
 
     def rig_x(self, frame: int) -> float:
         """Rig position along the road [m]; the first listed frame stands at ``drive.start_m``."""

@@ -103,3 +103,30 @@ def test_confuser_patches_become_upward_meshes(mi):
     assert len(names) == len(world.patches) == 16
     normals = np.array(entries[names[0]].face_normal(mi.UInt32(0)))
     assert normals.reshape(-1)[2] > 0.99
+
+
+def test_textures_draw_from_their_own_stream_and_follow_the_seed(mi, monkeypatch):
+    from polarwater_simulator import builder, materials
+    from polarwater_simulator.pipeline import illumination
+
+    def stone_seeds(config):  # the seeds the builder makes the scene's asphalt stones with
+        world = build_world(config)
+        used = []
+        real = materials.aggregate
+        monkeypatch.setattr(
+            materials, "aggregate", lambda seed, *a, **k: used.append(seed) or real(seed, *a, **k)
+        )
+        builder.scene_dict(mi, world, world.cameras(0)[0], illumination(world))
+        monkeypatch.setattr(materials, "aggregate", real)
+        return set(used), world.textures
+
+    small = {"puddles": {"count": 1}, "objects": {"poles": 0, "cars": 0, "kerbs": False}}
+    base = scene("on_road", small)
+    used, seeds = stone_seeds(base)
+    assert used == {seeds.asphalt}
+    again, _ = stone_seeds(scene("on_road", merge(small, {"objects": {"poles": 5}})))
+    other, other_seeds = stone_seeds(base.model_copy(update={"seed": base.seed + 1}))
+    assert again == used  # other families leave the textures alone
+    assert other_seeds != seeds and other != used  # another scene seed, other stones
+    a, b = (materials.aggregate(x, size=64, tile_m=0.128) for x in (seeds.asphalt, other_seeds.asphalt))
+    assert not np.array_equal(a, b)
