@@ -18,10 +18,20 @@ with ``W`` the warped right view, ``L`` the left and the sums over block ``k``. 
 by its ``sum g^2``) updates the plane, so blocks of water, cars or kerbs inside the triangle are outliers
 of the fit rather than pixels mixed into a block average. A coarse level (both views at half size)
 first widens the reach; the fine levels run at full size, where the road texture is.
+
+The alignment is only as good as the texture the two views share. Its sharpness, the median over the
+blocks used of ``m_k(1) / m_k(0) - 1`` with ``m_k(s)`` the block's mean squared misfit ``(W - L)^2`` at
+``s`` pixels off the plane (the mean of both sides), separates the cases measured here: 0.19 to 0.37
+on the grained asphalt of 1280x720 renders (4 to 64 spp, denoised), 1.5 undenoised at 256 spp, 0.4 to
+10 on the ray-cast test frames, against 0.01 to 0.07 on the earlier, nearly textureless renders and on
+a 4 spp 640x360 render, where the misfit is flat and the plane drifted by 100 px of horizon. Views
+that share no texture (independent noise) score about 0. Below ``min_sharpness`` (or when the plane
+would move more than ``max_move_px`` from its start) the fitted plane is kept.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -37,6 +47,8 @@ from polarwater_detector.ground import (
 )
 from polarwater_detector.stereo import REFERENCE_WIDTH_PX, contrast_normalized
 from polarwater_detector.warp import warp_right_to_left
+
+logger = logging.getLogger(__name__)
 
 REFINE_METHODS = ("none", "blocks")
 
@@ -74,6 +86,12 @@ class PlaneRefineConfig:
         Cauchy scale of the plane update over the block shifts [px].
     min_blocks : int
         Fewest usable blocks for an update; with fewer, the plane is kept as it is.
+    min_sharpness : float
+        Least sharpness (relative rise of the blocks' misfit one pixel off the plane, module notes)
+        at full size [-]; below it the refinement is not trusted and the fitted plane is kept.
+    max_move_px : float
+        The refined plane may differ from the start by this much at the triangle's corners [px];
+        beyond it the fitted plane is kept.
     """
 
     method: str = "blocks"
@@ -87,6 +105,8 @@ class PlaneRefineConfig:
     max_shift_px: float = 1.5
     cauchy_scale_px: float = 0.2
     min_blocks: int = 12
+    min_sharpness: float = 0.12
+    max_move_px: float = 6.0
 
     def __post_init__(self) -> None:
         if self.method not in REFINE_METHODS:
@@ -165,14 +185,27 @@ def refine_ground_plane(
         coarse = [cv2.resize(v, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA) for v in views]
         levels = [_Level.build(coarse, 0.5, box, triangle, config)] * config.coarse_iterations + levels
     corners = _triangle_corners(shape, region)
+    start, sharpness = plane, np.nan
     for index, level in enumerate(levels):
-        update = level.update(plane, shape, config)
-        if update is None:
+        first_fine = index == config.coarse_iterations
+        step = level.update(plane, shape, config, measure_sharpness=first_fine)
+        if step is None:
             break
+        update, level_sharpness = step
+        if first_fine:
+            sharpness = level_sharpness
         change = np.abs(_plane_at(update, corners) - _plane_at(plane, corners)).max()
         plane = update
         if index >= config.coarse_iterations and change < config.tol_px:
             break
+    moved = float(np.abs(_plane_at(plane, corners) - _plane_at(start, corners)).max())
+    if not sharpness >= config.min_sharpness or moved > config.max_move_px:
+        logger.debug(
+            "plane refinement not trusted (sharpness %.3f, moved %.2f px): fitted plane kept",
+            sharpness,
+            moved,
+        )
+        return start
     return plane
 
 
@@ -270,9 +303,16 @@ class _Level:
         return cls(views, scale, box, (block_h, block_w), inside, centres)
 
     def update(
-        self, plane: GroundPlane, shape: tuple[int, int], config: PlaneRefineConfig
-    ) -> GroundPlane | None:
-        """One plane update from the block shifts (1) (None: too few usable blocks)."""
+        self,
+        plane: GroundPlane,
+        shape: tuple[int, int],
+        config: PlaneRefineConfig,
+        measure_sharpness: bool = False,
+    ) -> tuple[GroundPlane, float] | None:
+        """One plane update from the block shifts (1), and the sharpness at ``plane`` if asked (else NaN).
+
+        None when too few blocks are usable.
+        """
         left, right = self.views
         (n_rows, n_cols), (block_h, block_w) = self.inside.shape, self.block
         crop = np.s_[: n_rows * block_h, : n_cols * block_w]
@@ -301,9 +341,30 @@ class _Level:
             return None
         du, dv, d0 = delta
         residual = design @ delta - target
-        return GroundPlane(
+        refined = GroundPlane(
             a=plane.a + du / su,
             b=plane.b + dv / sv,
             c=plane.c + d0 - du - dv,
             inlier_fraction=float(np.mean(np.abs(residual) <= config.cauchy_scale_px)),
         )
+        sharpness = _sharpness(warped, left[crop], error, grid, usable) if measure_sharpness else np.nan
+        return refined, sharpness
+
+
+def _sharpness(
+    warped: np.ndarray, left: np.ndarray, error: np.ndarray, grid: tuple[int, int], usable: np.ndarray
+) -> float:
+    """Median over the ``usable`` blocks of ``m(1) / m(0) - 1`` (module notes): the misfit one pixel off."""
+
+    def block_means(values: np.ndarray) -> np.ndarray:
+        means: np.ndarray = cv2.resize(values, grid, interpolation=cv2.INTER_AREA)
+        return means
+
+    on_plane = block_means(cv2.multiply(error, error))
+    off = np.zeros_like(error)
+    for shifted in (warped[:, :-2], warped[:, 2:]):  # W(u - 1) and W(u + 1) against L(u)
+        miss = cv2.subtract(shifted, left[:, 1:-1])
+        off[:, 1:-1] += 0.5 * cv2.multiply(miss, miss)
+    off[:, [0, -1]] = off[:, [1, -2]]
+    rise = block_means(off)[usable] / np.maximum(on_plane[usable], 1e-12)
+    return float(np.median(rise)) - 1.0

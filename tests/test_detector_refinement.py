@@ -63,6 +63,16 @@ def test_refinement_does_not_depend_on_its_start(scene):
     assert _corner_error(first, second) < 0.05 < _corner_error(*starts)
 
 
+def test_views_without_shared_texture_keep_the_fitted_plane(scene):
+    """Independent noise in the two views: a flat misfit, which must not move the plane (sharpness guard)."""
+    frame, truth = scene
+    rng = np.random.default_rng(3)
+    left, right = (np.clip(rng.normal(128, 6, frame.left.shape), 0, 255).astype(np.uint8) for _ in range(2))
+    start = GroundPlane(truth.a, truth.b * 0.97, truth.c + 0.5)
+    assert refine_ground_plane(left, right, start) is start
+    assert refine_ground_plane(frame.left, frame.right, start) is not start  # the real views do move it
+
+
 def test_method_none_keeps_the_plane_and_bad_settings_are_refused(scene):
     frame, truth = scene
     start = GroundPlane(truth.a, truth.b, truth.c + 1.0)
