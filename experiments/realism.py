@@ -1,6 +1,6 @@
 """How much Table I and the range curve move with each realism change of issue 14.
 
-Two changes are measured one at a time on the same scenes:
+Each change is measured one at a time on the same scenes:
 
 * *sky model*: the single-scattering Rayleigh sky (``sky.model: rayleigh``, the
   former default) against the CIE standard clear sky (``cie_clear``, the new
@@ -10,9 +10,15 @@ Two changes are measured one at a time on the same scenes:
   (``lens_plane``, the new default). Both record the same rendered Stokes
   images (:func:`recapture`), so only the film differs.
 
-The third change, independent random streams, changes which random world a
-seed gives; it is not a modelling change and has no "before" on the same
-world, so it is not measured here (see ``tests/test_world.py``).
+* *sky polarization*: the paper's eq 1 against the Berry, Dennis & Lee
+  pattern with its four neutral points (``sky.polarization: berry``), under
+  the CIE sky;
+* *random streams*: independent streams per family change which random
+  world a seed gives, so there is no "before" on the same world. What the
+  study measures instead is how far Table I and the range curve move from one
+  random world to another (another scene seed, ``cie_clear_other_world``):
+  the scale against which every other move is judged (the streams themselves
+  are tested in ``tests/test_world.py``).
 
 Table I is the on-road sequence; the range curve is the range study's base
 condition (3 m puddles, sun zenith 40 deg). Sizes are set by :data:`SIZES`.
@@ -46,6 +52,19 @@ logger = logging.getLogger(__name__)
 
 FILMS = ("lens_plane", "per_ray")
 SKY_MODELS = ("rayleigh", "cie_clear")
+OTHER_WORLD_SEED = 1001
+# the study's worlds by name, as scene overrides: the two radiance models with the paper's eq-1
+# polarization (both films); the CIE sky with the Berry-Dennis-Lee pattern and its neutral points;
+# and the CIE sky in another random world (another scene seed: the scale the other moves compare with)
+VARIANTS: dict[str, dict[str, Any]] = {
+    "rayleigh": {"sky": {"model": "rayleigh", "polarization": "rayleigh"}},
+    "cie_clear": {"sky": {"model": "cie_clear", "polarization": "rayleigh"}},
+    "cie_clear_berry": {"sky": {"model": "cie_clear", "polarization": "berry"}},
+    "cie_clear_other_world": {
+        "sky": {"model": "cie_clear", "polarization": "rayleigh"},
+        "seed": OTHER_WORLD_SEED,
+    },
+}
 
 
 @dataclass(frozen=True)
@@ -135,8 +154,8 @@ def _stored_guides(data: Path, paths: dict[str, str], view: str) -> Any:
     return Guides(stored[..., :3], stored[..., 3:])
 
 
-def _table1_config(sizes: Sizes, model: str) -> Any:
-    return _with(table1.sequence_config("on_road", sizes.table1), {"sky": {"model": model}})
+def _table1_config(sizes: Sizes, name: str) -> Any:
+    return _with(table1.sequence_config("on_road", sizes.table1), VARIANTS[name])
 
 
 def _score_table1(data: Path) -> dict[str, Any]:
@@ -173,14 +192,14 @@ def run_realism(
     condition = dict(range_study.BASE, vary="base")
     rows: dict[str, Any] = {}
     curves: dict[str, Any] = {}
-    for model in tqdm(SKY_MODELS, desc="realism", unit="sky", disable=not progress):
-        sky = {"sky": {"model": model}}
+    for model in tqdm(VARIANTS, desc="realism", unit="world", disable=not progress):
+        sky = VARIANTS[model]
         data = render(_table1_config(sizes, model), out / model / "table1", variant, progress)
         train_cfg = range_study.training_scene(sizes.range_preset, condition, sizes.range_train_frames)
         test_cfg = range_study.range_scene(sizes.range_preset, condition, sizes.range_frames)
         train_dir = render(_with(train_cfg, sky), out / model / "range_train", variant, progress)
         test_dir = render(_with(test_cfg, sky), out / model / "range", variant, progress)
-        for film in FILMS:
+        for film in FILMS if model in SKY_MODELS else FILMS[:1]:
             key = f"{model}/{film}"
             if film == "lens_plane":
                 t1, tr, te = data, train_dir, test_dir
@@ -224,6 +243,11 @@ def findings(rows: dict[str, Any], curves: dict[str, Any]) -> list[str]:
         "sky rayleigh -> cie_clear (lens-plane film)": ("rayleigh/lens_plane", "cie_clear/lens_plane"),
         "film per_ray -> lens_plane (CIE sky)": ("cie_clear/per_ray", "cie_clear/lens_plane"),
         "film per_ray -> lens_plane (Rayleigh sky)": ("rayleigh/per_ray", "rayleigh/lens_plane"),
+        "sky polarization eq 1 -> Berry (CIE sky)": ("cie_clear/lens_plane", "cie_clear_berry/lens_plane"),
+        f"another random world (scene seed {OTHER_WORLD_SEED}; CIE sky)": (
+            "cie_clear/lens_plane",
+            "cie_clear_other_world/lens_plane",
+        ),
     }
     for label, (a, b) in changes.items():
         if a not in rows or b not in rows:
@@ -247,14 +271,14 @@ def format_realism(result: dict[str, Any]) -> str:
         f"Table I on_road ({result['table1_preset']['width']}x{result['table1_preset']['height']}, "
         f"{result['table1_preset']['spp']} spp, {result['table1_frames'][0]} train / "
         f"{result['table1_frames'][1]} test) - cells are without/with azimuth",
-        f"{'sky/film':<24}{'Accuracy':>14}{'Recall':>14}{'Precision':>14}",
+        f"{'world/film':<34}{'Accuracy':>14}{'Recall':>14}{'Precision':>14}",
     ]
     for key, row in result["table1"].items():
         cells = "".join(
             f"{_pair(row['without_azimuth'][m])}/{_pair(row['with_azimuth'][m])}".rjust(14)
             for m in ("accuracy", "recall", "precision")
         )
-        lines.append(f"{key:<24}{cells}")
+        lines.append(f"{key:<34}{cells}")
     p = result["range_preset"]
     lines += [
         "",
@@ -264,7 +288,7 @@ def format_realism(result: dict[str, Any]) -> str:
         bins = ", ".join(
             f"{b['min_m']:g}-{b['max_m']:g} m: {_pair(b['detection_rate'])}" for b in curve["per_distance"]
         )
-        lines.append(f"{key:<24}{bins}")
+        lines.append(f"{key:<34}{bins}")
     return "\n".join([*lines, "", *result["findings"]])
 
 

@@ -324,6 +324,42 @@ def range_tables(result: dict[str, Any]) -> tuple[Table, ...]:
     )
 
 
+def realism_tables(result: dict[str, Any]) -> tuple[Table, Table]:
+    """The realism study: Table I cells and the range curve per (world, film)."""
+    metrics = ("accuracy", "recall", "precision")
+    t1 = result["table1_preset"]
+    table = Table(
+        f"Realism study, Table I on-road ({t1['width']}x{t1['height']} px, {t1['spp']} spp, "
+        f"{result['table1_frames'][0]} train / {result['table1_frames'][1]} test frames) per world "
+        "(sky model and polarization pattern, or another scene seed) and film frame.",
+        (Column("world"), Column("film"), *(c for m in metrics for c in _metric_columns(m))),
+        [
+            (
+                *key.split("/"),
+                *(row[f][m] for m in metrics for f in ("without_azimuth", "with_azimuth")),
+            )
+            for key, row in result["table1"].items()
+        ],
+    )
+    curves = result["range"]
+    bins = [(b["min_m"], b["max_m"]) for b in next(iter(curves.values()))["per_distance"]]
+    r = result["range_preset"]
+    curve = Table(
+        f"Realism study, range curve of the base condition ({r['width']}x{r['height']} px, "
+        f"{r['spp']} spp, {result['range_frames']} frames): detection rate per distance bin.",
+        (
+            Column("world"),
+            Column("film"),
+            *(Column(f"{lo:g}-{hi:g} m", unit=FRACTION, fmt="{:.2f}", group="distance") for lo, hi in bins),
+        ),
+        [
+            (*key.split("/"), *(b["detection_rate"] for b in item["per_distance"]))
+            for key, item in curves.items()
+        ],
+    )
+    return table, curve
+
+
 def ablation_table(result: dict[str, Any]) -> Table:
     """One row per scene variant and feature set."""
     metrics = ("accuracy", "recall", "precision", "f1")
@@ -423,6 +459,15 @@ def sections(out: Path) -> list[Section]:
         else None,
         _from_file(out / "range" / "range.json", "range study result", range_section),
         _from_file(out / "budget" / "budget.json", "budget result", budget_section),
+        _from_file(
+            out / "realism" / "realism.json",
+            "realism study result",
+            lambda r: Section(
+                "Realism: sky, polarization pattern, film frame and random world",
+                "\n".join(f"- {f}" for f in r["findings"]),
+                tables=realism_tables(r),
+            ),
+        ),
         _from_file(out / "ablations" / "ablations.json", "ablation result", ablation_section),
         _from_file(
             out / "run.json",
