@@ -233,11 +233,43 @@ class BudgetRun:
         self.reference_params["sensor.to_world"] = look_at(position, position + camera.forward(), camera.up())
         self.reference_params.update()
 
-    def reference_band(self, camera: PinholeCamera, frame: int) -> np.ndarray:
+    def reference_band(
+        self, camera: PinholeCamera, frame: int, spp: int | None = None, seed: int = 0
+    ) -> np.ndarray:
         """Stokes images of the left view's band at the reference spp (independent seeds)."""
         self.move_reference(camera)
-        seed = 7_000_003 + frame
-        return render_stokes(self.reference_scene, spp=self.plan.reference_spp, seed=seed)
+        return render_stokes(
+            self.reference_scene, spp=spp or self.plan.reference_spp, seed=7_000_003 + frame + seed
+        )
+
+    def band_contrast(self, stokes: np.ndarray, camera: PinholeCamera) -> np.ndarray:
+        """The films' contrast (H - V) / (H + V) of the left view's band, as the detector's images hold it."""
+        top, bottom = band_rows(self.plan)
+        h, v = (
+            luminance(polarizer_image(stokes, film_angles(camera, angle)[top:bottom], self.settings[False]))
+            for angle in (sensor_model.LEFT_POLARIZER_DEG, sensor_model.RIGHT_POLARIZER_DEG)
+        )
+        return contrast(h, v)
+
+    def measure_reference_noise(self, frame: int) -> dict[str, Any]:
+        """The band reference's own noise in one frame, measured directly.
+
+        Two more band renders at ``reference_spp / NOISE_SPLIT`` spp with seeds of their own: the mean
+        squared difference of their contrasts is twice the variance at that spp, and the 1/spp law
+        (which holds from 64 spp on: ``budget.json`` shows it) scales it to the reference's.
+        """
+        camera = self.world.cameras(frame)[0]
+        gt = ground_truth(self.scene, camera, self.config.camera.baseline_m, self.renderer.water_ids)
+        ids, _ = first_hits(self.scene, camera)
+        top, bottom = band_rows(self.plan)
+        road = (ids == self.ids["road"]) & (gt.instance == 0)
+        masks = {"water": gt.instance[top:bottom] > 0, "road": road[top:bottom]}
+        spp = max(1, self.plan.reference_spp // NOISE_SPLIT)
+        a, b = (
+            self.band_contrast(self.reference_band(camera, frame, spp, seed=1_000 * (k + 1)), camera)
+            for k in range(2)
+        )
+        return {"frame": frame, "spp": spp, "difference_sse": _sse(a - b, masks)}
 
     def measure_frame(self, frame: int) -> dict[str, Any]:
         """Render, record, write and score every budget of one frame."""
@@ -478,6 +510,11 @@ def summarize(out: Path, plan: BudgetPlan) -> dict[str, Any]:
             detector = out / "detector" / f"{name}.json"
             row["detector"] = json.loads(detector.read_text()) if detector.is_file() else None
             rows.append(row)
+    measured = out / "reference_noise.json"
+    direct = json.loads(measured.read_text()) if measured.is_file() else []
+    noise = {r: reference_noise(rows, plan.reference_spp, r, direct) for r in REGIONS}
+    for row in rows:
+        row["contrast_rms_net"] = {r: net_rms(row["contrast_rms"][r], noise[r]) for r in REGIONS}
     reference_water = _nanmean([f["reference"]["water_contrast_mean"] for f in frames])
     result: dict[str, Any] = {
         "plan": asdict(plan),
@@ -485,7 +522,11 @@ def summarize(out: Path, plan: BudgetPlan) -> dict[str, Any]:
         "band_rows": list(band_rows(plan)),
         "render_fit": fit,
         "stage_medians_s": stage,
-        "reference": {"spp": plan.reference_spp, "water_contrast_mean": reference_water},
+        "reference": {
+            "spp": plan.reference_spp,
+            "water_contrast_mean": reference_water,
+            "contrast_noise": noise,
+        },
         "budgets": rows,
     }
     depth = out / "depth.json"
@@ -494,6 +535,75 @@ def summarize(out: Path, plan: BudgetPlan) -> dict[str, Any]:
     result["choice"] = choose_budget(rows, result["detector_reference"])
     write_json(out / "budget.json", result)
     return result
+
+
+NOISE_SPLIT = 4  # the reference-noise renders take reference_spp / NOISE_SPLIT spp each
+NOISE_FRAMES = 4  # frames whose reference noise is measured directly
+NOISE_FIT_MIN_SPP = 32  # below this the raw contrast (a ratio) is not yet in its 1/spp regime (measured)
+
+
+def fit_noise(spps: list[int], ms: list[float]) -> tuple[float, float]:
+    """Fit ``ms = a / spp + c`` by least squares: per-sample variance ``a`` and floor ``c``.
+
+    ``ms`` are mean squared errors of independent renders at ``spp`` against one reference; ``c``
+    is the reference's own variance (what every measured error shares).
+
+    >>> a, c = fit_noise([16, 64, 256], [0.5 / 16 + 0.001, 0.5 / 64 + 0.001, 0.5 / 256 + 0.001])
+    >>> round(a, 6), round(c, 6)
+    (0.5, 0.001)
+    """
+    design = np.stack([1.0 / np.asarray(spps, dtype=float), np.ones(len(spps))], axis=1)
+    (a, c), *_ = np.linalg.lstsq(design, np.asarray(ms, dtype=float), rcond=None)
+    return float(a), float(c)
+
+
+def reference_noise(
+    rows: list[dict[str, Any]], reference_spp: int, region: str, direct: list[dict[str, Any]] | None = None
+) -> dict[str, Any]:
+    """The band reference's own noise (RMS) in the films' contrast.
+
+    The error of a budget against the reference is sqrt(var_budget + var_reference), since the two
+    are rendered with independent seeds, so the reference's variance is subtracted
+    (:func:`net_rms`). It is measured directly where ``direct`` holds
+    :meth:`BudgetRun.measure_reference_noise` frames: ``measured_rms``, the floor used. Two
+    cross-checks come from fitting the raw budgets' squared errors (spp >= :data:`NOISE_FIT_MIN_SPP`)
+    to ``a / spp + c``: the fitted floor ``sqrt(c)`` and ``sqrt(a / reference_spp)``. Without a
+    direct measurement the smaller of the two is the floor (it subtracts less).
+    """
+    raw = [
+        (r["spp"], r["contrast_rms"][region] ** 2)
+        for r in rows
+        if not r["denoise"] and r["spp"] >= NOISE_FIT_MIN_SPP and r["contrast_rms"][region] is not None
+    ]
+    out: dict[str, Any] = {"fit_spps": [s for s, _ in raw], "fitted_rms": None, "law_rms": None}
+    if len(raw) >= 3:
+        a, c = fit_noise([s for s, _ in raw], [m for _, m in raw])
+        out["fitted_rms"] = float(np.sqrt(max(c, 0.0)))
+        out["law_rms"] = float(np.sqrt(max(a, 0.0) / reference_spp))
+    out["measured_rms"] = None
+    if direct:
+        sse = sum(f["difference_sse"][region][0] for f in direct)
+        count = sum(f["difference_sse"][region][1] for f in direct)
+        spp = direct[0]["spp"]
+        if count:
+            out["measured_rms"] = float(np.sqrt(sse / count / 2.0 * spp / reference_spp))
+            out["measured_frames"] = [f["frame"] for f in direct]
+    candidates = [v for v in (out["fitted_rms"], out["law_rms"]) if v is not None]
+    out["floor_rms"] = (
+        out["measured_rms"] if out["measured_rms"] is not None else min(candidates, default=None)
+    )
+    return out
+
+
+def net_rms(measured: float | None, noise: dict[str, Any]) -> float | None:
+    """The error of a budget itself: ``sqrt(measured^2 - reference floor^2)`` (0 if negative).
+
+    >>> net_rms(0.05, {"floor_rms": 0.03})
+    0.04
+    """
+    if measured is None or noise.get("floor_rms") is None:
+        return measured
+    return round(float(np.sqrt(max(measured**2 - noise["floor_rms"] ** 2, 0.0))), 12)
 
 
 def _nanmean(values: list[float | None]) -> float | None:
@@ -538,7 +648,8 @@ def choose_budget(rows: list[dict[str, Any]], reference: dict[str, Any] | None) 
     """Pick the cheapest budget within the detector and water-contrast tolerances."""
     rule = (
         f"cheapest seconds per pair with |detector metric - reference| <= {DETECTOR_TOLERANCE} "
-        f"for {', '.join(DETECTOR_METRICS)} and water (H-V)/(H+V) RMS error <= {WATER_DOLP_TOLERANCE}"
+        f"for {', '.join(DETECTOR_METRICS)} and water (H-V)/(H+V) RMS error <= {WATER_DOLP_TOLERANCE} "
+        "(net of the band reference's own noise)"
     )
     if reference is None:
         return {"rule": rule, "variant": None, "why": "detector not scored yet"}
@@ -547,7 +658,7 @@ def choose_budget(rows: list[dict[str, Any]], reference: dict[str, Any] | None) 
         if not row["detector"]:
             continue
         gaps = {m: abs((row["detector"][m] or 0.0) - (reference[m] or 0.0)) for m in DETECTOR_METRICS}
-        water = row["contrast_rms"]["water"]
+        water = row.get("contrast_rms_net", row["contrast_rms"])["water"]
         ok = max(gaps.values()) <= DETECTOR_TOLERANCE and water is not None and water <= WATER_DOLP_TOLERANCE
         candidates.append(
             {"variant": row["variant"], "detector_gap": gaps, "water_contrast_rms": water, "ok": ok}
@@ -656,6 +767,12 @@ def run_budget(out: str | Path, variant: str, quick: bool = False, detector: boo
         if not (out / "depth.json").is_file():
             log.info("max_depth study on frame 0")
             write_json(out / "depth.json", measure_depth(run))
+    noise_file = out / "reference_noise.json"
+    if not noise_file.is_file():
+        log.info("reference noise, measured directly on %d frames", NOISE_FRAMES)
+        frames = range(0, plan.frames, max(1, plan.frames // NOISE_FRAMES))[:NOISE_FRAMES]
+        write_json(noise_file, [run.measure_reference_noise(f) for f in frames])
+        summarize(out, plan)
     if detector:
         score_detectors(out, plan)
     return summarize(out, plan)

@@ -74,4 +74,23 @@ def test_quick_budget_run(mi, tmp_path):
     choice = result["choice"]
     if choice["variant"] is not None:
         chosen = rows[choice["variant"]]
-        assert chosen["contrast_rms"]["water"] <= budget.WATER_DOLP_TOLERANCE
+        assert chosen["contrast_rms_net"]["water"] <= budget.WATER_DOLP_TOLERANCE
+    # the reference's own noise is measured directly, and net errors never exceed the measured ones
+    noise = result["reference"]["contrast_noise"]["road"]
+    assert noise["measured_rms"] is not None and noise["floor_rms"] == noise["measured_rms"]
+    assert all(r["contrast_rms_net"]["road"] <= r["contrast_rms"]["road"] for r in rows.values())
+
+
+def test_reference_noise_is_measured_from_two_independent_renders():
+    # two renders at 64 spp whose contrasts differ by 0.02 RMS: variance 0.0002 each, 0.00005 at 256
+    direct = [{"frame": 0, "spp": 64, "difference_sse": {"water": [0.02**2 * 100, 100]}}]
+    rows = [
+        {"spp": s, "denoise": False, "contrast_rms": {"water": float(np.sqrt(0.0128 / s + 5e-5))}}
+        for s in (32, 64, 256)
+    ]
+    noise = budget.reference_noise(rows, 256, "water", direct)
+    assert noise["measured_rms"] == pytest.approx(np.sqrt(0.0002 / 4))
+    assert noise["fitted_rms"] == pytest.approx(np.sqrt(5e-5)) and noise["law_rms"] == pytest.approx(
+        np.sqrt(5e-5)
+    )
+    assert budget.reference_noise(rows, 256, "water")["floor_rms"] == pytest.approx(np.sqrt(5e-5))
