@@ -798,6 +798,7 @@ def budget_tables(result: dict[str, Any]) -> tuple[Table, Table]:
         Column("water", unit="rel. RMS", fmt=f3, group="V image"),
         Column("road", unit="rel. RMS", fmt=f3, group="V image"),
         Column("water RMS", fmt=f3, group="(H-V)/(H+V)"),
+        Column("water net RMS", fmt=f3, group="(H-V)/(H+V)"),
         Column("road RMS", fmt=f3, group="(H-V)/(H+V)"),
         Column("water mean", fmt=f3, group="(H-V)/(H+V)"),
         Column("DoLP water RMS", fmt=f3, group="raw Stokes"),
@@ -824,6 +825,7 @@ def budget_tables(result: dict[str, Any]) -> tuple[Table, Table]:
                 r["v_rel_rms"]["water"],
                 r["v_rel_rms"]["road"],
                 r["contrast_rms"]["water"],
+                r.get("contrast_rms_net", r["contrast_rms"])["water"],
                 r["contrast_rms"]["road"],
                 r["water_contrast_mean"],
                 r["dolp_rms"]["water"],
@@ -868,6 +870,13 @@ def budget_summary(result: dict[str, Any]) -> str:
     choice = result["choice"]
     lines = [
         f"Reference water (H-V)/(H+V) mean: {_cell(ref['water_contrast_mean'])}.",
+        *(
+            f"Reference's own (H-V)/(H+V) noise on {region} [RMS]: measured {_cell(n.get('measured_rms'), 4)} "
+            f"(two independent renders on frames {n.get('measured_frames')}); cross-checks from the raw "
+            f"budgets' 1/spp law: fitted floor {_cell(n.get('fitted_rms'), 4)}, a/spp_ref "
+            f"{_cell(n.get('law_rms'), 4)}; subtracted: {_cell(n.get('floor_rms'), 4)}."
+            for region, n in (ref.get("contrast_noise") or {}).items()
+        ),
         "Detector reference: "
         + ("not scored yet" if det is None else f"{det['variant']} ({det['why']})")
         + ".",
@@ -915,9 +924,14 @@ def plot_budget(result: dict[str, Any], path: Path) -> Path:
             ("h_rel_rms", "water", "C0"),
             ("h_rel_rms", "road", "C1"),
             ("contrast_rms", "water", "C2"),
+            ("contrast_rms_net", "water", "C5"),
         ):
-            values = [r[key][region] for r in rows]
-            label = {"h_rel_rms": "H image rel. RMS", "contrast_rms": "(H-V)/(H+V) RMS"}[key]
+            values = [r.get(key, r["contrast_rms"])[region] for r in rows]
+            label = {
+                "h_rel_rms": "H image rel. RMS",
+                "contrast_rms": "(H-V)/(H+V) RMS",
+                "contrast_rms_net": "(H-V)/(H+V) RMS net of ref. noise",
+            }[key]
             axes[0].plot(spp, values, style, color=colour, label=f"{label}, {region}, {tag}")
         axes[1].plot(
             spp, [r["sgbm_road"]["mae_px"] for r in rows], style, color="C3", label=f"SGBM road MAE, {tag}"
