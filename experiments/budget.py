@@ -871,7 +871,8 @@ def budget_summary(result: dict[str, Any]) -> str:
     lines = [
         f"Reference water (H-V)/(H+V) mean: {_cell(ref['water_contrast_mean'])}.",
         *(
-            f"Reference's own (H-V)/(H+V) noise on {region} [RMS]: measured {_cell(n.get('measured_rms'), 4)} "
+            f"Reference's own (H-V)/(H+V) noise on {region} [RMS]: "
+            f"measured {_cell(n.get('measured_rms'), 4)} "
             f"(two independent renders on frames {n.get('measured_frames')}); cross-checks from the raw "
             f"budgets' 1/spp law: fitted floor {_cell(n.get('fitted_rms'), 4)}, a/spp_ref "
             f"{_cell(n.get('law_rms'), 4)}; subtracted: {_cell(n.get('floor_rms'), 4)}."
