@@ -14,7 +14,7 @@ from polarwater_detector.frames import GeometryCache, processed_frames, split_fr
 from polarwater_detector.images import frame_index, shifted_frame_path
 from polarwater_detector.model import WaterModel
 from polarwater_detector.pipeline import Detection, FrameGeometry, classify
-from polarwater_detector.temporal import DEFAULT_TEMPORAL, TemporalConfig, TemporalFilter
+from polarwater_detector.temporal import DEFAULT_TEMPORAL, TemporalConfig, TemporalFilter, filter_prior
 
 DISTANCE_EDGES_M = (3.0, 5.0, 10.0, 20.0, 35.0, 60.0, 100.0)
 METRIC_KEYS = ("accuracy", "recall", "precision", "f1", "iou")
@@ -157,7 +157,7 @@ def filter_with_history(
     tuple
         The ``(H, W)`` accumulated ratio and the filter's homography :meth:`~TemporalFilter.stats`.
     """
-    history = TemporalFilter(cache.calib, temporal_config)
+    history = TemporalFilter(cache.calib, temporal_config, model)
     for earlier in processed_frames(temporal_history(record, temporal_config.history), cache):
         history.update(
             earlier.geometry, None if earlier.geometry is None else classify(earlier.geometry, model)
@@ -210,14 +210,16 @@ def evaluate(
         ``skipped`` (flagged count), ``flagged`` (``{image, reason}`` list), ``per_distance``,
         ``calibration`` (its source), ``full_history`` (scored frames whose earlier frames were all
         on disk: those the list names, else ``temporal_config.history`` predecessors);
-        with ``temporal`` also ``temporal`` holding the same metrics and bins for the filtered masks
-        and ``homography`` (:meth:`TemporalFilter.stats` summed over the records).
+        with ``temporal`` also ``temporal`` holding the same metrics and bins for the filtered masks,
+        ``single_with_prior`` those of the single frames decided on the filter's prior alone (ratio
+        plus prior log-odds > 0, no history: what the prior does without the tracking) and
+        ``homography`` (:meth:`TemporalFilter.stats` summed over the records).
     """
     if cache is None:
         cache = GeometryCache(load_calibration(data_dir) if calib is None else calib, model.config)
     calib = cache.calib if calib is None else calib
     cache.check(calib, model.config)
-    single, filtered = Scorer(), Scorer()
+    single, filtered, prior_only = Scorer(), Scorer(), Scorer()
     flagged: list[dict[str, str]] = []
     homography: dict[str, int] = {}
     frames = full_history = 0
@@ -235,6 +237,8 @@ def evaluate(
                 geometry, detection, item.record, model, cache, temporal_config
             )
             filtered.add(accumulated > 0, item.truth, distance)
+            prior = filter_prior(model, temporal_config)
+            prior_only.add(detection.log_likelihood_ratio + prior > 0, item.truth, distance)
             for key, count in stats.items():
                 homography[key] = homography.get(key, 0) + count
         frames += 1
@@ -248,6 +252,7 @@ def evaluate(
     )
     if temporal:
         report["temporal"] = filtered.report()
+        report["single_with_prior"] = prior_only.report()
         report["homography"] = homography
     return report
 

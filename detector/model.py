@@ -4,9 +4,11 @@ A model file is an ``.npz`` read with ``allow_pickle=False`` holding, for each
 class ``water`` / ``ground``, ``<class>_weights (K,)``, ``<class>_means (K, F)``,
 ``<class>_covariances (K, F, F)``, plus ``features`` (F names),
 ``calibration`` and ``pipeline`` (JSON text: the training data's calibration and the
-:class:`~polarwater_detector.config.PipelineConfig` the model was trained with, and must be scored with)
-and ``format_version`` (3; older files are refused: version 1 lacks ``pipeline``, version 2 predates
-the plane refinement, so its settings would score it with another geometry than it was trained on).
+:class:`~polarwater_detector.config.PipelineConfig` the model was trained with, and must be scored with),
+``water_fraction`` (the share of water among the training frames' ground pixels, the temporal filter's
+prior) and ``format_version`` (4; older files are refused: version 1 lacks ``pipeline``, version 2
+predates the plane refinement, so its settings would score it with another geometry than it was trained
+on, version 3 lacks ``water_fraction``).
 Training is in :mod:`polarwater_detector.training`.
 """
 
@@ -31,15 +33,16 @@ from polarwater_detector.fileio import write_npz
 if TYPE_CHECKING:  # scikit-learn is imported when a model is trained, not with the package
     from sklearn.mixture import GaussianMixture
 
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 _OLD_FORMATS = {
     1: "does not record its pipeline settings",
     2: "was trained without the plane refinement of format 3",
+    3: "does not record the share of water in its training frames",
 }
 _CLASSES = ("water", "ground")
 _PARAMS = ("weights", "means", "covariances")
 _KEYS = frozenset(
-    {"format_version", "features", "calibration", "pipeline"}
+    {"format_version", "features", "calibration", "pipeline", "water_fraction"}
     | {f"{c}_{p}" for c in _CLASSES for p in _PARAMS}
 )
 
@@ -186,6 +189,9 @@ class WaterModel:
         :meth:`StereoCalibration.to_dict` of the training data.
     config : PipelineConfig
         Pipeline settings the model was trained with; evaluation and prediction use them.
+    water_fraction : float
+        Share of water among the ground pixels of the training frames, in (0, 1) [-]: the prior of the
+        temporal filter (:attr:`prior_log_odds`).
     """
 
     water: GaussianMixtureParams
@@ -193,8 +199,12 @@ class WaterModel:
     features: tuple[str, ...]
     calibration: dict[str, Any]
     config: PipelineConfig = DEFAULT_PIPELINE
+    water_fraction: float = 0.5
 
     def __post_init__(self) -> None:
+        if not 0 < self.water_fraction < 1:
+            raise ModelFormatError(f"water_fraction must lie in (0, 1), got {self.water_fraction}")
+        object.__setattr__(self, "water_fraction", float(self.water_fraction))
         names = parse_features(self.features)
         for mixture in (self.water, self.ground):
             if mixture.means.shape[1] != len(names):
@@ -202,6 +212,11 @@ class WaterModel:
                     f"mixture has {mixture.means.shape[1]} dimensions for {len(names)} features"
                 )
         object.__setattr__(self, "features", names)
+
+    @property
+    def prior_log_odds(self) -> float:
+        """Prior log-odds of water ``log(p / (1 - p))`` of a ground pixel, ``p = water_fraction`` [nats]."""
+        return float(np.log(self.water_fraction / (1.0 - self.water_fraction)))
 
     def stereo_calibration(self) -> StereoCalibration:
         """Return the calibration stored with the model."""
@@ -227,6 +242,7 @@ class WaterModel:
             "features": np.array(self.features, dtype=np.str_),
             "calibration": np.array(json.dumps(self.calibration)),
             "pipeline": np.array(json.dumps(self.config.to_dict())),
+            "water_fraction": np.array(self.water_fraction),
         }
         for cls, mixture in zip(_CLASSES, (self.water, self.ground), strict=False):
             for param in _PARAMS:
@@ -304,8 +320,16 @@ def load_model(path: str | Path) -> WaterModel:
         calib = json.loads(str(calibration))
         calibration_from_dict(calib)
         config = pipeline_config_from_dict(json.loads(str(pipeline)))
+        fraction = arrays["water_fraction"]
+        if fraction.shape != () or fraction.dtype.kind != "f":
+            raise ModelFormatError(f"{path}: water_fraction must be a number")
         return WaterModel(
-            water, ground, features=tuple(str(f) for f in features), calibration=calib, config=config
+            water,
+            ground,
+            features=tuple(str(f) for f in features),
+            calibration=calib,
+            config=config,
+            water_fraction=float(fraction),
         )
     except (ValueError, TypeError) as exc:
         raise ModelFormatError(f"{path}: {exc}") from exc
@@ -319,6 +343,7 @@ def fit_water_model(
     n_components: int = 5,
     seed: int = 0,
     config: PipelineConfig = DEFAULT_PIPELINE,
+    water_fraction: float | None = None,
 ) -> WaterModel:
     """Fit the two mixtures to labelled feature rows.
 
@@ -338,6 +363,8 @@ def fit_water_model(
         sklearn random state.
     config : PipelineConfig
         Pipeline settings that produced ``x``, stored with the model.
+    water_fraction : float, optional
+        Share of water among the training frames' ground pixels; by default that of the rows.
 
     Raises
     ------
@@ -362,4 +389,5 @@ def fit_water_model(
         )
         for rows in (x[is_water], x[~is_water])
     )
-    return WaterModel(water, ground, tuple(features), calibration.to_dict(), config)
+    fraction = counts["water"] / x.shape[0] if water_fraction is None else water_fraction
+    return WaterModel(water, ground, tuple(features), calibration.to_dict(), config, fraction)

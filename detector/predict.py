@@ -87,7 +87,7 @@ def predict(
     if not given:
         _check_nearby_calibration(source, calib)
     out_dir = ensure_folder(out_dir)
-    history = TemporalFilter(calib, TemporalConfig() if temporal_config is None else temporal_config)
+    history = TemporalFilter(calib, TemporalConfig() if temporal_config is None else temporal_config, model)
     written, flagged = 0, []
     for name, origin, frame in tqdm(
         iter_frames(source), total=count_frames(source), disable=not progress, unit="frame"

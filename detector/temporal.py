@@ -20,14 +20,25 @@ as the first frame of a track sees it (its pixel grid, a projective chart of the
 move with the car). Each frame's clipped log-likelihood ratio is resampled into that chart through
 the chained homography, added to the discounted chart, and read back into the current view::
 
-    A_t(w) = clip(l_t(G_t w), -c, c) + decay * A_{t-1}(w),   L_t(x) = A_t(G_t^-1 x)
+    L_t(x) = pi + l_t(x) + decay * A_{t-1}(G_t^-1 x),   A_t(w) = max(l_t(G_t w), -f) + decay * A_{t-1}(w)
 
-so the history is resampled once per frame, never warped frame after frame.
+with ``l_t`` the ratio clipped to ``[-c, c]``, so the history is resampled once per frame, never warped
+frame after frame. Earlier frames count against water by ``f`` (``history_floor``) at most: they saw the
+point from farther away, where water is detected less reliably, and should not veto a nearer view.
+``L_t`` is the posterior log-odds of water of a road point given the frames that saw it (a log-odds
+occupancy grid; ``decay`` discounts the evidence of earlier frames, which is not independent of the
+current one). ``pi`` is the prior log-odds ``log(p / (1 - p))`` of the model's training frames
+(``prior="model"``; ``p``, the share of water among their ground pixels, is 3 to 5 % on the rendered
+drives, ``pi`` about -3 nats). A single frame then needs a ratio above ``-pi`` to count as water, a point
+seen in several frames an average ratio of about ``-pi / (1 + decay + ...)``: wet rims and stains, whose
+ratio is positive but small frame after frame, stay below it, while water, whose ratio is large, passes.
+The single-frame detector keeps the paper's rule (ratio > 1).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -36,7 +47,11 @@ from polarwater_detector.ground import GroundPlane, PlaneFitConfig, ground_trian
 from polarwater_detector.pipeline import Detection, FrameGeometry
 from polarwater_detector.stereo import REFERENCE_WIDTH_PX, normalize_view
 
+if TYPE_CHECKING:
+    from polarwater_detector.model import WaterModel
+
 FALLBACKS = ("reset", "seed")
+PRIORS = ("model", "none")
 
 
 @dataclass(frozen=True)
@@ -46,11 +61,19 @@ class TemporalConfig:
     Attributes
     ----------
     decay : float
-        Weight of the accumulated history, in [0, 1) [-]. Above 1/phi = 0.618, two
-        consistent earlier frames outweigh one saturated (clipped) current frame,
-        0.8 + 0.64 > 1, so the filter can overturn single-frame flicker.
+        Weight of the accumulated history, in [0, 1) [-]. With the prior, a point seen long enough
+        is water when its mean ratio exceeds ``-pi (1 - decay)``. 0.6 and ``history_floor`` 1 were
+        chosen by two-fold cross-validation on the training splits of two rendered 1280x720 drives
+        (on- and off-road): the largest precision gain whose recall loss stayed within 0.02 in every
+        fold (0.4 lost up to 0.022).
+    prior : str
+        ``"model"`` (default): add the model's prior log-odds of water
+        (:attr:`~polarwater_detector.model.WaterModel.prior_log_odds`) to the accumulated ratio, so that
+        the filter decides on the posterior; ``"none"``: equal priors (the accumulated ratio alone).
     clip : float
         Per-frame log-likelihood ratio bound [nats].
+    history_floor : float
+        Earlier frames' ratios count down to ``-history_floor`` at most [nats] (module notes).
     speed_mps : float
         Expected vehicle speed [m/s] (the speedometer's), for the seed.
     frame_interval_s : float
@@ -84,8 +107,10 @@ class TemporalConfig:
         Earlier frames used when a split list names none (neighbours in the video folder).
     """
 
-    decay: float = 0.8
+    decay: float = 0.6
+    prior: str = "model"
     clip: float = 8.0
+    history_floor: float = 1.0
     speed_mps: float = 8.0
     frame_interval_s: float = 1.0 / 15.0
     ecc_levels: int = 3
@@ -105,10 +130,13 @@ class TemporalConfig:
             raise ValueError(f"decay must be in [0, 1), got {self.decay}")
         if self.region not in ("ground", "triangle"):
             raise ValueError(f"region must be 'ground' or 'triangle', got {self.region!r}")
+        if self.prior not in PRIORS:
+            raise ValueError(f"prior must be one of {', '.join(PRIORS)}, got {self.prior!r}")
         if self.fallback not in FALLBACKS:
             raise ValueError(f"fallback must be one of {', '.join(FALLBACKS)}, got {self.fallback!r}")
         if (
             self.clip <= 0
+            or self.history_floor < 0
             or self.speed_mps < 0
             or self.frame_interval_s <= 0
             or self.ecc_levels < 1
@@ -297,6 +325,11 @@ def _failed(seed: np.ndarray, config: TemporalConfig, correlation: float, reason
     )
 
 
+def filter_prior(model: WaterModel | None, config: TemporalConfig = DEFAULT_TEMPORAL) -> float:
+    """Prior log-odds of water [nats] the filter adds: the model's with ``prior="model"``, else 0."""
+    return model.prior_log_odds if model is not None and config.prior == "model" else 0.0
+
+
 class TemporalFilter:
     """Accumulates the log-likelihood ratio over consecutive frames in world-fixed ground coordinates.
 
@@ -307,11 +340,29 @@ class TemporalFilter:
         failed (the filter then fell back, see :attr:`TemporalConfig.fallback`).
     last : HomographyResult or None
         The latest pair's outcome.
+    prior_log_odds : float
+        Added to the accumulated ratio [nats] (0 unless ``config.prior`` is ``"model"``).
+
+    Parameters
+    ----------
+    calib : StereoCalibration
+        Calibration of the frames.
+    config : TemporalConfig
+        Settings.
+    model : WaterModel, optional
+        The model whose ratios are accumulated; with ``config.prior == "model"`` its prior log-odds
+        enter the output (without a model the prior is 0).
     """
 
-    def __init__(self, calib: StereoCalibration, config: TemporalConfig = DEFAULT_TEMPORAL) -> None:
+    def __init__(
+        self,
+        calib: StereoCalibration,
+        config: TemporalConfig = DEFAULT_TEMPORAL,
+        model: WaterModel | None = None,
+    ) -> None:
         self.calib = calib
         self.config = config
+        self.prior_log_odds = filter_prior(model, config)
         self.attempts = 0
         self.failures = 0
         self.last: HomographyResult | None = None
@@ -340,8 +391,8 @@ class TemporalFilter:
         Returns
         -------
         numpy.ndarray or None
-            ``(H, W)`` float32 accumulated ratio [nats] on the ground, ``-clip`` elsewhere; water
-            where > 0. None when the frame is flagged.
+            ``(H, W)`` float32 posterior log-odds of water [nats]: the prior plus the accumulated ratio
+            on the ground, ``-clip`` elsewhere; water where > 0. None when the frame is flagged.
         """
         if geometry is None:
             self.reset()
@@ -358,12 +409,19 @@ class TemporalFilter:
                 self.reset()
             else:
                 self._to_current = self.last.homography @ self._to_current
+        floor = -self.config.history_floor
         if self._chart is None or self._to_current is None:
-            self._chart = np.where(geometry.ground, current, 0.0).astype(np.float32)
+            self._chart = np.where(geometry.ground, np.maximum(current, floor), 0.0).astype(np.float32)
             self._to_current = np.eye(3)
             self._previous = geometry
-            return current
-        # resample the current ratio into the chart (where this view sees the ground) and accumulate
+            return self._posterior(geometry, current)
+        # the discounted history, read into this view, plus this frame's ratio
+        history = cv2.warpPerspective(self._chart, self._to_current, (width, height), flags=cv2.INTER_LINEAR)
+        covered = cv2.warpPerspective(
+            np.ones_like(self._chart, np.uint8), self._to_current, (width, height), flags=cv2.INTER_NEAREST
+        ).astype(bool)
+        out = np.where(geometry.ground & covered, current + self.config.decay * history, current)
+        # then this frame's ratio (floored) joins the chart where this view sees the ground
         flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
         sampled = cv2.warpPerspective(current, self._to_current, (width, height), flags=flags, borderValue=0)
         seen = cv2.warpPerspective(
@@ -372,13 +430,15 @@ class TemporalFilter:
             (width, height),
             flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
         ).astype(bool)
-        self._chart = np.where(seen, sampled + self.config.decay * self._chart, self._chart).astype(
-            np.float32
-        )
-        history = cv2.warpPerspective(self._chart, self._to_current, (width, height), flags=cv2.INTER_LINEAR)
-        covered = cv2.warpPerspective(
-            np.ones_like(self._chart, np.uint8), self._to_current, (width, height), flags=cv2.INTER_NEAREST
-        ).astype(bool)
-        out = np.where(geometry.ground & covered, history, current).astype(np.float32)
+        self._chart = np.where(
+            seen, np.maximum(sampled, floor) + self.config.decay * self._chart, self._chart
+        ).astype(np.float32)
         self._previous = geometry
-        return np.where(geometry.ground, out, -self.config.clip).astype(np.float32)
+        return self._posterior(geometry, out.astype(np.float32))
+
+    def _posterior(self, geometry: FrameGeometry, accumulated: np.ndarray) -> np.ndarray:
+        """Prior plus accumulated ratio on the ground, ``-clip`` elsewhere."""
+        posterior = np.where(
+            geometry.ground, accumulated + np.float32(self.prior_log_odds), -self.config.clip
+        )
+        return posterior.astype(np.float32)

@@ -85,6 +85,7 @@ def train(
         cache = GeometryCache(load_calibration(data_dir) if calib is None else calib, config)
     rng = np.random.default_rng(seed)
     rows, labels = [], []
+    water_pixels = ground_pixels = 0
     for item in split_frames(data_dir, seq, split, cache, remap):
         geometry = item.frame.geometry
         if geometry is None or item.truth is None:
@@ -92,8 +93,17 @@ def train(
         x, y = sample_pixels(geometry.features(names), geometry.ground, item.truth, pixels_per_class, rng)
         rows.append(x)
         labels.append(y)
+        water_pixels += int(np.count_nonzero(item.truth & geometry.ground))
+        ground_pixels += int(np.count_nonzero(geometry.ground))
     if not rows:
         raise TrainingDataError(f"{data_dir}: every frame of {seq}_{split} was flagged (no usable ground)")
     return fit_water_model(
-        np.concatenate(rows), np.concatenate(labels), names, cache.calib, n_components, seed, cache.config
+        np.concatenate(rows),
+        np.concatenate(labels),
+        names,
+        cache.calib,
+        n_components,
+        seed,
+        cache.config,
+        water_fraction=min(max(water_pixels / ground_pixels, 1e-6), 1 - 1e-6),
     )

@@ -51,7 +51,9 @@ def test_training_needs_both_classes():
 
 def test_save_load_roundtrip_without_pickle(tmp_path):
     x, y = _data()
-    model = fit_water_model(x[:, [0, 2]], y, ("sat_l", "val_l"), nominal_calibration(), n_components=2)
+    model = fit_water_model(
+        x[:, [0, 2]], y, ("sat_l", "val_l"), nominal_calibration(), n_components=2, water_fraction=0.02
+    )
     path = model.save(tmp_path / "m.npz")
     with np.load(path, allow_pickle=False) as data:
         assert int(data["format_version"]) == FORMAT_VERSION and list(data["features"]) == ["sat_l", "val_l"]
@@ -62,6 +64,7 @@ def test_save_load_roundtrip_without_pickle(tmp_path):
         again.log_likelihood_ratio(x[:, [0, 2]]), model.log_likelihood_ratio(x[:, [0, 2]])
     )
     assert again.stereo_calibration() == nominal_calibration()
+    assert again.water_fraction == 0.02 and again.prior_log_odds == pytest.approx(np.log(0.02 / 0.98))
 
 
 def _rewrite(path, out, **changes):
@@ -95,6 +98,8 @@ def test_load_rejects_invalid_files(tmp_path):
         "spd": ({"water_covariances": -np.repeat(np.eye(5)[None], 2, 0)}, "positive definite"),
         "feature": ({"features": np.array(["sat_l", "sat_r", "val_l", "theta", "hue"])}, "unknown feature"),
         "calib": ({"calibration": np.array("[1, 2]")}, "calibration"),
+        "prior": ({"water_fraction": np.array(1.5)}, "water_fraction must lie in"),
+        "prior type": ({"water_fraction": np.array("a")}, "water_fraction must be a number"),
     }
     for name, (change, message) in cases.items():
         with pytest.raises(ModelFormatError, match=message):
@@ -131,8 +136,8 @@ def test_model_file_carries_its_pipeline_settings(tmp_path):
 
 @pytest.mark.parametrize(
     ("version", "changes"),
-    [(1, {"pipeline": None}), (2, {})],
-    ids=["without pipeline", "before the plane refinement"],
+    [(1, {"pipeline": None}), (2, {}), (3, {"water_fraction": None})],
+    ids=["without pipeline", "before the plane refinement", "without the water prior"],
 )
 def test_older_model_formats_are_refused_with_one_line(tmp_path, version, changes):
     x, y = _data()

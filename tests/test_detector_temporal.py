@@ -114,9 +114,62 @@ def test_accumulation_static_scene():
     assert filt.update(*_result(frame.left, llr))[100, 100] == pytest.approx(2.0)  # history was reset
 
 
+def _model_with_prior(water_fraction):
+    from polarwater_detector.calibration import nominal_calibration
+    from polarwater_detector.model import fit_water_model
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(0, 1, (400, 2)).astype(np.float32)
+    return fit_water_model(
+        x,
+        x[:, 0] > 0,
+        ("sat_l", "val_l"),
+        nominal_calibration(),
+        n_components=2,
+        water_fraction=water_fraction,
+    )
+
+
+@pytest.mark.parametrize("prior", ["model", "none"])
+def test_the_prior_turns_weak_persistent_evidence_down_and_strong_evidence_up(prior):
+    """A rim-like ratio of +1.5 nats each frame against water's +6, with the training share of water 4.7 %."""
+    frame = render(SyntheticCamera(), seed=4)
+    llr = np.full((180, 320), -4.0, np.float32)
+    llr[100:120, 100:200] = 1.5  # weak but persistent: a wet rim
+    llr[150:170, 100:200] = 6.0  # water
+    model = _model_with_prior(0.047)
+    assert model.prior_log_odds == pytest.approx(-3.0, abs=0.01)
+    config = TemporalConfig(decay=0.5, clip=8.0, speed_mps=0.0, prior=prior)
+    filt = TemporalFilter(SyntheticCamera().calibration(), config, model)
+    outputs = [filt.update(*_result(frame.left, llr)) for _ in range(3)]
+    shift = -3.0 if prior == "model" else 0.0
+    # 1.5 (1 + 0.5 + 0.25) = 2.6 < 3 after three frames; 6 > 3 from the first frame on
+    for count, out in enumerate(outputs, start=1):
+        weight = sum(0.5**k for k in range(count))
+        assert out[110, 150] == pytest.approx(1.5 * weight + shift, abs=0.1)
+        assert out[160, 150] == pytest.approx(6.0 * weight + shift, abs=0.3)
+        assert (out[110, 150] > 0) == (prior == "none") and out[160, 150] > 0
+    assert outputs[-1][10, 10] == -8.0  # above the horizon
+
+
+@pytest.mark.parametrize("floor", [1.0, 8.0])
+def test_earlier_frames_veto_water_only_down_to_the_floor(floor):
+    """Water missed from afar (-8 nats) and seen now (+4): the floored history does not veto it."""
+    frame = render(SyntheticCamera(), seed=4)
+    earlier, now = (np.full((180, 320), value, np.float32) for value in (-8.0, 4.0))
+    config = TemporalConfig(decay=0.6, clip=8.0, speed_mps=0.0, history_floor=floor)
+    filt = TemporalFilter(SyntheticCamera().calibration(), config, _model_with_prior(0.047))
+    filt.update(*_result(frame.left, earlier))
+    out = filt.update(*_result(frame.left, now))
+    assert out[120, 160] == pytest.approx(4.0 - 0.6 * floor - 3.0, abs=0.1)
+    assert (out[120, 160] > 0) == (floor < 1.6)
+
+
 def test_temporal_input_checks():
     with pytest.raises(ValueError, match="decay"):
         TemporalConfig(decay=1.0)
+    with pytest.raises(ValueError, match="prior"):
+        TemporalConfig(prior="flat")
     frame = render(SyntheticCamera(), seed=4)
     geometry, _ = _result(frame.left, np.zeros((180, 320), np.float32))
     with pytest.raises(ValueError, match="with a model"):
