@@ -81,13 +81,22 @@ def range_scene(preset: Preset, condition: dict[str, Any], frames: int = 1) -> A
 
 
 def training_scene(preset: Preset, condition: dict[str, Any], frames: int) -> Any:
-    """Return the matched training drive for one condition (two near puddles, no test split)."""
+    """Return the matched training drive for one condition (four near puddles, no test split).
+
+    The detector's features include the reflection angle theta and the azimuth psi, so its water
+    mixture only knows the directions its training water was seen in. The range scene's puddles lie
+    2.8 to 3 m to either side, at azimuths of 20 to 40 degrees up close; two puddles ahead (azimuths
+    within 12 degrees) left every near puddle outside the mixture (near detection rates 0.05 and
+    0.15 in the quick study), so two of the training puddles lie to the sides as well.
+    """
     overrides = _look(preset, condition)
     overrides["drive"] = {"frames": frames, "test_fraction": 0.0}
     overrides["puddles"] = {
         "spots": [
             {"distance_m": 6.0, "lateral_m": 0.5, "diameter_m": 2.0},
             {"distance_m": 14.0, "lateral_m": -1.0, "diameter_m": 2.5},
+            {"distance_m": 4.0, "lateral_m": -2.6, "diameter_m": 2.0},
+            {"distance_m": 8.0, "lateral_m": 2.8, "diameter_m": 2.5},
         ]
     }
     return scene("on_road", overrides)

@@ -71,12 +71,6 @@ def test_range_quick_scores_every_distance_bin(range_quick):
     assert plot_range(result, out / "range.png").stat().st_size > 10_000
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="issue 12: near detection of the quick range study (4 training frames, 320x180, 4 spp) moves "
-    "with the renderer: 3-5 m / 5-10 m rates 0.00/0.00 (10:50), > 0.5 (11:20), 0.21/0.32 (12:00, "
-    "after the asphalt-grain merge); an open finding, see the closing note",
-)
 def test_range_quick_detects_the_near_puddles(range_quick):
     _, result = range_quick
     near = [b for b in result["results"][0]["per_distance"] if b["max_m"] <= 10]
