@@ -21,7 +21,8 @@ Each row reports the horizon row error at the principal point's column (median a
 percentile of its absolute value), the roll error (median absolute), theta and psi (mean absolute
 over the ground pixels) and the camera height (median absolute relative error), and the SGBM
 disparity error on true-road pixels (median and MAD) that explains them.
-Run ``python -m polarwater_experiments.geometry_study DATA [DATA ...] [--json FILE]``.
+Run ``python -m polarwater_experiments.geometry_study DATA [DATA ...] [--splits test] [--only TEXT ...]
+[--json FILE]``.
 """
 
 from __future__ import annotations
@@ -107,7 +108,9 @@ def _gt_disparity(record: Any, shape: tuple[int, int]) -> np.ndarray:
     return disparity
 
 
-def frame_rows(record: Any, calib: StereoCalibration) -> list[dict[str, Any]]:
+def frame_rows(
+    record: Any, calib: StereoCalibration, variants: tuple[Variant, ...] = VARIANTS
+) -> list[dict[str, Any]]:
     """Per-variant errors of one frame (and the SGBM disparity error on its true-road pixels)."""
     shape = (calib.height, calib.width)
     left, right = calib.rectify(*read_stereo_frame(record.image, (calib.width, calib.height)))
@@ -118,7 +121,7 @@ def frame_rows(record: Any, calib: StereoCalibration) -> list[dict[str, Any]]:
     gt_angles = load_gt_angles(record.gt_path("angles"), shape) if record.gt_path("angles") else None
     maps: dict[StereoConfig | None, np.ndarray] = {None: truth_disparity}
     rows = []
-    for variant in VARIANTS:
+    for variant in variants:
         stereo = variant.stereo
         if stereo not in maps and stereo is not None:
             maps[stereo] = compute_disparity(left, right, stereo)
@@ -158,10 +161,12 @@ def frame_rows(record: Any, calib: StereoCalibration) -> list[dict[str, Any]]:
     return rows
 
 
-def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+def summarise(
+    rows: list[dict[str, Any]], variants: tuple[Variant, ...] = VARIANTS
+) -> dict[str, dict[str, Any]]:
     """Per variant: the target statistics over its frames (flagged frames counted apart)."""
     out: dict[str, dict[str, Any]] = {}
-    for variant in VARIANTS:
+    for variant in variants:
         mine = [r for r in rows if r["variant"] == variant.name]
         fitted = [r for r in mine if "flagged" not in r]
 
@@ -229,17 +234,24 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data", type=Path, nargs="+", help="rendered dataset folders (with gt/ and meta/)")
     parser.add_argument("--json", type=Path, default=None, help="write per-frame rows and the summary")
+    parser.add_argument(
+        "--splits", nargs="+", default=["train", "test"], help="split lists to read (default: train test)"
+    )
+    parser.add_argument(
+        "--only", nargs="+", default=None, metavar="TEXT", help="only the variants whose name holds TEXT"
+    )
     args = parser.parse_args(argv)
+    variants = tuple(v for v in VARIANTS if args.only is None or any(text in v.name for text in args.only))
     rows: list[dict[str, Any]] = []
     names = []
     for data in args.data:
         calib = load_calibration(data)
         seq = next(p.name for p in (data / "masks").iterdir() if p.is_dir())
-        records = [r for split in ("train", "test") for r in load_split(data, seq, split)]
+        records = [r for split in args.splits for r in load_split(data, seq, split)]
         names.append(f"{data.name} ({seq}, {len(records)} frames, {calib.width}x{calib.height})")
         for record in records:
-            rows.extend(frame_rows(record, calib))
-    summary = summarise(rows)
+            rows.extend(frame_rows(record, calib, variants))
+    summary = summarise(rows, variants)
     print(format_summary(summary, "; ".join(names)))
     result = {"datasets": names, "summary": summary, "frames": rows, "targets": TARGETS}
     if args.json is not None:
