@@ -85,9 +85,13 @@ class Horizon:
         return float(self.v_at(0.0)), float(self.v_at(shape[1] - 1.0))
 
     def below(self, shape: tuple[int, int]) -> np.ndarray:
-        """Boolean ``(H, W)`` mask of pixels strictly below the horizon (positive plane disparity)."""
+        """Boolean ``(H, W)`` mask of pixels strictly below the horizon (positive plane disparity).
+
+        ``a u > -(b v + c)``, one comparison per pixel (the row terms are computed once per row).
+        """
         u, v = _axes(shape)
-        return self.a * u + self.b * v + self.c > 0
+        mask: np.ndarray = self.a * u > -(self.b * v + self.c)
+        return mask
 
 
 def ground_rows(below: np.ndarray) -> slice:
