@@ -185,3 +185,23 @@ def test_history_from_a_split_line_is_ordered_oldest_first(tmp_path):
         p.write_bytes(b"x")
     record = FrameRecord(paths[3], paths[3], (paths[2], paths[1], paths[0]), "s", tmp_path)
     assert temporal_history(record, 2) == paths[:3]
+
+
+def test_temporal_study_judges_the_target_from_the_numbers():
+    from polarwater_experiments.temporal_study import format_rows
+
+    def row(precision, recall):
+        return {
+            "frames": 3,
+            "homography": {"attempts": 10, "failures": 1},
+            "single": {"precision": 0.80, "recall": 0.99, "f1": 0.89},
+            "single + prior": {"precision": 0.95, "recall": 0.95, "f1": 0.95},
+            "temporal": {"precision": precision, "recall": recall, "f1": 0.9},
+        }
+
+    text = format_rows(
+        {"met": row(0.91, 0.975), "recall lost": row(0.95, 0.96), "too little": row(0.89, 0.99)}
+    )
+    verdicts = [line.split()[-2:] for line in text.splitlines() if " temporal " in line]
+    assert verdicts == [["target", "met"], ["target", "missed"], ["target", "missed"]]
+    assert "9/10" in text and "(+0.110)" in text
