@@ -154,8 +154,9 @@ def refine_ground_plane(
     -------
     GroundPlane
         The refined plane (``inlier_fraction``: fraction of the blocks used within the Cauchy
-        scale); ``plane`` itself when ``config.method`` is ``"none"`` or the triangle holds fewer than
-        ``min_blocks`` textured blocks (views narrower than about 500 px).
+        scale); ``plane`` itself when ``config.method`` is ``"none"``, when the triangle holds fewer
+        than ``min_blocks`` textured blocks (views narrower than about 500 px), or when the
+        refinement is not trusted (``min_sharpness``, ``max_move_px``; logged at debug level).
 
     Raises
     ------
@@ -170,9 +171,30 @@ def refine_ground_plane(
     if config.method == "none":
         return plane
     shape = (left.shape[0], left.shape[1])
+    levels = _levels(left, right, plane, config, region)
+    if not levels:
+        return plane
+    corners = _triangle_corners(shape, region)
+    refined, sharpness = _iterate(levels, plane, shape, corners, config)
+    moved = float(np.abs(_plane_at(refined, corners) - _plane_at(plane, corners)).max())
+    if not sharpness >= config.min_sharpness or moved > config.max_move_px:
+        logger.debug(
+            "plane refinement not trusted (sharpness %.3f, moved %.2f px): fitted plane kept",
+            sharpness,
+            moved,
+        )
+        return plane
+    return refined
+
+
+def _levels(
+    left: np.ndarray, right: np.ndarray, plane: GroundPlane, config: PlaneRefineConfig, region: PlaneFitConfig
+) -> list[_Level]:
+    """The updates to run, in order: the coarse level's, then the full-size level's (empty: no room)."""
+    shape = (left.shape[0], left.shape[1])
     rows, cols = triangle_box(shape, region)
     if rows.stop - rows.start < 2 * config.block_px[0]:
-        return plane
+        return []
     # the right view is sampled up to the plane's disparity left of each left pixel: widen the box
     base = [(cols.start, rows.stop - 1.0), (cols.stop - 1.0, rows.stop - 1.0)]
     reach = max(plane.a * u + plane.b * v + plane.c for u, v in base) + 2 * config.max_shift_px + 2
@@ -184,8 +206,18 @@ def refine_ground_plane(
     if config.coarse_iterations:
         coarse = [cv2.resize(v, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA) for v in views]
         levels = [_Level.build(coarse, 0.5, box, triangle, config)] * config.coarse_iterations + levels
-    corners = _triangle_corners(shape, region)
-    start, sharpness = plane, np.nan
+    return levels
+
+
+def _iterate(
+    levels: list[_Level],
+    plane: GroundPlane,
+    shape: tuple[int, int],
+    corners: np.ndarray,
+    config: PlaneRefineConfig,
+) -> tuple[GroundPlane, float]:
+    """Run the updates until one moves the plane by less than ``tol_px``; the plane and the sharpness."""
+    sharpness = np.nan
     for index, level in enumerate(levels):
         first_fine = index == config.coarse_iterations
         step = level.update(plane, shape, config, measure_sharpness=first_fine)
@@ -198,15 +230,7 @@ def refine_ground_plane(
         plane = update
         if index >= config.coarse_iterations and change < config.tol_px:
             break
-    moved = float(np.abs(_plane_at(plane, corners) - _plane_at(start, corners)).max())
-    if not sharpness >= config.min_sharpness or moved > config.max_move_px:
-        logger.debug(
-            "plane refinement not trusted (sharpness %.3f, moved %.2f px): fitted plane kept",
-            sharpness,
-            moved,
-        )
-        return start
-    return plane
+    return plane, sharpness
 
 
 def _triangle_corners(shape: tuple[int, int], region: PlaneFitConfig) -> np.ndarray:
