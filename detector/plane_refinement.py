@@ -86,6 +86,14 @@ class PlaneRefineConfig:
         Cauchy scale of the plane update over the block shifts [px].
     min_blocks : int
         Fewest usable blocks for an update; with fewer, the plane is kept as it is.
+    min_correlation : float
+        After the updates have converged, they are run again on the blocks whose views correlate at
+        least this much (normalised cross-correlation after the warp by the converged plane) [-];
+        -1 skips that pass. Water decorrelates the polarised views (the left one passes its
+        reflection, the right one blocks much of it), so its blocks drop out: on the budget drive
+        (10 frames, 64 spp, the 7 m puddle entering the triangle) the horizon error's 95th
+        percentile fell from 6.9 to 4.9 px with 0.5. (Gating from the start would also drop road
+        blocks that are still misaligned by a pixel or more.)
     min_sharpness : float
         Least sharpness (relative rise of the blocks' misfit one pixel off the plane, module notes)
         at full size [-]; below it the refinement is not trusted and the fitted plane is kept.
@@ -105,6 +113,7 @@ class PlaneRefineConfig:
     max_shift_px: float = 1.5
     cauchy_scale_px: float = 0.2
     min_blocks: int = 12
+    min_correlation: float = 0.5
     min_sharpness: float = 0.12
     max_move_px: float = 6.0
 
@@ -135,6 +144,7 @@ def refine_ground_plane(
     plane: GroundPlane,
     config: PlaneRefineConfig = DEFAULT_PLANE_REFINE,
     region: PlaneFitConfig = DEFAULT_PLANE_FIT,
+    allowed: np.ndarray | None = None,
 ) -> GroundPlane:
     """Refine a ground disparity plane by aligning the views block by block on the ground triangle.
 
@@ -149,6 +159,9 @@ def refine_ground_plane(
         Refinement settings.
     region : PlaneFitConfig
         Its triangle is the region aligned.
+    allowed : numpy.ndarray, optional
+        Boolean ``(H, W)`` mask; only blocks whose corners it holds are used (the geometry study
+        passes the true road, to measure what other surfaces in the triangle cost).
 
     Returns
     -------
@@ -171,7 +184,9 @@ def refine_ground_plane(
     if config.method == "none":
         return plane
     shape = (left.shape[0], left.shape[1])
-    levels = _levels(left, right, plane, config, region)
+    if allowed is not None and allowed.shape != shape:
+        raise ValueError(f"allowed must be a {shape} mask, got {allowed.shape}")
+    levels = _levels(left, right, plane, config, region, allowed)
     if not levels:
         return plane
     corners = _triangle_corners(shape, region)
@@ -188,7 +203,12 @@ def refine_ground_plane(
 
 
 def _levels(
-    left: np.ndarray, right: np.ndarray, plane: GroundPlane, config: PlaneRefineConfig, region: PlaneFitConfig
+    left: np.ndarray,
+    right: np.ndarray,
+    plane: GroundPlane,
+    config: PlaneRefineConfig,
+    region: PlaneFitConfig,
+    allowed: np.ndarray | None,
 ) -> list[_Level]:
     """The updates to run, in order: the coarse level's, then the full-size level's (empty: no room)."""
     shape = (left.shape[0], left.shape[1])
@@ -201,6 +221,8 @@ def _levels(
     box = _Box(rows.start, max(cols.start - max(math.ceil(reach), 0), 0), config.row_step)
     cols = slice(box.col0, cols.stop)
     triangle = triangle_mask(shape, region, rows, cols)
+    if allowed is not None:
+        triangle &= allowed[rows, cols]
     views = [_normalized_band(view, rows, cols, config) for view in (left, right)]
     levels = [_Level.build(views, 1.0, box, triangle, config)] * config.iterations
     if config.coarse_iterations:
@@ -216,20 +238,27 @@ def _iterate(
     corners: np.ndarray,
     config: PlaneRefineConfig,
 ) -> tuple[GroundPlane, float]:
-    """Run the updates until one moves the plane by less than ``tol_px``; the plane and the sharpness."""
+    """Run the updates until one moves the plane by less than ``tol_px``, then the correlation-gated pass.
+
+    Returns the plane and the sharpness at the first full-size update.
+    """
     sharpness = np.nan
-    for index, level in enumerate(levels):
-        first_fine = index == config.coarse_iterations
-        step = level.update(plane, shape, config, measure_sharpness=first_fine)
-        if step is None:
-            break
-        update, level_sharpness = step
-        if first_fine:
-            sharpness = level_sharpness
-        change = np.abs(_plane_at(update, corners) - _plane_at(plane, corners)).max()
-        plane = update
-        if index >= config.coarse_iterations and change < config.tol_px:
-            break
+    passes = [(levels, False)]
+    if config.min_correlation > -1:
+        passes.append((levels[config.coarse_iterations :], True))
+    for pass_levels, gated in passes:
+        for index, level in enumerate(pass_levels):
+            first_fine = not gated and index == config.coarse_iterations
+            step = level.update(plane, shape, config, measure_sharpness=first_fine, gated=gated)
+            if step is None:
+                break
+            update, level_sharpness = step
+            if first_fine:
+                sharpness = level_sharpness
+            change = np.abs(_plane_at(update, corners) - _plane_at(plane, corners)).max()
+            plane = update
+            if level.scale == 1.0 and change < config.tol_px:
+                break
     return plane, sharpness
 
 
@@ -332,6 +361,7 @@ class _Level:
         shape: tuple[int, int],
         config: PlaneRefineConfig,
         measure_sharpness: bool = False,
+        gated: bool = False,
     ) -> tuple[GroundPlane, float] | None:
         """One plane update from the block shifts (1), and the sharpness at ``plane`` if asked (else NaN).
 
@@ -347,6 +377,8 @@ class _Level:
         texture = cv2.resize(cv2.multiply(gradient, gradient), grid, interpolation=cv2.INTER_AREA)
         push = cv2.resize(cv2.multiply(gradient, error), grid, interpolation=cv2.INTER_AREA)
         textured = self.inside & (texture > config.min_texture)
+        if gated:
+            textured &= _block_correlation(warped, left[crop], grid) >= config.min_correlation
         shift = np.zeros(push.shape, dtype=np.float64)
         np.divide(push, texture * self.scale, out=shift, where=textured)  # -> view disparity [px]
         usable = textured & (np.abs(shift) <= config.max_shift_px)
@@ -373,6 +405,21 @@ class _Level:
         )
         sharpness = _sharpness(warped, left[crop], error, grid, usable) if measure_sharpness else np.nan
         return refined, sharpness
+
+
+def _block_correlation(warped: np.ndarray, left: np.ndarray, grid: tuple[int, int]) -> np.ndarray:
+    """Normalised cross-correlation of the two views in every block of a ``grid`` (columns, rows) [-]."""
+
+    def mean(values: np.ndarray) -> np.ndarray:
+        means: np.ndarray = cv2.resize(values, grid, interpolation=cv2.INTER_AREA)
+        return means
+
+    mw, ml = mean(warped), mean(left)
+    cov = mean(cv2.multiply(warped, left)) - mw * ml
+    var_w = mean(cv2.multiply(warped, warped)) - mw * mw
+    var_l = mean(cv2.multiply(left, left)) - ml * ml
+    correlation: np.ndarray = cov / np.sqrt(np.maximum(var_w * var_l, 1e-12))
+    return correlation
 
 
 def _sharpness(

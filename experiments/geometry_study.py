@@ -95,6 +95,17 @@ VARIANTS = (
     Variant("fast: sgbm 1/4 + refinement", 0.25, refine=REFINED),
     Variant("sgbm + refinement, no coarse", 0.625, refine=PlaneRefineConfig(coarse_iterations=0)),
     Variant("sgbm + refinement, 2 iterations", 0.625, refine=PlaneRefineConfig(iterations=2)),
+    Variant(
+        "sgbm + refinement, no ncc pass",
+        0.625,
+        refine=PlaneRefineConfig(min_correlation=-1.0),
+    ),
+    Variant(
+        "sgbm + refinement, road blocks only",
+        0.625,
+        road_only=True,
+        refine=REFINED,
+    ),
 )
 
 
@@ -137,7 +148,9 @@ def frame_rows(
         row["road_fraction"] = float(road[triangle].mean())
         try:
             plane = fit_ground_plane(disparity, variant.plane, calib=calib)
-            plane = refine_ground_plane(left, right, plane, variant.refine, variant.plane)
+            plane = refine_ground_plane(
+                left, right, plane, variant.refine, variant.plane, allowed=road if variant.road_only else None
+            )
             horizon = horizon_line(plane, shape)
         except NoGroundError as exc:
             row["flagged"] = str(exc)
