@@ -72,16 +72,11 @@ DEFAULT_PIPELINE = PipelineConfig()
 """The default settings (immutable, shared as the default argument of the pipeline's functions)."""
 
 FAST_PIPELINE = PipelineConfig(
-    stereo=StereoConfig(scale=0.25),
-    plane=PlaneFitConfig(max_points=1000, grid_step=4, max_iterations=10),
-    disparity_region="triangle",
-    classify_step=2,
-    classify_refine=True,
+    stereo=StereoConfig(scale=0.25), disparity_region="triangle", classify_step=2, classify_refine=True
 )
-"""Real-time settings at 1280x720: SGBM at quarter size on the triangle's rows only, its plane fitted to
-1000 points of a 4 px grid in 10 reweighting steps (it only seeds the refinement, which is the exact
-pipeline's), mixtures scored on a
-2x2 grid and again pixel by pixel near the decision (see ``experiments/bench_detector.py``)."""
+"""Faster settings at 1280x720: SGBM at quarter size on the triangle's rows only (it only seeds the plane
+refinement, which is the exact pipeline's), mixtures scored on a 2x2 grid and again pixel by pixel near
+the decision (see ``experiments/bench_detector.py``)."""
 
 
 def pipeline_config_from_dict(data: dict[str, Any]) -> PipelineConfig:

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from polarwater_detector.config import FAST_PIPELINE, PipelineConfig
 from polarwater_detector.fileio import write_json
+from polarwater_detector.ground import PlaneFitConfig
 from polarwater_detector.intrinsics import Intrinsics
 from polarwater_detector.pipeline import classify, process_geometry
 from polarwater_detector.plane_refinement import PlaneRefineConfig
@@ -46,10 +47,10 @@ SETTINGS: dict[str, PipelineConfig] = {
     "+ 2x2 scoring": PipelineConfig(
         stereo=StereoConfig(scale=0.25), disparity_region="triangle", classify_step=2
     ),
-    "+ 2x2 scoring, exact near the decision": PipelineConfig(
-        stereo=StereoConfig(scale=0.25), disparity_region="triangle", classify_step=2, classify_refine=True
+    "+ 2x2 scoring, exact near the decision (fast)": FAST_PIPELINE,
+    "fast, seed plane from 1000 points in 10 steps": dataclasses.replace(
+        FAST_PIPELINE, plane=PlaneFitConfig(max_points=1000, grid_step=4, max_iterations=10)
     ),
-    "+ 1000-point seed fit (fast)": FAST_PIPELINE,
     "fast without plane refinement (format 2)": dataclasses.replace(FAST_PIPELINE, refine=UNREFINED),
 }
 
