@@ -32,4 +32,4 @@ drive:
   earlier_step: 2           # earlier frames 2 apart in the split lists, as on-road in the real data
   test_fraction: 0.5
 render:
-  spp: 64                  # the measured budget: docs/results/budget.json ("choice"), with render.denoise
+  spp: 16                  # the measured budget: docs/results/budget.json ("choice"), with render.denoise

@@ -31,5 +31,5 @@ drive:
   speed_mps: 0.0
   test_fraction: 1.0
 render:
-  spp: 64                  # the measured budget: docs/results/budget.json ("choice"), with render.denoise
+  spp: 16                  # the measured budget: docs/results/budget.json ("choice"), with render.denoise
   layout: compact           # one still frame per condition: no history, PNG
