@@ -779,11 +779,13 @@ def run_budget(out: str | Path, variant: str, quick: bool = False, detector: boo
 
 
 BUDGET_CAPTION = (
-    "Left: per-pixel error against the reference band (H image relative RMS on water and road, "
-    "and the films' contrast (H-V)/(H+V) on water; dotted: the 0.02 tolerance), raw (solid) and "
-    "OIDN-denoised (dashed). Middle: SGBM's disparity error on road pixels. Right: seconds per "
-    "stereo pair on this machine (dotted: the 10 s target). Look for the cheapest denoised budget "
-    "under the dotted line on the left."
+    "Against samples per pixel, raw (solid) and OIDN-denoised (dashed), on log axes; the grey band "
+    "marks the chosen budget. First: per-pixel error against the 1024-spp reference band (H image "
+    "relative RMS on water and road; the films' contrast (H-V)/(H+V) on water, net of the "
+    "reference's own noise, with its 0.02 tolerance dotted). Second: SGBM's disparity error on road "
+    "pixels. Third: the detector's largest metric gap to the 256-spp reference (dotted: 0.01). "
+    "Fourth: seconds per stereo pair here (dotted: the 10 s target). Look for the cheapest budget "
+    "under both dotted lines."
 )
 
 
@@ -910,46 +912,55 @@ def format_budget(result: dict[str, Any]) -> str:
 
 
 def plot_budget(result: dict[str, Any], path: Path) -> Path:
-    """Error, stereo error and time against spp, raw and denoised."""
+    """Figure: pixel error, stereo error, detector gap and time per pair against spp; the choice marked."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    fig, axes = plt.subplots(1, 4, figsize=(15, 4.4))
+    reference = result.get("detector_reference") or {}
+    chosen = (result.get("choice") or {}).get("spp")
+    labels = {
+        ("h_rel_rms", "water"): ("H image rel. RMS, water", "C0"),
+        ("h_rel_rms", "road"): ("H image rel. RMS, road", "C1"),
+        ("contrast_rms_net", "water"): ("(H-V)/(H+V) RMS, water (net of ref. noise)", "C2"),
+    }
     for dn, style in ((False, "-o"), (True, "--s")):
         rows = [r for r in result["budgets"] if r["denoise"] == dn]
         spp = [r["spp"] for r in rows]
         tag = "OIDN" if dn else "raw"
-        for key, region, colour in (
-            ("h_rel_rms", "water", "C0"),
-            ("h_rel_rms", "road", "C1"),
-            ("contrast_rms", "water", "C2"),
-            ("contrast_rms_net", "water", "C5"),
-        ):
+        for (key, region), (label, colour) in labels.items():
             values = [r.get(key, r["contrast_rms"])[region] for r in rows]
-            label = {
-                "h_rel_rms": "H image rel. RMS",
-                "contrast_rms": "(H-V)/(H+V) RMS",
-                "contrast_rms_net": "(H-V)/(H+V) RMS net of ref. noise",
-            }[key]
-            axes[0].plot(spp, values, style, color=colour, label=f"{label}, {region}, {tag}")
-        axes[1].plot(
-            spp, [r["sgbm_road"]["mae_px"] for r in rows], style, color="C3", label=f"SGBM road MAE, {tag}"
-        )
-        axes[2].plot(
-            spp, [r["seconds_per_pair"] for r in rows], style, color="C4", label=f"s per pair, {tag}"
-        )
+            axes[0].plot(spp, values, style, color=colour, ms=4, label=f"{label}, {tag}")
+        axes[1].plot(spp, [r["sgbm_road"]["mae_px"] for r in rows], style, color="C3", ms=4, label=tag)
+        gaps = [
+            max(abs(r["detector"][m] - reference[m]) for m in DETECTOR_METRICS)
+            if r["detector"] and reference and all(r["detector"].get(m) is not None for m in DETECTOR_METRICS)
+            else np.nan
+            for r in rows
+        ]
+        axes[2].plot(spp, gaps, style, color="C5", ms=4, label=tag)
+        axes[3].plot(spp, [r["seconds_per_pair"] for r in rows], style, color="C4", ms=4, label=tag)
     axes[0].axhline(WATER_DOLP_TOLERANCE, color="C2", lw=0.8, ls=":")
-    for ax, title in zip(axes, ("error vs reference", "stereo on road", "time per stereo pair"), strict=True):
+    axes[2].axhline(DETECTOR_TOLERANCE, color="C5", lw=0.8, ls=":")
+    axes[3].axhline(10.0, color="k", lw=0.8, ls=":")
+    titles = (
+        "pixel error vs reference",
+        "SGBM error on road [px]",
+        f"detector: max |metric - {reference.get('variant', 'reference')}|",
+        "seconds per stereo pair",
+    )
+    for ax, title in zip(axes, titles, strict=True):
         ax.set_xscale("log", base=2)
         ax.set_xlabel("samples per pixel")
-        ax.set_title(title)
+        ax.set_title(title, fontsize=10)
+        if chosen:
+            ax.axvline(chosen, color="0.6", lw=6, alpha=0.3)
         ax.legend(fontsize=7)
-    axes[0].set_yscale("log")
-    axes[1].set_ylabel("px")
-    axes[2].set_ylabel("s")
-    axes[2].axhline(10.0, color="k", lw=0.8, ls=":")
+    for ax in (axes[0], axes[2], axes[3]):
+        ax.set_yscale("log")
+    axes[0].legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=1)
     fig.tight_layout()
     fileio.write_figure(path, fig, dpi=110)
     plt.close(fig)
