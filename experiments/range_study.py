@@ -32,7 +32,7 @@ PRESETS = {
     "full": Preset("full", 640, 360, 16, 0.0),
     "paper": Preset("paper", 1280, 720, BUDGET_SPP, 0.0, stokes=False),  # the measured budget
 }
-TRAIN_FRAMES = {"quick": 4, "full": 12, "paper": 12}
+TRAIN_FRAMES = {"quick": 4, "full": 12, "paper": 8}  # paper: 8, to fit the 2-core session beside Table I
 DIAMETERS_M = {"quick": (3.0,), "full": (1.5, 3.0, 4.5), "paper": (1.5, 3.0, 4.5)}
 SUN_ZENITHS_DEG = {"quick": (40.0,), "full": (20.0, 40.0, 70.0), "paper": (20.0, 40.0, 70.0)}
 EFFICIENCIES = {"quick": (0.999,), "full": (0.999, 0.9, 0.5), "paper": (0.999, 0.9, 0.5)}
