@@ -32,12 +32,12 @@ PRESETS = {
     "full": Preset("full", 640, 360, 16, 0.0),
     "paper": Preset("paper", 1280, 720, BUDGET_SPP, 0.0, stokes=False),  # the measured budget
 }
-TRAIN_FRAMES = {"quick": 4, "full": 12, "paper": 8}  # paper: 8, to fit the 2-core session beside Table I
+TRAIN_FRAMES = {"quick": 4, "full": 12, "paper": 6}  # paper: 6 (and 4 range frames), to fit the session
 DIAMETERS_M = {"quick": (3.0,), "full": (1.5, 3.0, 4.5), "paper": (1.5, 3.0, 4.5)}
 SUN_ZENITHS_DEG = {"quick": (40.0,), "full": (20.0, 40.0, 70.0), "paper": (20.0, 40.0, 70.0)}
 EFFICIENCIES = {"quick": (0.999,), "full": (0.999, 0.9, 0.5), "paper": (0.999, 0.9, 0.5)}
 BASE = {"diameter_m": 3.0, "sun_zenith_deg": 40.0, "efficiency": 0.999}
-RANGE_FRAMES = {"quick": 1, "full": 6, "paper": 6}  # the car approaches 2 m per frame: more distances per bin
+RANGE_FRAMES = {"quick": 1, "full": 6, "paper": 4}  # the car approaches 2 m per frame: more distances per bin
 
 # The paper's Fig. 9 and Yan (2014), as the text describes them (approximate).
 PAPER_CURVES = {
