@@ -90,10 +90,11 @@ class PlaneRefineConfig:
         After the updates have converged, they are run again on the blocks whose views correlate at
         least this much (normalised cross-correlation after the warp by the converged plane) [-];
         -1 skips that pass. Water decorrelates the polarised views (the left one passes its
-        reflection, the right one blocks much of it), so its blocks drop out: on the budget drive
-        (10 frames, 64 spp, the 7 m puddle entering the triangle) the horizon error's 95th
-        percentile fell from 6.9 to 4.9 px with 0.5. (Gating from the start would also drop road
-        blocks that are still misaligned by a pixel or more.)
+        reflection, the right one blocks much of it), so its blocks drop out. On the budget drive
+        (12 frames, 64 spp, the 7 m puddle filling 8 to 44 % of the triangle) the horizon error's
+        95th percentile fell from 10.7 to 9.8 px and its median rose from 2.6 to 2.9 px; on the
+        first 10 frames the 95th percentile fell from 6.9 to 4.9 px. (Gating from the start would
+        also drop road blocks that are still misaligned by a pixel or more.)
     min_sharpness : float
         Least sharpness (relative rise of the blocks' misfit one pixel off the plane, module notes)
         at full size [-]; below it the refinement is not trusted and the fitted plane is kept.
