@@ -21,9 +21,9 @@ first widens the reach; the fine levels run at full size, where the road texture
 
 The alignment is only as good as the texture the two views share. Its sharpness, the median over the
 blocks used of ``m_k(1) / m_k(0) - 1`` with ``m_k(s)`` the block's mean squared misfit ``(W - L)^2`` at
-``s`` pixels off the plane (the mean of both sides), separates the cases measured here: 0.19 to 0.37
+``s`` pixels off the plane (the mean of both sides), separates the cases measured here: 0.20 to 0.38
 on the grained asphalt of 1280x720 renders (4 to 64 spp, denoised), 1.5 undenoised at 256 spp, 0.4 to
-10 on the ray-cast test frames, against 0.01 to 0.07 on the earlier, nearly textureless renders and on
+10 on the ray-cast test frames, against 0.01 to 0.06 on the earlier, nearly textureless renders and on
 a 4 spp 640x360 render, where the misfit is flat and the plane drifted by 100 px of horizon. Views
 that share no texture (independent noise) score about 0. Below ``min_sharpness`` (or when the plane
 would move more than ``max_move_px`` from its start) the fitted plane is kept.
@@ -31,6 +31,7 @@ would move more than ``max_move_px`` from its start) the fitted plane is kept.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -62,6 +63,18 @@ class PlaneRefineConfig:
     method : str
         ``"blocks"`` (default): Lucas-Kanade block shifts on the plane-warped views, eq. (1), then a
         robust plane update; ``"none"``: keep the plane fitted to the SGBM disparities.
+    apex_row : float
+        Apex row of the refinement's triangle, a fraction of the height [-], at least
+        ``horizon_margin`` below the starting plane's horizon; its base is the fit triangle's bottom.
+        Taller than the SGBM fit's triangle (apex 0.55): the horizon is an extrapolation of the
+        plane, and the refinement measures the far, fine-textured road that SGBM cannot. On the
+        budget drive (36 frames at 16, 64 and 256 spp, the 7 m puddle filling up to 44 % of the fit
+        triangle) the horizon error went from median 2.0 / 95th percentile 12.6 / max 24 px with the
+        fit triangle to 0.7 / 1.7 / 1.9 px with 0.47 (0.45: 0.65 / 1.7 / 2.2; 0.50: 0.66 / 2.4 / 4.7).
+    base : tuple of float
+        Left and right ends of the refinement triangle's base, fractions of the width [-].
+    horizon_margin : float
+        Least distance of the apex below the starting plane's horizon, a fraction of the height [-].
     block_px : tuple of int
         Block height and width [px, full resolution].
     coarse_iterations : int
@@ -104,6 +117,9 @@ class PlaneRefineConfig:
     """
 
     method: str = "blocks"
+    apex_row: float = 0.47
+    base: tuple[float, float] = (0.05, 0.95)
+    horizon_margin: float = 0.05
     block_px: tuple[int, int] = (16, 32)
     coarse_iterations: int = 1
     iterations: int = 6
@@ -119,6 +135,8 @@ class PlaneRefineConfig:
     max_move_px: float = 6.0
 
     def __post_init__(self) -> None:
+        if not 0 <= self.apex_row < 1 or not 0 <= self.base[0] < self.base[1] <= 1 or self.horizon_margin < 0:
+            raise ValueError(f"invalid refinement triangle (apex_row, base, horizon_margin) in {self}")
         if self.method not in REFINE_METHODS:
             raise ValueError(f"method must be one of {', '.join(REFINE_METHODS)}, got {self.method!r}")
         height, width = self.block_px
@@ -187,11 +205,12 @@ def refine_ground_plane(
     shape = (left.shape[0], left.shape[1])
     if allowed is not None and allowed.shape != shape:
         raise ValueError(f"allowed must be a {shape} mask, got {allowed.shape}")
-    levels = _levels(left, right, plane, config, region, allowed)
+    aligned = _refinement_region(shape, plane, config, region)
+    levels = _levels(left, right, plane, config, aligned, allowed)
     if not levels:
         return plane
-    corners = _triangle_corners(shape, region)
-    refined, sharpness = _iterate(levels, plane, shape, corners, config)
+    refined, sharpness = _iterate(levels, plane, shape, _triangle_corners(shape, aligned), config)
+    corners = _triangle_corners(shape, region)  # the move bound holds on the fit triangle
     moved = float(np.abs(_plane_at(refined, corners) - _plane_at(plane, corners)).max())
     if not sharpness >= config.min_sharpness or moved > config.max_move_px:
         logger.debug(
@@ -201,6 +220,17 @@ def refine_ground_plane(
         )
         return plane
     return refined
+
+
+def _refinement_region(
+    shape: tuple[int, int], plane: GroundPlane, config: PlaneRefineConfig, fit: PlaneFitConfig
+) -> PlaneFitConfig:
+    """The fit triangle with the refinement's apex row (kept below the plane's horizon) and base."""
+    centre = fit.apex[0] * (shape[1] - 1)
+    horizon = -(plane.a * centre + plane.c) / plane.b if plane.b > 0 else 0.0
+    apex = max(config.apex_row, horizon / (shape[0] - 1) + config.horizon_margin)
+    apex = min(apex, fit.bottom - 0.05)
+    return dataclasses.replace(fit, apex=(fit.apex[0], apex), base=config.base)
 
 
 def _levels(
@@ -241,15 +271,16 @@ def _iterate(
 ) -> tuple[GroundPlane, float]:
     """Run the updates until one moves the plane by less than ``tol_px``, then the correlation-gated pass.
 
-    Returns the plane and the sharpness at the first full-size update.
+    Returns the plane and the sharpness, measured at the first full-size update of the last pass (with
+    the gated pass, at the plane the first pass converged to).
     """
     sharpness = np.nan
-    passes = [(levels, False)]
+    passes = [(levels, False, config.coarse_iterations)]
     if config.min_correlation > -1:
-        passes.append((levels[config.coarse_iterations :], True))
-    for pass_levels, gated in passes:
+        passes.append((levels[config.coarse_iterations :], True, 0))
+    for number, (pass_levels, gated, first) in enumerate(passes):
         for index, level in enumerate(pass_levels):
-            first_fine = not gated and index == config.coarse_iterations
+            first_fine = number == len(passes) - 1 and index == first
             step = level.update(plane, shape, config, measure_sharpness=first_fine, gated=gated)
             if step is None:
                 break

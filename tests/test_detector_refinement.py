@@ -90,3 +90,15 @@ def test_refinement_settings_travel_with_the_pipeline_settings():
     assert pipeline_config_from_dict(config.to_dict()) == config
     with pytest.raises(ValueError, match="refine: unknown setting"):
         pipeline_config_from_dict({"refine": {"blocks": 3}})
+
+
+def test_refinement_triangle_reaches_towards_the_horizon_but_stays_below_it():
+    from polarwater_detector.plane_refinement import _refinement_region
+
+    config = PlaneRefineConfig()
+    low_horizon = GroundPlane(0.0, 0.068, -0.068 * 0.45 * (H - 1))  # horizon at 45 % of the height
+    high_horizon = GroundPlane(0.0, 0.068, -0.068 * 0.30 * (H - 1))
+    assert _refinement_region((H, W), high_horizon, config, DEFAULT_PLANE_FIT).apex[1] == config.apex_row
+    apex = _refinement_region((H, W), low_horizon, config, DEFAULT_PLANE_FIT).apex[1]
+    assert apex == pytest.approx(0.45 + config.horizon_margin)
+    assert config.apex_row < DEFAULT_PLANE_FIT.apex[1]  # taller than the SGBM fit's triangle
