@@ -25,8 +25,10 @@ blocks used of ``m_k(1) / m_k(0) - 1`` with ``m_k(s)`` the block's mean squared 
 on the grained asphalt of 1280x720 renders (4 to 64 spp, denoised), 1.5 undenoised at 256 spp, 0.4 to
 10 on the ray-cast test frames, against 0.01 to 0.06 on the earlier, nearly textureless renders and on
 a 4 spp 640x360 render, where the misfit is flat and the plane drifted by 100 px of horizon. Views
-that share no texture (independent noise) score about 0. Below ``min_sharpness`` (or when the plane
-would move more than ``max_move_px`` from its start) the fitted plane is kept.
+that share no texture (independent noise) score about 0. On the lead's Table I on-road frames (16 spp)
+correct refinements scored 0.09 to 0.22, hence the threshold of 0.08. Below ``min_sharpness`` (or
+when the plane would move more than ``max_move_px`` from its start) the fitted plane is kept; SGBM's
+plane can be off by 100 px of horizon there, which a 30 px bound leaves to the refinement.
 """
 
 from __future__ import annotations
@@ -112,8 +114,8 @@ class PlaneRefineConfig:
         Least sharpness (relative rise of the blocks' misfit one pixel off the plane, module notes)
         at full size [-]; below it the refinement is not trusted and the fitted plane is kept.
     max_move_px : float
-        The refined plane may differ from the start by this much at the triangle's corners [px];
-        beyond it the fitted plane is kept.
+        The refined plane may differ from the start by this much at the fit triangle's corners [px];
+        beyond it the fitted plane is kept (the sharpness guard is the one against drift).
     """
 
     method: str = "blocks"
@@ -131,8 +133,8 @@ class PlaneRefineConfig:
     cauchy_scale_px: float = 0.2
     min_blocks: int = 12
     min_correlation: float = 0.5
-    min_sharpness: float = 0.12
-    max_move_px: float = 6.0
+    min_sharpness: float = 0.08
+    max_move_px: float = 30.0
 
     def __post_init__(self) -> None:
         if not 0 <= self.apex_row < 1 or not 0 <= self.base[0] < self.base[1] <= 1 or self.horizon_margin < 0:
