@@ -146,8 +146,10 @@ def plot_range(result: dict[str, Any], path: Path) -> Path:
         ]
         return [p[0] for p in pts], [p[1] for p in pts]
 
-    axes_keys = ("base", "diameter_m", "sun_zenith_deg", "efficiency")
-    fig, axes = plt.subplots(1, 4, figsize=(16, 3.8), sharey=True)
+    varied = {r["condition"]["vary"] for r in result["results"]}
+    axes_keys = [k for k in ("base", "diameter_m", "sun_zenith_deg", "efficiency") if k in varied]
+    fig, axes = plt.subplots(1, len(axes_keys), figsize=(4 * len(axes_keys), 3.8), sharey=True, squeeze=False)
+    axes = axes[0]
     base = [r for r in result["results"] if r["condition"]["vary"] == "base"]
     for ax, key in zip(axes, axes_keys, strict=False):
         items = base + (
@@ -159,7 +161,11 @@ def plot_range(result: dict[str, Any], path: Path) -> Path:
         for item in items:
             x, y = centres(item["per_distance"])
             label = "ours" if key == "base" else f"{key} = {item['condition'][key]:g}"
-            ax.plot(x, y, "o-", label=label)
+            line = ax.plot(x, y, "o-", label=label)[0]
+            tracked = (item.get("temporal") or {}).get("per_distance")
+            if tracked:
+                tx, ty = centres(tracked)
+                ax.plot(tx, ty, "s:", color=line.get_color(), alpha=0.8, label=f"{label}, temporal")
         ax.set_xscale("log")
         ax.minorticks_off()
         ax.set_xticks(DISTANCE_TICKS_M, [f"{t:g}" for t in DISTANCE_TICKS_M])
