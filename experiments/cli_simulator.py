@@ -229,7 +229,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 EXPERIMENT_SIZES = {  # experiment -> its sizes, the default first
     "table1": ("paper", "full", "quick"),
     "range": ("paper", "full", "quick"),
-    "realism": ("paper", "reduced", "quick"),
+    "realism": ("paper", "paper_range", "reduced", "quick"),
     "ablations": ("full_resolution", "full", "quick"),
     "budget": ("full", "quick"),
 }

@@ -71,7 +71,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
 class Sizes:
     """Rendering sizes of the study: Table I frames and the range study's."""
 
-    table1: Preset  # its frame_scale scales the paper's on-road split
+    table1: Preset | None  # its frame_scale scales the paper's on-road split; None: range curve only
     range_preset: Preset
     range_train_frames: int
     range_frames: int
@@ -86,6 +86,9 @@ SIZES = {
     "paper": Sizes(
         Preset("paper", 1280, 720, BUDGET_SPP, 0.25), Preset("paper", 1280, 720, BUDGET_SPP, 0.0), 12, 6
     ),
+    # the range curve alone at the paper's operating point, as the range study's paper size runs it
+    # (6 training frames, 4 range frames); Table I's moves then come from the reduced size
+    "paper_range": Sizes(None, Preset("paper_range", 1280, 720, BUDGET_SPP, 0.0), 6, 4),
 }
 
 
@@ -194,7 +197,11 @@ def run_realism(
     curves: dict[str, Any] = {}
     for model in tqdm(VARIANTS, desc="realism", unit="world", disable=not progress):
         sky = VARIANTS[model]
-        data = render(_table1_config(sizes, model), out / model / "table1", variant, progress)
+        data = (
+            None
+            if sizes.table1 is None
+            else render(_table1_config(sizes, model), out / model / "table1", variant, progress)
+        )
         train_cfg = range_study.training_scene(sizes.range_preset, condition, sizes.range_train_frames)
         test_cfg = range_study.range_scene(sizes.range_preset, condition, sizes.range_frames)
         train_dir = render(_with(train_cfg, sky), out / model / "range_train", variant, progress)
@@ -204,15 +211,20 @@ def run_realism(
             if film == "lens_plane":
                 t1, tr, te = data, train_dir, test_dir
             else:
-                t1 = recapture(data, out / model / "table1_per_ray", film, "on_road")
+                t1 = (
+                    None if data is None else recapture(data, out / model / "table1_per_ray", film, "on_road")
+                )
                 tr = recapture(train_dir, out / model / "range_train_per_ray", film, "on_road")
                 te = recapture(test_dir, out / model / "range_per_ray", film, "range")
-            rows[key] = _score_table1(t1)
+            if t1 is not None:
+                rows[key] = _score_table1(t1)
             curves[key] = _range_curve(tr, te)
     result = {
         "size": size,
-        "table1_preset": describe(sizes.table1),
-        "table1_frames": list(table1.split_sizes("on_road", sizes.table1.frame_scale)),
+        "table1_preset": None if sizes.table1 is None else describe(sizes.table1),
+        "table1_frames": None
+        if sizes.table1 is None
+        else list(table1.split_sizes("on_road", sizes.table1.frame_scale)),
         "range_preset": describe(sizes.range_preset),
         "range_frames": sizes.range_frames,
         "range_train_frames": sizes.range_train_frames,
@@ -250,13 +262,14 @@ def findings(rows: dict[str, Any], curves: dict[str, Any]) -> list[str]:
         ),
     }
     for label, (a, b) in changes.items():
-        if a not in rows or b not in rows:
+        if a in rows and b in rows:
+            cells = []
+            for fs in ("without_azimuth", "with_azimuth"):
+                for metric in ("accuracy", "recall", "precision"):
+                    cells.append(f"{fs} {metric} {_diff(rows[a][fs][metric], rows[b][fs][metric])}")
+            notes.append(f"Table I, {label}: " + ", ".join(cells))
+        if a not in curves or b not in curves:
             continue
-        cells = []
-        for fs in ("without_azimuth", "with_azimuth"):
-            for metric in ("accuracy", "recall", "precision"):
-                cells.append(f"{fs} {metric} {_diff(rows[a][fs][metric], rows[b][fs][metric])}")
-        notes.append(f"Table I, {label}: " + ", ".join(cells))
         bins = [
             f"{x['min_m']:g}-{x['max_m']:g} m {_diff(x['detection_rate'], y['detection_rate'])}"
             for x, y in zip(curves[a]["per_distance"], curves[b]["per_distance"], strict=True)
@@ -267,12 +280,16 @@ def findings(rows: dict[str, Any], curves: dict[str, Any]) -> list[str]:
 
 def format_realism(result: dict[str, Any]) -> str:
     """Format Table I cells and the range curves per (sky, film), then the findings."""
-    lines = [
-        f"Table I on_road ({result['table1_preset']['width']}x{result['table1_preset']['height']}, "
-        f"{result['table1_preset']['spp']} spp, {result['table1_frames'][0]} train / "
-        f"{result['table1_frames'][1]} test) - cells are without/with azimuth",
-        f"{'world/film':<34}{'Accuracy':>14}{'Recall':>14}{'Precision':>14}",
-    ]
+    t1 = result["table1_preset"]
+    lines = (
+        [
+            f"Table I on_road ({t1['width']}x{t1['height']}, {t1['spp']} spp, {result['table1_frames'][0]} "
+            f"train / {result['table1_frames'][1]} test) - cells are without/with azimuth",
+            f"{'world/film':<34}{'Accuracy':>14}{'Recall':>14}{'Precision':>14}",
+        ]
+        if t1
+        else ["Table I: not run at this size"]
+    )
     for key, row in result["table1"].items():
         cells = "".join(
             f"{_pair(row['without_azimuth'][m])}/{_pair(row['with_azimuth'][m])}".rjust(14)
