@@ -158,6 +158,8 @@ def _stored_guides(data: Path, paths: dict[str, str], view: str) -> Any:
 
 
 def _table1_config(sizes: Sizes, name: str) -> Any:
+    if sizes.table1 is None:
+        raise ValueError("this size runs no Table I")
     return _with(table1.sequence_config("on_road", sizes.table1), VARIANTS[name])
 
 
