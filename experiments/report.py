@@ -201,8 +201,9 @@ EXAMPLES_CAPTION = (
 RANGE_CAPTION = (
     "Detection rate (detected / ground-truth water pixels) against distance, on a log axis. "
     "Left: our base condition with the paper's curves (dashed); then one stress axis per panel "
-    "(puddle diameter, sun zenith, polarizer efficiency), each with the base condition. Look at "
-    "the distance where each curve drops below one half, and at which stress moves it."
+    "(puddle diameter, sun zenith, polarizer efficiency, where run), each with the base condition; "
+    "dotted squares: the temporal filter. Look at the distance where each curve drops below one "
+    "half, at which stress moves it, and at what the temporal filter does to the far bins."
 )
 
 
@@ -324,11 +325,19 @@ def range_tables(result: dict[str, Any]) -> tuple[Table, ...]:
     )
 
 
-def realism_tables(result: dict[str, Any]) -> tuple[Table, Table]:
-    """The realism study: Table I cells and the range curve per (world, film)."""
+def realism_tables(result: dict[str, Any]) -> tuple[Table, ...]:
+    """The realism study: Table I cells (where run) and the range curve per (world, film)."""
     metrics = ("accuracy", "recall", "precision")
     t1 = result["table1_preset"]
-    table = Table(
+    tables = []
+    if t1 and result["table1"]:
+        tables.append(_realism_table1(result, metrics))
+    return (*tables, _realism_range(result))
+
+
+def _realism_table1(result: dict[str, Any], metrics: tuple[str, ...]) -> Table:
+    t1 = result["table1_preset"]
+    return Table(
         f"Realism study, Table I on-road ({t1['width']}x{t1['height']} px, {t1['spp']} spp, "
         f"{result['table1_frames'][0]} train / {result['table1_frames'][1]} test frames) per world "
         "(sky model and polarization pattern, or another scene seed) and film frame.",
@@ -341,10 +350,13 @@ def realism_tables(result: dict[str, Any]) -> tuple[Table, Table]:
             for key, row in result["table1"].items()
         ],
     )
+
+
+def _realism_range(result: dict[str, Any]) -> Table:
     curves = result["range"]
     bins = [(b["min_m"], b["max_m"]) for b in next(iter(curves.values()))["per_distance"]]
     r = result["range_preset"]
-    curve = Table(
+    return Table(
         f"Realism study, range curve of the base condition ({r['width']}x{r['height']} px, "
         f"{r['spp']} spp, {result['range_frames']} frames): detection rate per distance bin.",
         (
@@ -357,7 +369,6 @@ def realism_tables(result: dict[str, Any]) -> tuple[Table, Table]:
             for key, item in curves.items()
         ],
     )
-    return table, curve
 
 
 def ablation_table(result: dict[str, Any]) -> Table:
@@ -536,6 +547,33 @@ def _section_markdown(section: Section, out: Path) -> list[str]:
         if f.path.is_file():
             lines += [f"![{section.title}]({f.path.relative_to(out)})", "", f"*{f.caption}*", ""]
     return lines
+
+
+DOCS_RESULTS = {  # docs/results file -> where `polarwater report` looks for it in a results folder
+    "validation.json": "validate/validation.json",
+    "validation_fig4.png": "validate/validation_fig4.png",
+    "validation_sweep.png": "validate/validation_sweep.png",
+    "sky_polarization.png": "sky/sky_polarization.png",
+    "table1_paper.json": "table1/table1.json",
+    "examples.png": "examples.png",
+    "range_paper.json": "range/range.json",
+    "budget.json": "budget/budget.json",
+    "realism.json": "realism/realism.json",
+    "ablations.json": "ablations/ablations.json",
+    "run.json": "run.json",
+}
+
+
+def results_folder_from_docs(docs: str | Path, out: str | Path) -> Path:
+    """Lay the files of ``docs/results`` (:data:`DOCS_RESULTS`, those present) out as a results folder."""
+    import shutil
+
+    docs, out = Path(docs), Path(out)
+    for source, target in DOCS_RESULTS.items():
+        if (docs / source).is_file():
+            (out / target).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(docs / source, out / target)
+    return out
 
 
 def write_report(out: str | Path) -> tuple[Path, Path]:

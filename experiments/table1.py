@@ -81,18 +81,26 @@ def sequence_config(seq: str, preset_name: str | Preset) -> Any:
 
 
 def run_table1(
-    out: str | Path, variant: str, quick: bool = False, progress: bool = True, size: str | None = None
+    out: str | Path,
+    variant: str,
+    quick: bool = False,
+    progress: bool = True,
+    size: str | None = None,
+    sequences: tuple[str, ...] = tuple(PAPER),
 ) -> dict[str, Any]:
     """Render both sequences, train and score both feature sets; write ``table1.json``.
 
     ``size`` names a preset of :data:`polarwater_experiments.runs.PRESETS` (``paper``: 1280x720 at
     the measured budget); without it ``quick`` picks ``quick`` or ``full``. Each row records its
-    render and detector wall times [s].
+    render and detector wall times [s]. ``sequences`` picks the rows (both by default).
     """
     out = Path(out)
     preset = size_name(size, quick)
     rows: dict[str, Any] = {}
-    for seq in tqdm(PAPER, desc="table1", unit="sequence", disable=not progress):
+    unknown = sorted(set(sequences) - set(PAPER))
+    if unknown:
+        raise ValueError(f"unknown Table I sequence(s) {', '.join(unknown)}; choose from {', '.join(PAPER)}")
+    for seq in tqdm(sequences, desc="table1", unit="sequence", disable=not progress):
         config = sequence_config(seq, preset)
         start = time.perf_counter()
         data = render(config, out / "data" / seq, variant, progress)

@@ -43,30 +43,18 @@ def mi(variant):
     return load_mitsuba(variant)
 
 
-RESULTS = {  # docs/results file -> where `polarwater report` looks for it in a results folder
-    "validation.json": "validate/validation.json",
-    "validation_fig4.png": "validate/validation_fig4.png",
-    "validation_sweep.png": "validate/validation_sweep.png",
-    "sky_polarization.png": "sky/sky_polarization.png",
-    "table1_denoised.json": "table1/table1.json",
-    "examples.png": "examples.png",
-    "range.json": "range/range.json",
-    "ablations.json": "ablations/ablations.json",
-}
-
-
 @pytest.fixture
 def results_folder(tmp_path):
     """A results folder holding the measured full runs of docs/results, and their run record."""
     import json
-    import shutil
     from pathlib import Path
 
+    from polarwater_experiments.report import results_folder_from_docs
+
     docs = Path(__file__).resolve().parents[1] / "docs" / "results"
-    out = tmp_path / "results"
-    for source, target in RESULTS.items():
-        (out / target).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(docs / source, out / target)
+    out = results_folder_from_docs(docs, tmp_path / "results")
+    if (out / "run.json").is_file():
+        return out
     run = {  # what the docs/results runs recorded (their report of 2026-12-12)
         "command": "polarwater experiment table1|range|ablations, validate, sky (full presets)",
         "software": {
