@@ -78,6 +78,7 @@ def data(tmp_path):
 class _PerfectModel:
     features = ("sat_l",)
     config = PipelineConfig()
+    prior_log_odds = 0.0  # the WaterModel interface the temporal filter reads (no prior)
 
 
 def _perfect(monkeypatch, module, calib, truth):
