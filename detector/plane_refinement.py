@@ -48,7 +48,7 @@ from polarwater_detector.ground import (
     triangle_box,
     triangle_mask,
 )
-from polarwater_detector.stereo import REFERENCE_WIDTH_PX, contrast_normalized
+from polarwater_detector.stereo import REFERENCE_WIDTH_PX, check_stereo_views, contrast_normalized
 from polarwater_detector.warp import warp_right_to_left
 
 logger = logging.getLogger(__name__)
@@ -197,11 +197,7 @@ def refine_ground_plane(
     ValueError
         If the views differ in shape or are not colour uint8 images.
     """
-    if left.shape != right.shape or left.ndim != 3 or left.dtype != np.uint8 or right.dtype != np.uint8:
-        raise ValueError(
-            "views must be equal-shape HxWx3 uint8, "
-            f"got {left.shape} {left.dtype} and {right.shape} {right.dtype}"
-        )
+    check_stereo_views(left, right)
     if config.method == "none":
         return plane
     shape = (left.shape[0], left.shape[1])

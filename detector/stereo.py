@@ -186,6 +186,15 @@ DEFAULT_STEREO = StereoConfig()
 """The default SGBM settings."""
 
 
+def check_stereo_views(left: np.ndarray, right: np.ndarray) -> None:
+    """Refuse a stereo pair that is not two equal-shape HxWx3 uint8 views (``ValueError``)."""
+    if left.shape != right.shape or left.ndim != 3 or left.dtype != np.uint8 or right.dtype != np.uint8:
+        raise ValueError(
+            "views must be equal-shape HxWx3 uint8, "
+            f"got {left.shape} {left.dtype} and {right.shape} {right.dtype}"
+        )
+
+
 def compute_disparity(
     left: np.ndarray, right: np.ndarray, config: StereoConfig = DEFAULT_STEREO, rows: slice | None = None
 ) -> np.ndarray:
@@ -211,11 +220,7 @@ def compute_disparity(
     ValueError
         If the views differ in shape or are not colour uint8 images.
     """
-    if left.shape != right.shape or left.ndim != 3 or left.dtype != np.uint8 or right.dtype != np.uint8:
-        raise ValueError(
-            "views must be equal-shape HxWx3 uint8, "
-            f"got {left.shape} {left.dtype} and {right.shape} {right.dtype}"
-        )
+    check_stereo_views(left, right)
     height, width = left.shape[:2]
     scale = config.scale_for(width)
     if rows is not None:
