@@ -34,10 +34,9 @@ PRESETS = {
 }
 TRAIN_FRAMES = {"quick": 4, "full": 12, "paper": 6}  # paper: 6 (and 4 range frames), to fit the session
 DIAMETERS_M = {"quick": (3.0,), "full": (1.5, 3.0, 4.5), "paper": (1.5, 3.0, 4.5)}
-# paper size: the base look and the diameter axis only (one matched training drive); the sun and
-# polarizer-efficiency axes, which need a training drive each, stay at the full (640x360) size
-SUN_ZENITHS_DEG = {"quick": (40.0,), "full": (20.0, 40.0, 70.0), "paper": (40.0,)}
-EFFICIENCIES = {"quick": (0.999,), "full": (0.999, 0.9, 0.5), "paper": (0.999,)}
+# every axis at every size but quick; each sun or polarizer look needs its own matched training drive
+SUN_ZENITHS_DEG = {"quick": (40.0,), "full": (20.0, 40.0, 70.0), "paper": (20.0, 40.0, 70.0)}
+EFFICIENCIES = {"quick": (0.999,), "full": (0.999, 0.9, 0.5), "paper": (0.999, 0.9, 0.5)}
 BASE = {"diameter_m": 3.0, "sun_zenith_deg": 40.0, "efficiency": 0.999}
 RANGE_FRAMES = {"quick": 1, "full": 6, "paper": 4}  # the car approaches 2 m per frame: more distances per bin
 

@@ -77,18 +77,20 @@ class Sizes:
     range_frames: int
 
 
+PAPER_RANGE = Preset("paper_range", 1280, 720, BUDGET_SPP, 0.0)
+"""The range curve at the paper's operating point, as the range study's paper size runs it (6 training
+frames, 4 range frames); the Stokes and guide layers are kept, for recording the frames again through
+the other film."""
+
 SIZES = {
     "quick": Sizes(Preset("quick", 160, 90, 2, 0.06), Preset("quick", 160, 90, 2, 0.0), 3, 1),
     "reduced": Sizes(Preset("reduced", 320, 180, 8, 0.25), Preset("reduced", 640, 360, 8, 0.0), 12, 6),
-    # the paper's operating point at the measured budget, on a quarter of the on-road split (14 / 16
-    # frames per sky model: the whole split, twice, does not fit this machine's session); the Stokes
-    # and guide layers are kept, for recording the frames again through the other film
-    "paper": Sizes(
-        Preset("paper", 1280, 720, BUDGET_SPP, 0.25), Preset("paper", 1280, 720, BUDGET_SPP, 0.0), 12, 6
-    ),
-    # the range curve alone at the paper's operating point, as the range study's paper size runs it
-    # (6 training frames, 4 range frames); Table I's moves then come from the reduced size
-    "paper_range": Sizes(None, Preset("paper_range", 1280, 720, BUDGET_SPP, 0.0), 6, 4),
+    # the paper's operating point at the measured budget: Table I on a quarter of the on-road split
+    # (14 / 16 frames per world: the whole split, four times, does not fit this machine's session)
+    # and the range curve of paper_range (the same frames: a paper_range run's are reused)
+    "paper": Sizes(Preset("paper", 1280, 720, BUDGET_SPP, 0.25), PAPER_RANGE, 6, 4),
+    # the range curve alone
+    "paper_range": Sizes(None, PAPER_RANGE, 6, 4),
 }
 
 

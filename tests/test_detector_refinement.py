@@ -63,6 +63,24 @@ def test_refinement_does_not_depend_on_its_start(scene):
     assert _corner_error(first, second) < 0.05 < _corner_error(*starts)
 
 
+def test_a_second_round_makes_the_plane_independent_of_a_far_start(scene):
+    """Seeds 27-33 px of horizon off move the refinement's triangle: one round keeps a trace of the seed."""
+    frame, truth = scene
+    starts = [GroundPlane(truth.a, truth.b * 0.9, truth.c), GroundPlane(truth.a, truth.b * 1.1, truth.c)]
+    assert min(_horizon_error(s, truth) for s in starts) > 25.0
+
+    def refined(rounds: int) -> list[GroundPlane]:
+        config = PlaneRefineConfig(rounds=rounds)
+        return [refine_ground_plane(frame.left, frame.right, s, config) for s in starts]
+
+    one, two = refined(1), refined(2)
+    assert _horizon_error(*one) > 0.3  # measured 0.67 (level) and 0.62 (rolled)
+    assert _horizon_error(*two) < 0.05  # measured < 0.001
+    assert max(_horizon_error(p, truth) for p in two) < 1.0
+    with pytest.raises(ValueError, match="rounds"):
+        PlaneRefineConfig(rounds=0)
+
+
 def test_views_without_shared_texture_keep_the_fitted_plane(scene):
     """Independent noise in the two views: a flat misfit, which must not move the plane (sharpness guard)."""
     frame, truth = scene
