@@ -41,6 +41,13 @@ class PipelineConfig:
         mask is then exact except for water smaller than a block surrounded by confident blocks.
     refine_margin : float
         Log-likelihood ratio margin [nats] of ``classify_refine``.
+    track_plane : int
+        Start the plane refinement from the refined plane of an already processed frame of the same
+        sequence at most this many frames away, instead of from an SGBM fit (0, default: always SGBM).
+        A video's previous frame is the usual start; when the refinement does not trust the result
+        from there, the frame falls back to SGBM. The refinement's second round makes the plane
+        independent of its start (:attr:`~polarwater_detector.plane_refinement.PlaneRefineConfig.rounds`),
+        so tracking saves the disparity and fit stages without moving the plane.
     """
 
     stereo: StereoConfig = field(default_factory=StereoConfig)
@@ -51,6 +58,7 @@ class PipelineConfig:
     disparity_region: str = "image"
     classify_refine: bool = False
     refine_margin: float = 2.0
+    track_plane: int = 0
 
     def __post_init__(self) -> None:
         if self.classify_step < 1:
@@ -62,21 +70,31 @@ class PipelineConfig:
             )
         if self.refine_margin < 0:
             raise ValueError(f"refine_margin must be >= 0, got {self.refine_margin}")
+        if self.track_plane < 0:
+            raise ValueError(f"track_plane must be >= 0 frames, got {self.track_plane}")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready nested dict (tuples become lists); :func:`pipeline_config_from_dict` reads it back."""
         return dataclasses.asdict(self)
 
 
+TRACK_FRAMES = 4
+"""The fast settings' :attr:`PipelineConfig.track_plane` [frames]: the dataset's on-road split lists name
+frames 2 apart, the ZED records 30 a second."""
+
 DEFAULT_PIPELINE = PipelineConfig()
 """The default settings (immutable, shared as the default argument of the pipeline's functions)."""
 
 FAST_PIPELINE = PipelineConfig(
-    stereo=StereoConfig(scale=0.25), disparity_region="triangle", classify_step=2, classify_refine=True
+    stereo=StereoConfig(scale=0.25),
+    disparity_region="triangle",
+    classify_step=2,
+    classify_refine=True,
+    track_plane=TRACK_FRAMES,
 )
-"""Faster settings at 1280x720: SGBM at quarter size on the triangle's rows only (it only seeds the plane
-refinement, which is the exact pipeline's), mixtures scored on a 2x2 grid and again pixel by pixel near
-the decision (see ``experiments/bench_detector.py``)."""
+"""Faster settings at 1280x720: the plane refinement (the exact pipeline's) starts from a neighbouring
+frame's plane, or from SGBM at quarter size on the triangle's rows only where there is none; mixtures
+scored on a 2x2 grid and again pixel by pixel near the decision (see ``experiments/bench_detector.py``)."""
 
 
 def pipeline_config_from_dict(data: dict[str, Any]) -> PipelineConfig:

@@ -20,7 +20,8 @@ from polarwater_detector.calibration import StereoCalibration, load_calibration
 from polarwater_detector.config import PipelineConfig
 from polarwater_detector.dataset import FrameRecord, load_split
 from polarwater_detector.errors import NoGroundError
-from polarwater_detector.images import read_mask, read_stereo_frame
+from polarwater_detector.ground import GroundPlane
+from polarwater_detector.images import frame_index, read_mask, read_stereo_frame
 from polarwater_detector.pipeline import FrameGeometry, process_geometry
 
 logger = logging.getLogger(__name__)
@@ -65,6 +66,11 @@ class GeometryCache:
     ----------
     computed : int
         Frames whose geometry was computed (a test that nothing is computed twice reads it).
+
+    With ``config.track_plane`` > 0, a frame's plane refinement starts from the plane of the nearest
+    frame already computed in the same folder, at most ``track_plane`` frame numbers away
+    (:attr:`~polarwater_detector.config.PipelineConfig.track_plane`); the planes are kept when the
+    geometry is evicted.
     """
 
     def __init__(
@@ -76,6 +82,7 @@ class GeometryCache:
         self.computed = 0
         self._frames: OrderedDict[Path, ProcessedFrame] = OrderedDict()
         self._bytes = 0
+        self._planes: dict[Path, dict[int, GroundPlane]] = {}  # folder -> frame number -> plane
 
     @classmethod
     def for_dataset(cls, data_dir: str | Path, config: PipelineConfig, **kwargs: int) -> GeometryCache:
@@ -96,14 +103,25 @@ class GeometryCache:
             return self._frames[key]
         frame = read_stereo_frame(key, (self.calib.width, self.calib.height))
         self.computed += 1
+        number = frame_index(key)
         try:
-            processed = ProcessedFrame(
-                Path(path), process_geometry(frame, self.calib, self.config, str(path))
-            )
+            geometry = process_geometry(frame, self.calib, self.config, str(path), self._start(key, number))
+            processed = ProcessedFrame(Path(path), geometry)
+            if number is not None:
+                self._planes.setdefault(key.parent, {})[number] = geometry.plane
         except NoGroundError as exc:
             processed = ProcessedFrame(Path(path), None, str(exc))
         self._store(key, processed)
         return processed
+
+    def _start(self, key: Path, number: int | None) -> GroundPlane | None:
+        """The plane of the nearest computed frame within ``config.track_plane`` of frame ``number``."""
+        reach = self.config.track_plane
+        planes = self._planes.get(key.parent, {})
+        if not reach or number is None or not planes:
+            return None
+        nearest = min(planes, key=lambda n: (abs(n - number), -n))
+        return planes[nearest] if abs(nearest - number) <= reach else None
 
     def _store(self, key: Path, processed: ProcessedFrame) -> None:
         size = processed.geometry.nbytes() if processed.geometry is not None else 0

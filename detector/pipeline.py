@@ -129,7 +129,7 @@ class _Stopwatch:
 
     def lap(self, stage: str) -> None:
         now = time.perf_counter()
-        self.timings[stage] = now - self.start
+        self.timings[stage] = self.timings.get(stage, 0.0) + now - self.start  # a stage may run twice
         self.start = now
 
 
@@ -138,6 +138,7 @@ def process_geometry(
     calib: StereoCalibration,
     config: PipelineConfig = DEFAULT_PIPELINE,
     name: str = "frame",
+    start: GroundPlane | None = None,
 ) -> FrameGeometry:
     """Run steps 1-4 on one stereo frame: disparity, ground plane (fitted and refined), horizon, warp, angles.
 
@@ -152,6 +153,9 @@ def process_geometry(
         Stage settings.
     name : str
         Frame name for messages.
+    start : GroundPlane, optional
+        Plane to refine instead of an SGBM fit, e.g. the previous frame's (``config.track_plane``);
+        when the refinement does not trust its result from there, SGBM runs as without it.
 
     Returns
     -------
@@ -172,12 +176,16 @@ def process_geometry(
     left, right = calib.rectify(left, right)
     watch.lap("rectify")
     shape = left.shape[:2]
-    rows = triangle_rows(shape, config.plane) if config.disparity_region == "triangle" else None
-    disparity = compute_disparity(left, right, config.stereo, rows=rows)
-    watch.lap("disparity")
-    plane = fit_ground_plane(disparity, config.plane, seed=config.seed, calib=calib)
-    watch.lap("plane")
-    plane = refine_ground_plane(left, right, plane, config.refine, config.plane)
+    plane = None if start is None else refine_ground_plane(left, right, start, config.refine, config.plane)
+    timings.update(disparity=0.0, plane=0.0)
+    if plane is None or plane is start:  # no start, or its refinement is not trusted: SGBM
+        watch.lap("refine")
+        rows = triangle_rows(shape, config.plane) if config.disparity_region == "triangle" else None
+        disparity = compute_disparity(left, right, config.stereo, rows=rows)
+        watch.lap("disparity")
+        plane = fit_ground_plane(disparity, config.plane, seed=config.seed, calib=calib)
+        watch.lap("plane")
+        plane = refine_ground_plane(left, right, plane, config.refine, config.plane)
     horizon = horizon_line(plane, shape)
     watch.lap("refine")
     ground = horizon.below(shape)

@@ -218,9 +218,10 @@ def refine_ground_plane(
         raise ValueError(f"allowed must be a {shape} mask, got {allowed.shape}")
     corners = _triangle_corners(shape, region)  # the move bound holds on the fit triangle
     current = plane
+    built: dict[tuple[PlaneFitConfig, int], list[_Level]] = {}  # a later round on the same box reuses it
     for number in range(config.rounds):
         aligned = _refinement_region(shape, current, config, region)
-        levels = _levels(left, right, current, config, aligned, allowed)
+        levels = _levels(left, right, current, config, aligned, allowed, built)
         if not levels:
             break
         refined, sharpness = _iterate(levels, current, shape, _triangle_corners(shape, aligned), config)
@@ -256,8 +257,12 @@ def _levels(
     config: PlaneRefineConfig,
     region: PlaneFitConfig,
     allowed: np.ndarray | None,
+    built: dict[tuple[PlaneFitConfig, int], list[_Level]] | None = None,
 ) -> list[_Level]:
-    """The updates to run, in order: the coarse level's, then the full-size level's (empty: no room)."""
+    """The updates to run, in order: the coarse level's, then the full-size level's (empty: no room).
+
+    ``built`` holds the levels already made for this pair of views, by region and first column.
+    """
     shape = (left.shape[0], left.shape[1])
     rows, cols = triangle_box(shape, region)
     if rows.stop - rows.start < 2 * config.block_px[0]:
@@ -266,6 +271,8 @@ def _levels(
     base = [(cols.start, rows.stop - 1.0), (cols.stop - 1.0, rows.stop - 1.0)]
     reach = max(plane.a * u + plane.b * v + plane.c for u, v in base) + 2 * config.max_shift_px + 2
     box = _Box(rows.start, max(cols.start - max(math.ceil(reach), 0), 0), config.row_step)
+    if built is not None and (region, box.col0) in built:
+        return built[region, box.col0]
     cols = slice(box.col0, cols.stop)
     triangle = triangle_mask(shape, region, rows, cols)
     if allowed is not None:
@@ -275,6 +282,8 @@ def _levels(
     if config.coarse_iterations:
         coarse = [cv2.resize(v, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA) for v in views]
         levels = [_Level.build(coarse, 0.5, box, triangle, config)] * config.coarse_iterations + levels
+    if built is not None:
+        built[region, box.col0] = levels
     return levels
 
 

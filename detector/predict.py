@@ -15,6 +15,7 @@ from polarwater_detector.calibration import (
 )
 from polarwater_detector.errors import CalibrationError, DataError, NoGroundError
 from polarwater_detector.fileio import ensure_folder, write_image
+from polarwater_detector.ground import GroundPlane
 from polarwater_detector.images import count_frames, iter_frames
 from polarwater_detector.model import WaterModel
 from polarwater_detector.pipeline import PipelineConfig, classify, process_geometry
@@ -89,6 +90,7 @@ def predict(
     out_dir = ensure_folder(out_dir)
     history = TemporalFilter(calib, TemporalConfig() if temporal_config is None else temporal_config, model)
     written, flagged = 0, []
+    previous: GroundPlane | None = None  # with config.track_plane: the start of the next frame's plane
     for name, origin, frame in tqdm(
         iter_frames(source), total=count_frames(source), disable=not progress, unit="frame"
     ):
@@ -99,12 +101,15 @@ def predict(
                 "with --calib"
             )
         try:
-            geometry = process_geometry(frame, calib, config, name=origin)
+            start = previous if config.track_plane else None
+            geometry = process_geometry(frame, calib, config, name=origin, start=start)
         except NoGroundError as exc:
+            previous = None
             history.update(None, None)
             logger.warning("%s: skipped, %s", name, exc)
             flagged.append({"frame": name, "reason": str(exc)})
             continue
+        previous = geometry.plane
         detection = classify(geometry, model)
         log_ratio = history.update(geometry, detection) if temporal else detection.log_likelihood_ratio
         assert log_ratio is not None  # the frame has ground

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from polarwater_detector.config import FAST_PIPELINE, PipelineConfig
 from polarwater_detector.fileio import write_json
-from polarwater_detector.ground import PlaneFitConfig
+from polarwater_detector.ground import GroundPlane, PlaneFitConfig
 from polarwater_detector.intrinsics import Intrinsics
 from polarwater_detector.pipeline import classify, process_geometry
 from polarwater_detector.plane_refinement import PlaneRefineConfig
@@ -34,6 +34,10 @@ from polarwater_detector.testing import Puddle, SyntheticCamera, render, write_d
 from polarwater_detector.training import train
 
 TARGET_FPS = 30.0
+TRACKED_START_OFF_PX = 2.0
+"""With plane tracking, each timed frame starts from the last plane with its horizon this far off,
+alternately up and down [px]: the bench frame stands still, a car's does not (0.16 deg of pitch at
+f = 720 px, more than the frame-to-frame change of a car's pitch at 30 fps)."""
 ACCURACY_TOLERANCE = 0.005
 METRICS = ("accuracy", "recall", "precision", "f1")
 UNREFINED = PlaneRefineConfig(method="none")
@@ -47,7 +51,8 @@ SETTINGS: dict[str, PipelineConfig] = {
     "+ 2x2 scoring": PipelineConfig(
         stereo=StereoConfig(scale=0.25), disparity_region="triangle", classify_step=2
     ),
-    "+ 2x2 scoring, exact near the decision (fast)": FAST_PIPELINE,
+    "+ 2x2 scoring, exact near the decision": dataclasses.replace(FAST_PIPELINE, track_plane=0),
+    "+ plane tracked from the previous frame (fast)": FAST_PIPELINE,
     "fast, seed plane from 1000 points in 10 steps": dataclasses.replace(
         FAST_PIPELINE, plane=PlaneFitConfig(max_points=1000, grid_step=4, max_iterations=10)
     ),
@@ -62,13 +67,15 @@ def time_setting(
     with tempfile.TemporaryDirectory() as tmp:
         model = train(write_dataset(tmp, camera, frames=4), "synth", pixels_per_class=2000, config=config)
     calib = camera.calibration()
-    classify(process_geometry(frame, calib, config), model)  # warm-up
+    previous = process_geometry(frame, calib, config)
+    classify(previous, model)  # warm-up
     stages: dict[str, list[float]] = {}
     totals: list[float] = []
     cpu: list[float] = []
-    for _ in range(frames):
+    for index in range(frames):
+        seed = _moved(previous.plane, (-1) ** index * TRACKED_START_OFF_PX) if config.track_plane else None
         start, start_cpu = time.perf_counter(), time.process_time()
-        geometry = process_geometry(frame, calib, config)
+        geometry = process_geometry(frame, calib, config, start=seed)
         detection = classify(geometry, model)
         totals.append(time.perf_counter() - start)
         cpu.append(time.process_time() - start_cpu)
@@ -79,6 +86,11 @@ def time_setting(
         "frame_cpu_s": float(np.median(cpu)),
         "stages_s": {stage: float(np.median(times)) for stage, times in stages.items()},
     }
+
+
+def _moved(plane: GroundPlane, horizon_px: float) -> GroundPlane:
+    """``plane`` with its horizon moved down by ``horizon_px`` rows (the slope kept) [px]."""
+    return GroundPlane(plane.a, plane.b, plane.c - plane.b * horizon_px)
 
 
 def score_setting(data: Path, seq: str, config: PipelineConfig) -> dict[str, Any]:

@@ -95,6 +95,8 @@ VARIANTS = (
     Variant("fast: sgbm 1/4 + refinement", 0.25, refine=REFINED),
     Variant("sgbm + refinement, no coarse", 0.625, refine=PlaneRefineConfig(coarse_iterations=0)),
     Variant("sgbm + refinement, 2 iterations", 0.625, refine=PlaneRefineConfig(iterations=2)),
+    Variant("sgbm + refinement, one round", 0.625, refine=PlaneRefineConfig(rounds=1)),
+    Variant("fast: sgbm 1/4 + refinement, one round", 0.25, refine=PlaneRefineConfig(rounds=1)),
     Variant(
         "sgbm + refinement, no ncc pass",
         0.625,

@@ -137,7 +137,12 @@ def test_model_file_carries_its_pipeline_settings(tmp_path):
 @pytest.mark.parametrize(
     ("version", "changes"),
     [(1, {"pipeline": None}), (2, {}), (3, {"water_fraction": None}), (4, {})],
-    ids=["without pipeline", "before the plane refinement", "without the water prior", "one-round refinement"],
+    ids=[
+        "without pipeline",
+        "before the plane refinement",
+        "without the water prior",
+        "one-round refinement",
+    ],
 )
 def test_older_model_formats_are_refused_with_one_line(tmp_path, version, changes):
     x, y = _data()

@@ -3,16 +3,18 @@
 import numpy as np
 import pytest
 from polarwater_detector.config import PipelineConfig, pipeline_config_from_dict
+from polarwater_detector.frames import GeometryCache
 from polarwater_detector.geometry import plane_from_pose
 from polarwater_detector.ground import DEFAULT_PLANE_FIT, GroundPlane
 from polarwater_detector.intrinsics import Intrinsics
+from polarwater_detector.pipeline import process_geometry
 from polarwater_detector.plane_refinement import (
     PlaneRefineConfig,
     _plane_at,
     _triangle_corners,
     refine_ground_plane,
 )
-from polarwater_detector.testing import Puddle, SyntheticCamera, render
+from polarwater_detector.testing import Puddle, SyntheticCamera, render, write_dataset
 
 W, H = 1280, 720  # the resolution of the targets
 
@@ -120,3 +122,43 @@ def test_refinement_triangle_reaches_towards_the_horizon_but_stays_below_it():
     apex = _refinement_region((H, W), low_horizon, config, DEFAULT_PLANE_FIT).apex[1]
     assert apex == pytest.approx(0.45 + config.horizon_margin)
     assert config.apex_row < DEFAULT_PLANE_FIT.apex[1]  # taller than the SGBM fit's triangle
+
+
+def _horizon_moved(plane: GroundPlane, rows: float) -> GroundPlane:
+    return GroundPlane(plane.a, plane.b, plane.c - rows * plane.b)
+
+
+@pytest.fixture(scope="module")
+def rig():
+    camera = SyntheticCamera(Intrinsics.zed(W, H))
+    frame = render(camera, (Puddle(0.3, 8.0, 1.0, 2.0),))
+    return camera.calibration(), (frame.left, frame.right)
+
+
+def test_a_tracked_start_gives_the_sgbm_start_s_plane_without_the_disparity_stage(rig):
+    calib, pair = rig
+    fresh = process_geometry(pair, calib)
+    tracked = process_geometry(pair, calib, start=_horizon_moved(fresh.plane, 2.0))
+    assert _horizon_error(tracked.plane, fresh.plane) < 0.05
+    assert tracked.timings["disparity"] == 0.0 < fresh.timings["disparity"]
+    lost = process_geometry(pair, calib, start=_horizon_moved(fresh.plane, 150.0))  # not trusted: SGBM
+    assert lost.timings["disparity"] > 0.0
+    assert _horizon_error(lost.plane, fresh.plane) < 0.05
+
+
+def test_the_cache_tracks_the_plane_between_neighbouring_frames_only(tmp_path):
+    data = write_dataset(tmp_path, SyntheticCamera(Intrinsics.zed(W, H)), frames=4, seed=1)
+    frames = sorted((data / "video_synth").glob("img_*"))
+    assert len(frames) == 4
+    with pytest.raises(ValueError, match="track_plane"):
+        PipelineConfig(track_plane=-1)
+    plain = GeometryCache.for_dataset(data, PipelineConfig())
+    tracking = GeometryCache.for_dataset(data, PipelineConfig(track_plane=1))
+    far = GeometryCache.for_dataset(data, PipelineConfig(track_plane=1))
+    for path in frames:
+        fresh, tracked = plain.get(path).geometry, tracking.get(path).geometry
+        assert _horizon_error(tracked.plane, fresh.plane) < 0.05
+        started = tracked.timings["disparity"] == 0.0
+        assert started == (path != frames[0])  # every frame but the first starts from its predecessor
+    for path in frames[::2]:  # frames 0 and 2: two apart, beyond a reach of 1
+        assert far.get(path).geometry.timings["disparity"] > 0.0
