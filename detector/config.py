@@ -97,6 +97,11 @@ frame's plane, or from SGBM at quarter size on the triangle's rows only where th
 scored on a 2x2 grid and again pixel by pixel near the decision (see ``experiments/bench_detector.py``)."""
 
 
+PIPELINES = {"exact": DEFAULT_PIPELINE, "fast": FAST_PIPELINE}
+"""Pipeline settings by name (``polarwater train --pipeline``); a model is scored with the settings it was
+trained with."""
+
+
 def pipeline_config_from_dict(data: dict[str, Any]) -> PipelineConfig:
     """Rebuild a :class:`PipelineConfig` from :meth:`PipelineConfig.to_dict`.
 

@@ -7,6 +7,7 @@ import logging
 from pathlib import Path
 
 from polarwater_detector.calibration import StereoCalibration, frame_view_size, load_calibration
+from polarwater_detector.config import PIPELINES
 from polarwater_detector.dataset import parse_remap
 from polarwater_detector.evaluate import evaluate, format_report
 from polarwater_detector.features import DEFAULT_FEATURES
@@ -24,6 +25,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", default="train")
     p.add_argument("--features", default=",".join(DEFAULT_FEATURES), help="comma-separated feature names")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--pipeline",
+        choices=sorted(PIPELINES),
+        default="exact",
+        help="per-frame settings, stored in the model: exact (default) or fast (plane tracking)",
+    )
     _remap_and_calib(p)
     p.add_argument("--out", type=Path, required=True, help="model file (.npz)")
     p.set_defaults(handler=_train)
@@ -93,6 +100,7 @@ def _train(args: argparse.Namespace) -> int:
         seed=args.seed,
         remap=_remaps(args.remap),
         calib=_calibration(args.calib, args.data),
+        config=PIPELINES[args.pipeline],
     )
     print(f"calibration: {model.calibration['source']}")
     print(f"model ({', '.join(model.features)}) written to {model.save(args.out)}")

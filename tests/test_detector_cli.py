@@ -86,3 +86,17 @@ def test_user_errors_exit_2(trained, tmp_path, capsys):
     errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("polarwater:")]
     assert len(errors) == 5 and all(line.startswith("polarwater: error: ") for line in errors)
     assert "bad.npz" in errors[0] and "hue" in errors[1] and "square.png" in errors[4]
+
+
+def test_train_stores_the_named_pipeline_settings(trained, tmp_path):
+    from polarwater_detector.config import FAST_PIPELINE
+    from polarwater_detector.model import load_model
+
+    _, exact = trained
+    data = write_dataset(tmp_path / "zed", SyntheticCamera(Intrinsics.zed()), frames=4, seed=7)  # 1280x720
+    fast = tmp_path / "fast.npz"
+    assert main(["train", str(data), "--seq", "synth", "--pipeline", "fast", "--out", str(fast)]) == 0
+    assert load_model(fast).config == FAST_PIPELINE != load_model(exact).config
+    assert load_model(fast).config.track_plane > 0 == load_model(exact).config.track_plane
+    assert main(["predict", str(fast), str(data / "video_synth"), "--out", str(tmp_path / "p")]) == 0
+    assert len(list((tmp_path / "p").glob("mask_*.png"))) == 4
