@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 from polarwater_detector.config import FAST_PIPELINE, PipelineConfig
-from polarwater_detector.fileio import write_json
+from polarwater_detector.fileio import write_figure, write_json
 from polarwater_detector.ground import GroundPlane, PlaneFitConfig
 from polarwater_detector.intrinsics import Intrinsics
 from polarwater_detector.pipeline import classify, process_geometry
@@ -32,6 +32,7 @@ from polarwater_detector.plane_refinement import PlaneRefineConfig
 from polarwater_detector.stereo import StereoConfig
 from polarwater_detector.testing import Puddle, SyntheticCamera, render, write_dataset
 from polarwater_detector.training import train
+from polarwater_experiments.tables import Column, Table
 
 TARGET_FPS = 30.0
 TRACKED_START_OFF_PX = 2.0
@@ -131,10 +132,116 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             entry["scores"] = score_setting(args.data, args.seq, config)
         results["settings"][name] = entry
     results["load_average_1min"] = (load_before, os.getloadavg()[0])
+    if args.data is not None:
+        results["data"] = f"{args.data.name} ({args.seq})"
     print(format_bench(results))
     if args.json is not None:
         write_json(args.json, results, allow_nan=True)
     return results
+
+
+BENCH_CAPTION = (
+    "Frames per second of predict at 1280x720 (wall-clock median; hollow: from the process CPU time, "
+    "the rate an idle machine reaches at least) against the largest change of accuracy, recall, "
+    "precision or F1 from the exact pipeline on the dataset named in the table. Dotted: the 30 fps "
+    "target and the 0.005 tolerance. Look for settings to the right of the fps line and below the "
+    "tolerance line."
+)
+
+
+def largest_gap(entry: dict[str, Any], exact: dict[str, Any]) -> float | None:
+    """Largest absolute metric difference of a scored setting from the exact pipeline's [-]."""
+    scores = entry.get("scores")
+    if scores is None or exact.get("scores") is None:
+        return None
+    gaps = [
+        abs(scores[m] - exact["scores"][m]) for m in METRICS if None not in (scores[m], exact["scores"][m])
+    ]
+    return max(gaps) if gaps else None
+
+
+def bench_tables(results: dict[str, Any]) -> tuple[Table, ...]:
+    """Speed per stage of every setting, and, when scored, its metrics against the exact pipeline's."""
+    settings = results["settings"]
+    stages = list(next(iter(settings.values()))["stages_s"])
+    load = results["load_average_1min"]
+    speed = Table(
+        f"predict at 1280x720, medians per frame on {results['cpus']} CPUs (1-min load average "
+        f"{load[0]:.1f} before, {load[1]:.1f} after); target {TARGET_FPS:.0f} fps.",
+        (
+            Column("setting"),
+            Column("fps", unit="1/s", fmt="{:.1f}"),
+            Column("fps from CPU time", unit="1/s", fmt="{:.1f}"),
+            *(Column(stage, unit="ms", fmt="{:.1f}", group="stage") for stage in stages),
+        ),
+        [
+            (
+                name,
+                1.0 / entry["frame_s"],
+                1.0 / entry["frame_cpu_s"],
+                *(1e3 * entry["stages_s"].get(stage, 0.0) for stage in stages),
+            )
+            for name, entry in settings.items()
+        ],
+    )
+    exact = settings["exact"]
+    if exact.get("scores") is None:
+        return (speed,)
+    gaps = {name: largest_gap(entry, exact) for name, entry in settings.items()}
+    scored = Table(
+        f"Accuracy of each setting on {results.get('data', 'the dataset')} (trained on its train split, "
+        f"scored on its test split) and the change from the exact pipeline; tolerance "
+        f"{ACCURACY_TOLERANCE}.",
+        (
+            Column("setting"),
+            *(Column(m, unit="fraction", fmt="{:.3f}") for m in METRICS),
+            Column("largest change", unit="fraction", fmt="{:.3f}"),
+            Column("within tolerance"),
+        ),
+        [
+            (
+                name,
+                *(entry["scores"][m] for m in METRICS),
+                gaps[name],
+                _verdict(gaps[name]),
+            )
+            for name, entry in settings.items()
+        ],
+    )
+    return speed, scored
+
+
+def _verdict(gap: float | None) -> str | None:
+    return None if gap is None else ("yes" if gap <= ACCURACY_TOLERANCE else "no")
+
+
+def plot_bench(results: dict[str, Any], path: Path) -> Path:
+    """Figure: fps against the largest metric change from the exact pipeline (the speed/accuracy curve)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    settings = results["settings"]
+    exact = settings["exact"]
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    for index, (name, entry) in enumerate(settings.items()):
+        gap = largest_gap(entry, exact)
+        if gap is None:
+            continue
+        colour = f"C{index % 10}"
+        ax.plot(1.0 / entry["frame_s"], gap, "o", color=colour, label=name)
+        ax.plot(1.0 / entry["frame_cpu_s"], gap, "o", mfc="none", color=colour)
+    ax.axvline(TARGET_FPS, ls=":", color="k")
+    ax.axhline(ACCURACY_TOLERANCE, ls=":", color="k")
+    ax.set_xscale("log")
+    ax.set_xlabel("frames per second at 1280x720 [1/s]")
+    ax.set_ylabel("largest metric change from exact [-]")
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    write_figure(path, fig, dpi=100)
+    plt.close(fig)
+    return Path(path)
 
 
 def format_bench(results: dict[str, Any]) -> str:

@@ -440,6 +440,16 @@ def sections(out: Path) -> list[Section]:
             figures=(Figure(figure, BUDGET_CAPTION),),
         )
 
+    def detector_bench_section(result: dict[str, Any]) -> Section:
+        from polarwater_experiments.bench_detector import BENCH_CAPTION, bench_tables, plot_bench
+
+        figure = plot_bench(result, out / "detector_bench" / "bench_detector.png")
+        return Section(
+            "Detector speed and accuracy at 1280x720",
+            tables=bench_tables(result),
+            figures=(Figure(figure, BENCH_CAPTION),),
+        )
+
     def ablation_section(ablations: dict[str, Any]) -> Section:
         findings = "\n".join(f"- {f}" for f in ablations["findings"])
         return Section("Ablations", findings, tables=(ablation_table(ablations),))
@@ -470,6 +480,7 @@ def sections(out: Path) -> list[Section]:
         else None,
         _from_file(out / "range" / "range.json", "range study result", range_section),
         _from_file(out / "budget" / "budget.json", "budget result", budget_section),
+        _from_file(out / "detector_bench" / "bench_detector.json", "detector bench", detector_bench_section),
         _from_file(
             out / "realism" / "realism.json",
             "realism study result",
@@ -558,6 +569,7 @@ DOCS_RESULTS = {  # docs/results file -> where `polarwater report` looks for it 
     "examples.png": "examples.png",
     "range_paper.json": "range/range.json",
     "budget.json": "budget/budget.json",
+    "bench_detector.json": "detector_bench/bench_detector.json",
     "realism.json": "realism/realism.json",
     "ablations.json": "ablations/ablations.json",
     "run.json": "run.json",

@@ -120,3 +120,29 @@ def test_an_unclassified_example_frame_says_why(tmp_path, monkeypatch):
     assert len(written) == 2 and all(
         "ground fit failed" in t and "4%" in t.replace("\n", " ") for t in written
     )
+
+
+def test_detector_bench_tables_and_curve(tmp_path):
+    from polarwater_experiments.bench_detector import bench_tables, largest_gap, plot_bench
+
+    def entry(frame_s, scores=None):
+        stages = {"disparity": frame_s / 2, "classify": frame_s / 2}
+        return {"frame_s": frame_s, "frame_cpu_s": frame_s * 1.2, "stages_s": stages, "scores": scores}
+
+    exact = {"accuracy": 0.99, "recall": 0.95, "precision": 0.80, "f1": 0.87}
+    near = dict(exact, precision=0.803)
+    far = dict(exact, recall=0.93)
+    results = {
+        "cpus": 2,
+        "load_average_1min": (0.1, 0.2),
+        "data": "on_road (on_road)",
+        "settings": {"exact": entry(0.1, exact), "near": entry(0.04, near), "far": entry(0.02, far)},
+    }
+    assert largest_gap(results["settings"]["near"], results["settings"]["exact"]) == pytest.approx(0.003)
+    speed, scored = bench_tables(results)
+    assert [row[0] for row in speed.rows] == ["exact", "near", "far"]
+    assert speed.rows[2][1] == pytest.approx(50)  # fps of a 20 ms frame
+    assert [row[-1] for row in scored.rows] == ["yes", "yes", "no"]  # far: recall 0.02 off
+    assert cv2.imread(str(plot_bench(results, tmp_path / "b.png"))) is not None
+    unscored = dict(results, settings={k: dict(v, scores=None) for k, v in results["settings"].items()})
+    assert len(bench_tables(unscored)) == 1
