@@ -84,7 +84,7 @@ class _PerfectModel:
 def _perfect(monkeypatch, module, calib, truth):
     """Replace the pipeline's two stages in ``module``: the prediction is the rectified ground truth."""
 
-    def process_geometry(frame, calib_, config=None, name="frame"):
+    def process_geometry(frame, calib_, config=None, name="frame", start=None):
         views = frame if isinstance(frame, tuple) else (frame[:, :W], frame[:, W:])
         left, right = calib_.rectify(*views)
         angles = np.zeros((H, W), np.float32)
