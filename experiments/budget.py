@@ -885,6 +885,7 @@ def budget_summary(result: dict[str, Any]) -> str:
         + ".",
         f"Rule: {choice['rule']}.",
         "Choice: " + (choice["variant"] or f"none ({choice.get('why')})") + ".",
+        *_default_and_scatter(result),
     ]
     depth = result.get("max_depth")
     if depth:
@@ -899,6 +900,37 @@ def budget_summary(result: dict[str, Any]) -> str:
             )
         )
     return "\n".join(lines)
+
+
+def _default_and_scatter(result: dict[str, Any]) -> list[str]:
+    """The shipped default against the choice, and how far the detector's precision scatters by budget."""
+    from polarwater_simulator.scene_config import RenderConfig
+
+    default = RenderConfig()
+    shipped = variant_name(default.spp, default.denoise)
+    choice = result["choice"]["variant"]
+    lines = [
+        f"Shipped default (RenderConfig): {shipped}, "
+        + ("the choice." if shipped == choice else f"not the choice ({choice}).")
+    ]
+
+    def water_passes(row: dict[str, Any]) -> bool:
+        water = row.get("contrast_rms_net", row["contrast_rms"])["water"]
+        return water is not None and water <= WATER_DOLP_TOLERANCE
+
+    scored = [
+        (row["variant"], row["detector"]["precision"])
+        for row in result["budgets"]
+        if (row.get("detector") or {}).get("precision") is not None and water_passes(row)
+    ]
+    if len(scored) >= 2:
+        low, high = min(scored, key=lambda v: v[1]), max(scored, key=lambda v: v[1])
+        lines.append(
+            f"Detector precision over the {len(scored)} budgets whose water error passes: "
+            f"{low[1]:.3f} ({low[0]}) to {high[1]:.3f} ({high[0]}), a spread of {high[1] - low[1]:.3f} "
+            f"against the rule's {DETECTOR_TOLERANCE} tolerance."
+        )
+    return lines
 
 
 def _cell(value: float | None, digits: int = 3) -> str:
