@@ -160,10 +160,22 @@ def largest_gap(entry: dict[str, Any], exact: dict[str, Any]) -> float | None:
     return max(gaps) if gaps else None
 
 
+STAGES = ("rectify", "disparity", "plane", "refine", "warp", "angles", "features", "classify")
+"""The pipeline's stages in the order they run (tables list them so)."""
+
+
+def _ordered(results: dict[str, Any]) -> dict[str, Any]:
+    """The settings exact first, then from the slowest to the fastest (JSON files sort their keys)."""
+    settings = results["settings"]
+    rest = sorted((n for n in settings if n != "exact"), key=lambda n: settings[n]["frame_s"], reverse=True)
+    return {name: settings[name] for name in ["exact", *rest] if name in settings}
+
+
 def bench_tables(results: dict[str, Any]) -> tuple[Table, ...]:
     """Speed per stage of every setting, and, when scored, its metrics against the exact pipeline's."""
-    settings = results["settings"]
-    stages = list(next(iter(settings.values()))["stages_s"])
+    settings = _ordered(results)
+    timed = {stage for entry in settings.values() for stage in entry["stages_s"]}
+    stages = [s for s in STAGES if s in timed] + sorted(timed - set(STAGES))
     load = results["load_average_1min"]
     speed = Table(
         f"predict at 1280x720, medians per frame on {results['cpus']} CPUs (1-min load average "
@@ -222,7 +234,7 @@ def plot_bench(results: dict[str, Any], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    settings = results["settings"]
+    settings = _ordered(results)
     exact = settings["exact"]
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     for index, (name, entry) in enumerate(settings.items()):

@@ -60,8 +60,9 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     page.feed(page_path.read_text())
     assert "pre" not in page.tags
     captions = [t["caption"] for t in page.tables]
-    # sweep, Table I + ground-truth check, 2 range, 2 budget, realism (range curve), ablations, 3 run
-    assert len(page.tables) == 12, captions
+    # sweep, Table I + ground-truth check, 2 range, 2 budget, 2 detector bench, realism (range curve),
+    # ablations, 3 run
+    assert len(page.tables) == 14, captions
     for table in page.tables:
         assert table["caption"].strip(), table
         numbers = [(cls, text) for cls, text in table["body"] if NUMBER.match(text)]
@@ -72,7 +73,7 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     table1 = next(t for t in page.tables if t["caption"].startswith("Table I"))
     on_road = json.loads((results_folder / "table1" / "table1.json").read_text())["rows"]["on_road"]
     assert f"{on_road['with_azimuth']['precision']:.3f}" in [text for _, text in table1["body"]]
-    assert len(page.figcaptions) == 6 and all("Look" in c for c in page.figcaptions)
+    assert len(page.figcaptions) == 7 and all("Look" in c for c in page.figcaptions)
     assert "north up and east on the left" in page.figcaptions[2]  # as sky_maps.sky_camera is oriented
     for src in page.images:
         data = np.frombuffer(base64.b64decode(src.split(",", 1)[1]), np.uint8)
@@ -80,10 +81,10 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
 
     md = md_path.read_text()
     assert "```" not in md
-    assert md.count("Table: ") == 12
+    assert md.count("Table: ") == 14
     assert "| sequence | source | train [frames] | test [frames] | accuracy without ψ [fraction] |" in md
     assert "| :--- | :--- | ---: | ---: | ---: |" in md
-    assert md.count("![") == 6
+    assert md.count("![") == 7
 
 
 def test_table_rejects_ragged_rows_and_writes_missing_values():
