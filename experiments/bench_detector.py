@@ -257,40 +257,8 @@ def plot_bench(results: dict[str, Any], path: Path) -> Path:
 
 
 def format_bench(results: dict[str, Any]) -> str:
-    """Plain-text table of :func:`main`'s results: fps, stage times [ms] and, when scored, metric deltas."""
-    settings = results["settings"]
-    stages = list(next(iter(settings.values()))["stages_s"])
-    load = results["load_average_1min"]
-    lines = [
-        f"predict at 1280x720 per view, medians; {results['cpus']} CPUs, 1-min load average "
-        f"{load[0]:.1f} before, {load[1]:.1f} after (target {TARGET_FPS:.0f} fps)",
-        "wall-clock medians [ms] per stage; 'cpu' is the process CPU time per frame (all threads), an",
-        "upper bound of the wall time on an idle machine",
-        f"{'setting':<48}{'fps':>6}{'ms':>8}{'cpu ms':>8}" + "".join(f"{s:>10}" for s in stages),
-    ]
-    for name, entry in settings.items():
-        cells = "".join(f"{entry['stages_s'][s] * 1e3:10.1f}" for s in stages)
-        fps = 1 / entry["frame_s"]
-        lines.append(
-            f"{name:<48}{fps:6.1f}{entry['frame_s'] * 1e3:8.1f}{entry['frame_cpu_s'] * 1e3:8.1f}{cells}"
-        )
-    exact = settings["exact"].get("scores")
-    if exact is not None:
-        lines.append("")
-        lines.append(f"{'setting':<48}" + "".join(f"{m:>17}" for m in METRICS) + "  within tolerance")
-        for name, entry in settings.items():
-            scores = entry["scores"]
-            cells, ok = "", True
-            for metric in METRICS:
-                value, reference = scores[metric], exact[metric]
-                if value is None or reference is None:
-                    cells += f"{'n/a':>17}"
-                    ok = False
-                    continue
-                ok &= abs(value - reference) <= ACCURACY_TOLERANCE
-                cells += f"{value:9.3f} ({value - reference:+.3f})"
-            lines.append(f"{name:<48}{cells}  {'yes' if ok else 'no'} (+-{ACCURACY_TOLERANCE})")
-    return "\n".join(lines)
+    """:func:`bench_tables` as text (Markdown): fps and stage times [ms] and, when scored, metric changes."""
+    return "\n\n".join(table.to_markdown() for table in bench_tables(results))
 
 
 if __name__ == "__main__":

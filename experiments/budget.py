@@ -67,7 +67,7 @@ from polarwater_simulator.render import (
     split_stokes,
     stokes_integrator,
 )
-from polarwater_simulator.scene_config import SceneConfig
+from polarwater_simulator.scene_config import RenderConfig, SceneConfig
 from polarwater_simulator.world import stream
 
 log = logging.getLogger(__name__)
@@ -644,6 +644,17 @@ def detector_reference(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
     }
 
 
+def _water_error(row: dict[str, Any]) -> float | None:
+    """A budget's water (H-V)/(H+V) RMS error, net of the reference's own noise where measured."""
+    error: float | None = row.get("contrast_rms_net", row["contrast_rms"])["water"]
+    return error
+
+
+def _water_passes(row: dict[str, Any]) -> bool:
+    water = _water_error(row)
+    return water is not None and water <= WATER_DOLP_TOLERANCE
+
+
 def choose_budget(rows: list[dict[str, Any]], reference: dict[str, Any] | None) -> dict[str, Any]:
     """Pick the cheapest budget within the detector and water-contrast tolerances."""
     rule = (
@@ -658,8 +669,8 @@ def choose_budget(rows: list[dict[str, Any]], reference: dict[str, Any] | None) 
         if not row["detector"]:
             continue
         gaps = {m: abs((row["detector"][m] or 0.0) - (reference[m] or 0.0)) for m in DETECTOR_METRICS}
-        water = row.get("contrast_rms_net", row["contrast_rms"])["water"]
-        ok = max(gaps.values()) <= DETECTOR_TOLERANCE and water is not None and water <= WATER_DOLP_TOLERANCE
+        water = _water_error(row)
+        ok = max(gaps.values()) <= DETECTOR_TOLERANCE and _water_passes(row)
         candidates.append(
             {"variant": row["variant"], "detector_gap": gaps, "water_contrast_rms": water, "ok": ok}
         )
@@ -904,8 +915,6 @@ def budget_summary(result: dict[str, Any]) -> str:
 
 def _default_and_scatter(result: dict[str, Any]) -> list[str]:
     """The shipped default against the choice, and how far the detector's precision scatters by budget."""
-    from polarwater_simulator.scene_config import RenderConfig
-
     default = RenderConfig()
     shipped = variant_name(default.spp, default.denoise)
     choice = result["choice"]["variant"]
@@ -913,15 +922,10 @@ def _default_and_scatter(result: dict[str, Any]) -> list[str]:
         f"Shipped default (RenderConfig): {shipped}, "
         + ("the choice." if shipped == choice else f"not the choice ({choice}).")
     ]
-
-    def water_passes(row: dict[str, Any]) -> bool:
-        water = row.get("contrast_rms_net", row["contrast_rms"])["water"]
-        return water is not None and water <= WATER_DOLP_TOLERANCE
-
     scored = [
         (row["variant"], row["detector"]["precision"])
         for row in result["budgets"]
-        if (row.get("detector") or {}).get("precision") is not None and water_passes(row)
+        if (row.get("detector") or {}).get("precision") is not None and _water_passes(row)
     ]
     if len(scored) >= 2:
         low, high = min(scored, key=lambda v: v[1]), max(scored, key=lambda v: v[1])
