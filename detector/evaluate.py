@@ -150,19 +150,22 @@ def filter_with_history(
 ) -> tuple[np.ndarray, dict[str, int]]:
     """Accumulated log-likelihood ratio [nats] of a processed frame after its earlier frames.
 
-    The earlier frames' geometry comes from ``cache`` (computed once however many records name them).
+    The earlier frames' geometry comes from ``cache`` (computed once however many records name them), and
+    so do the ground homographies between them (aligned once however many models score the frames).
 
     Returns
     -------
     tuple
         The ``(H, W)`` accumulated ratio and the filter's homography :meth:`~TemporalFilter.stats`.
     """
-    history = TemporalFilter(cache.calib, temporal_config, model)
+    history = TemporalFilter(cache.calib, temporal_config, model, cache.homographies)
     for earlier in processed_frames(temporal_history(record, temporal_config.history), cache):
         history.update(
-            earlier.geometry, None if earlier.geometry is None else classify(earlier.geometry, model)
+            earlier.geometry,
+            None if earlier.geometry is None else classify(earlier.geometry, model),
+            key=earlier.path.resolve(),
         )
-    accumulated = history.update(geometry, detection)
+    accumulated = history.update(geometry, detection, key=record.image.resolve())
     assert accumulated is not None  # the current frame is not flagged
     return accumulated, history.stats()
 

@@ -14,6 +14,7 @@ from collections import OrderedDict
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from polarwater_detector.calibration import StereoCalibration, load_calibration
@@ -66,6 +67,9 @@ class GeometryCache:
     ----------
     computed : int
         Frames whose geometry was computed (a test that nothing is computed twice reads it).
+    homographies : dict
+        Ground homographies between frames, aligned once for every model that scores them
+        (:class:`~polarwater_detector.temporal.TemporalFilter`'s ``homographies``; kept with the planes).
 
     With ``config.track_plane`` > 0, a frame's plane refinement starts from the plane of the nearest
     frame already computed in the same folder, at most ``track_plane`` frame numbers away
@@ -83,6 +87,7 @@ class GeometryCache:
         self._frames: OrderedDict[Path, ProcessedFrame] = OrderedDict()
         self._bytes = 0
         self._planes: dict[Path, dict[int, GroundPlane]] = {}  # folder -> frame number -> plane
+        self.homographies: dict[Any, Any] = {}  # the temporal filter's alignments (TemporalFilter)
 
     @classmethod
     def for_dataset(cls, data_dir: str | Path, config: PipelineConfig, **kwargs: int) -> GeometryCache:

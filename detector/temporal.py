@@ -37,6 +37,7 @@ The single-frame detector keeps the paper's rule (ratio > 1).
 
 from __future__ import annotations
 
+from collections.abc import Hashable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -352,6 +353,11 @@ class TemporalFilter:
     model : WaterModel, optional
         The model whose ratios are accumulated; with ``config.prior == "model"`` its prior log-odds
         enter the output (without a model the prior is 0).
+    homographies : dict, optional
+        Ground homographies already aligned, by ``(previous key, key, config)`` (see :meth:`update`);
+        shared between filters, e.g. between models scoring the same frames
+        (:attr:`~polarwater_detector.frames.GeometryCache.homographies`): the alignment depends on the
+        frames' geometry only.
     """
 
     def __init__(
@@ -359,9 +365,11 @@ class TemporalFilter:
         calib: StereoCalibration,
         config: TemporalConfig = DEFAULT_TEMPORAL,
         model: WaterModel | None = None,
+        homographies: dict[tuple[Hashable, Hashable, TemporalConfig], HomographyResult] | None = None,
     ) -> None:
         self.calib = calib
         self.config = config
+        self._homographies = homographies
         self.prior_log_odds = filter_prior(model, config)
         self.attempts = 0
         self.failures = 0
@@ -371,6 +379,7 @@ class TemporalFilter:
     def reset(self) -> None:
         """Forget the history (after a flagged frame or a lost homography)."""
         self._previous: FrameGeometry | None = None
+        self._previous_key: Hashable | None = None
         self._chart: np.ndarray | None = None  # accumulated ratio on the first frame's ground chart
         self._to_current: np.ndarray | None = None  # chart -> current pixels
 
@@ -378,7 +387,9 @@ class TemporalFilter:
         """Return the ``attempts`` and ``failures`` of the ground homography so far."""
         return {"attempts": self.attempts, "failures": self.failures}
 
-    def update(self, geometry: FrameGeometry | None, detection: Detection | None) -> np.ndarray | None:
+    def update(
+        self, geometry: FrameGeometry | None, detection: Detection | None, key: Hashable | None = None
+    ) -> np.ndarray | None:
         """Add one frame and return its accumulated log-likelihood ratio.
 
         Parameters
@@ -387,6 +398,8 @@ class TemporalFilter:
             The frame's geometry; None for a flagged frame (the history is dropped).
         detection : Detection or None
             The model's verdict on it.
+        key : hashable, optional
+            The frame's identity (its path) for the shared ``homographies``; None: align afresh.
 
         Returns
         -------
@@ -403,7 +416,7 @@ class TemporalFilter:
         height, width = current.shape
         if self._previous is not None and self._chart is not None and self._to_current is not None:
             self.attempts += 1
-            self.last = ground_homography(self._previous, geometry, self.calib, self.config)
+            self.last = self._align(self._previous, geometry, key)
             self.failures += not self.last.refined
             if self.last.homography is None:
                 self.reset()
@@ -413,7 +426,7 @@ class TemporalFilter:
         if self._chart is None or self._to_current is None:
             self._chart = np.where(geometry.ground, np.maximum(current, floor), 0.0).astype(np.float32)
             self._to_current = np.eye(3)
-            self._previous = geometry
+            self._previous, self._previous_key = geometry, key
             return self._posterior(geometry, current)
         # the discounted history, read into this view, plus this frame's ratio
         history = cv2.warpPerspective(self._chart, self._to_current, (width, height), flags=cv2.INTER_LINEAR)
@@ -433,8 +446,19 @@ class TemporalFilter:
         self._chart = np.where(
             seen, np.maximum(sampled, floor) + self.config.decay * self._chart, self._chart
         ).astype(np.float32)
-        self._previous = geometry
+        self._previous, self._previous_key = geometry, key
         return self._posterior(geometry, out.astype(np.float32))
+
+    def _align(
+        self, previous: FrameGeometry, geometry: FrameGeometry, key: Hashable | None
+    ) -> HomographyResult:
+        """The ground homography previous -> current, from the shared store when both frames are keyed."""
+        if self._homographies is None or key is None or self._previous_key is None:
+            return ground_homography(previous, geometry, self.calib, self.config)
+        memo = (self._previous_key, key, self.config)
+        if memo not in self._homographies:
+            self._homographies[memo] = ground_homography(previous, geometry, self.calib, self.config)
+        return self._homographies[memo]
 
     def _posterior(self, geometry: FrameGeometry, accumulated: np.ndarray) -> np.ndarray:
         """Prior plus accumulated ratio on the ground, ``-clip`` elsewhere."""

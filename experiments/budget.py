@@ -17,7 +17,10 @@ and written as its own dataset. Against a reference rendered at
   H/V difference?);
 * SGBM's disparity error against the ground truth on road pixels;
 * the detector's metrics (train and test split of the drive), against the
-  reference's;
+  reference's: each the mean over ``detector_seeds`` trainings that differ in
+  their pixel samples and mixture starts, with its standard error (one
+  training's precision scatters by 0.02-0.03 on these 6 test frames, more than
+  the tolerance);
 * seconds per stereo pair (render time fitted as ``a + b spp`` per view over
   every render of the chain, plus the measured guides, denoiser, sensor
   model, ground-truth and write times).
@@ -50,7 +53,7 @@ import numpy as np
 from polarwater_detector import fileio, layout
 from polarwater_detector.errors import TrainingDataError
 from polarwater_detector.intrinsics import zed_focal_px
-from polarwater_experiments.runs import WITH_AZIMUTH, scene, train_and_score
+from polarwater_experiments.runs import WITH_AZIMUTH, scene, seed_means, train_and_score
 from polarwater_experiments.tables import Column, Table
 from polarwater_simulator import sensor_model
 from polarwater_simulator.camera import PinholeCamera, look_at
@@ -101,15 +104,19 @@ class BudgetPlan:
     band: tuple[float, float]  # rows [top, bottom) of the reference, as fractions of the height
     depths: tuple[int, ...]  # max_depth values; the last is the reference
     depth_spp: int
+    detector_seeds: int  # training seeds per budget: the detector's metrics are their means
 
 
 PLANS = {
-    "quick": BudgetPlan("quick", 320, 180, 4, (1, 4), 8, (0.47, 0.70), (3, 8), 1),
+    "quick": BudgetPlan("quick", 320, 180, 4, (1, 4), 8, (0.47, 0.70), (3, 8), 1, 2),
     # The chain ends at 256 spp over the whole frame: the detector's reference. The pixel errors are
     # measured against an independent 1024-spp band, whose own noise is then 1/4 of the 256-spp
     # chain's and 1/16 of its variance, so it inflates a 64-spp error by about 3 %.
+    # One training seed's precision scatters by 0.018-0.03 (SD over 8 seeds, measured on the 16, 64
+    # and 256-spp budgets), so the detector is trained 32 times per budget: the mean's standard error
+    # is then about 0.005, and a gap's about 0.007, under the 0.01 tolerance.
     "full": BudgetPlan(
-        "full", 1280, 720, 12, (1, 2, 4, 8, 16, 32, 64, 256), 1024, (0.47, 0.70), (3, 4, 6, 8, 16), 8
+        "full", 1280, 720, 12, (1, 2, 4, 8, 16, 32, 64, 256), 1024, (0.47, 0.70), (3, 4, 6, 8, 16), 8, 32
     ),
 }
 
@@ -641,6 +648,8 @@ def detector_reference(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
         "why": f"{best['variant']} is the largest budget (full frame), raw or denoised, closest "
         "to the band reference",
         **{m: best["detector"][m] for m in DETECTOR_METRICS},
+        "se": best["detector"].get("se"),
+        "seeds": best["detector"].get("seeds", 1),
     }
 
 
@@ -655,10 +664,28 @@ def _water_passes(row: dict[str, Any]) -> bool:
     return water is not None and water <= WATER_DOLP_TOLERANCE
 
 
+def gap_errors(scores: dict[str, Any], reference: dict[str, Any]) -> dict[str, float | None]:
+    """Standard error of each metric's gap to the reference, from both means' standard errors.
+
+    (The budgets share the test frames, so this counts the training seeds' scatter only.)
+
+    >>> gap_errors({"se": {"accuracy": 0.003, "recall": None, "precision": 0.004}},
+    ...            {"se": {"accuracy": 0.004, "recall": 0.001, "precision": 0.003}})
+    {'accuracy': 0.005, 'recall': None, 'precision': 0.005}
+    """
+    mine, theirs = scores.get("se") or {}, reference.get("se") or {}
+    out: dict[str, float | None] = {}
+    for m in DETECTOR_METRICS:
+        a, b = mine.get(m), theirs.get(m)
+        out[m] = None if a is None or b is None else round(float(np.hypot(a, b)), 12)
+    return out
+
+
 def choose_budget(rows: list[dict[str, Any]], reference: dict[str, Any] | None) -> dict[str, Any]:
     """Pick the cheapest budget within the detector and water-contrast tolerances."""
     rule = (
-        f"cheapest seconds per pair with |detector metric - reference| <= {DETECTOR_TOLERANCE} "
+        "cheapest seconds per pair with |detector metric - reference| <= "
+        f"{DETECTOR_TOLERANCE} (each the mean over the plan's training seeds) "
         f"for {', '.join(DETECTOR_METRICS)} and water (H-V)/(H+V) RMS error <= {WATER_DOLP_TOLERANCE} "
         "(net of the band reference's own noise)"
     )
@@ -672,7 +699,13 @@ def choose_budget(rows: list[dict[str, Any]], reference: dict[str, Any] | None) 
         water = _water_error(row)
         ok = max(gaps.values()) <= DETECTOR_TOLERANCE and _water_passes(row)
         candidates.append(
-            {"variant": row["variant"], "detector_gap": gaps, "water_contrast_rms": water, "ok": ok}
+            {
+                "variant": row["variant"],
+                "detector_gap": gaps,
+                "detector_gap_se": gap_errors(row["detector"], reference),
+                "water_contrast_rms": water,
+                "ok": ok,
+            }
         )
         if ok:
             return {
@@ -732,34 +765,61 @@ def scoring_order(spps: tuple[int, ...]) -> list[tuple[int, bool]]:
     return [(largest, True), (largest, False), *rest]
 
 
-def score_detectors(out: Path, plan: BudgetPlan, seed: int = 0) -> None:
-    """Train and score the detector on every budget's dataset (skips those scored on the same frames)."""
+def score_detectors(out: Path, plan: BudgetPlan) -> None:
+    """Train and score the detector on every budget's dataset, once per training seed.
+
+    Skips the budgets already scored on the same frames with as many seeds.
+    """
+    from polarwater_experiments.runs import geometry_cache
+
     for spp, dn in scoring_order(plan.spps):
         name = variant_name(spp, dn)
         target = out / "detector" / f"{name}.json"
         data = out / "data" / name
         write_sequence_files(budget_scene(plan, spp, dn), data)
         counts = complete_split_lists(data)
-        if target.is_file() and json.loads(target.read_text()).get("split_frames") == counts:
-            continue
+        if target.is_file():
+            done = json.loads(target.read_text())
+            if done.get("split_frames") == counts and done.get("seeds") == plan.detector_seeds:
+                continue
         if not counts["train"] or not counts["test"]:
             log.warning("detector on %s: no complete train or test frame yet", name)
             continue
-        log.info("detector on %s (%s)", name, counts)
+        log.info("detector on %s (%s), %d training seeds", name, counts, plan.detector_seeds)
         t0 = time.perf_counter()
+        cache = geometry_cache(data)  # the frames' geometry, shared by the seeds
         try:
-            report = train_and_score(data, SEQ, WITH_AZIMUTH, seed=seed)
+            reports = [
+                train_and_score(data, SEQ, WITH_AZIMUTH, seed=seed, cache=cache)
+                for seed in range(plan.detector_seeds)
+            ]
         except TrainingDataError as exc:  # e.g. every training frame flagged at 1 spp: a result
-            report = {"error": str(exc), "frames": 0}
-        summary = {m: report.get(m) for m in DETECTOR_METRICS}
-        summary.update(
-            frames=report.get("frames"),
-            skipped=report.get("skipped"),
-            split_frames=counts,
-            seconds=time.perf_counter() - t0,
-            error=report.get("error"),
-        )
+            reports = [{"error": str(exc), "frames": 0}]
+        summary = seed_statistics(reports)
+        summary.update(split_frames=counts, seconds=time.perf_counter() - t0)
         write_json(target, summary)
+
+
+def seed_statistics(reports: list[dict[str, Any]]) -> dict[str, Any]:
+    """The detector's metrics over training seeds: their means and the means' standard errors.
+
+    >>> stats = seed_statistics([{"accuracy": 0.9, "recall": 0.8, "precision": 0.5, "frames": 6},
+    ...                          {"accuracy": 0.9, "recall": 0.6, "precision": 0.7, "frames": 6}])
+    >>> round(stats["recall"], 9), round(stats["se"]["recall"], 9), stats["seeds"]
+    (0.7, 0.1, 2)
+    """
+    first = reports[0]
+    if first.get("error"):
+        return {**{m: None for m in DETECTOR_METRICS}, "se": None, "seeds": 0, **first, "skipped": None}
+    mean, se = seed_means([{m: r[m] for m in DETECTOR_METRICS} for r in reports])
+    return {
+        **mean,
+        "se": se,
+        "seeds": len(reports),
+        "frames": first.get("frames"),
+        "skipped": first.get("skipped"),
+        "error": None,
+    }
 
 
 def run_budget(out: str | Path, variant: str, quick: bool = False, detector: bool = True) -> dict[str, Any]:
@@ -794,7 +854,8 @@ BUDGET_CAPTION = (
     "marks the chosen budget. First: per-pixel error against the 1024-spp reference band (H image "
     "relative RMS on water and road; the films' contrast (H-V)/(H+V) on water, net of the "
     "reference's own noise, with its 0.02 tolerance dotted). Second: SGBM's disparity error on road "
-    "pixels. Third: the detector's largest metric gap to the 256-spp reference (dotted: 0.01). "
+    "pixels. Third: the detector's largest metric gap to the 256-spp reference, means over the training "
+    "seeds with their standard error (dotted: 0.01). "
     "Fourth: seconds per stereo pair here (dotted: the 10 s target). Look for the cheapest budget "
     "under both dotted lines."
 )
@@ -825,6 +886,7 @@ def budget_tables(result: dict[str, Any]) -> tuple[Table, Table]:
         Column("accuracy", fmt=f3, group="detector"),
         Column("recall", fmt=f3, group="detector"),
         Column("precision", fmt=f3, group="detector"),
+        Column("precision SE", fmt=f3, group="detector"),
     )
     image_rows, use_rows = [], []
     for r in result["budgets"]:
@@ -854,6 +916,7 @@ def budget_tables(result: dict[str, Any]) -> tuple[Table, Table]:
                 d.get("accuracy"),
                 d.get("recall"),
                 d.get("precision"),
+                (d.get("se") or {}).get("precision"),
             )
         )
     plan = result["plan"]
@@ -869,7 +932,9 @@ def budget_tables(result: dict[str, Any]) -> tuple[Table, Table]:
     )
     use = Table(
         f"Seconds per stereo pair, SGBM disparity error on road pixels against the ground truth, "
-        f"and the detector trained and tested on each budget's own frames, {where}.",
+        f"and the detector trained and tested on each budget's own frames, {where}: the means over "
+        f"{plan.get('detector_seeds', 1)} training seeds (pixel samples and mixture starts), and the "
+        "precision mean's standard error.",
         use_columns,
         use_rows,
     )
@@ -914,14 +979,24 @@ def budget_summary(result: dict[str, Any]) -> str:
 
 
 def _default_and_scatter(result: dict[str, Any]) -> list[str]:
-    """The shipped default against the choice, and how far the detector's precision scatters by budget."""
+    """The shipped default against the choice, each budget's gap with its error, and the seeds' scatter."""
     default = RenderConfig()
     shipped = variant_name(default.spp, default.denoise)
-    choice = result["choice"]["variant"]
+    choice = result["choice"]
     lines = [
         f"Shipped default (RenderConfig): {shipped}, "
-        + ("the choice." if shipped == choice else f"not the choice ({choice}).")
+        + ("the choice." if shipped == choice["variant"] else f"not the choice ({choice['variant']}).")
     ]
+    for checked in choice.get("checked", []):
+        if checked["variant"] in (shipped, choice["variant"]):
+            gap, se = checked["detector_gap"], checked.get("detector_gap_se") or {}
+            worst = max(gap, key=lambda m: gap[m])
+            lines.append(
+                f"{checked['variant']}: largest detector gap {worst} {gap[worst]:.4f}"
+                + (f" +- {se[worst]:.4f} (standard error)" if se.get(worst) is not None else "")
+                + f", water (H-V)/(H+V) error {_cell(checked['water_contrast_rms'], 4)}: "
+                + ("passes." if checked["ok"] else "fails.")
+            )
     scored = [
         (row["variant"], row["detector"]["precision"])
         for row in result["budgets"]
@@ -933,6 +1008,13 @@ def _default_and_scatter(result: dict[str, Any]) -> list[str]:
             f"Detector precision over the {len(scored)} budgets whose water error passes: "
             f"{low[1]:.3f} ({low[0]}) to {high[1]:.3f} ({high[0]}), a spread of {high[1] - low[1]:.3f} "
             f"against the rule's {DETECTOR_TOLERANCE} tolerance."
+        )
+    reference = result.get("detector_reference") or {}
+    se, seeds = (reference.get("se") or {}).get("precision"), reference.get("seeds") or 1
+    if se is not None and seeds > 1:
+        lines.append(
+            f"One training seed's precision on {reference['variant']} scatters by {se * np.sqrt(seeds):.3f} "
+            f"(SD over {seeds} seeds): the reason the metrics are seed means."
         )
     return lines
 
@@ -976,7 +1058,13 @@ def plot_budget(result: dict[str, Any], path: Path) -> Path:
             else np.nan
             for r in rows
         ]
-        axes[2].plot(spp, gaps, style, color="C5", ms=4, label=tag)
+        bars = [
+            max((gap_errors(r["detector"], reference).get(m) or 0.0) for m in DETECTOR_METRICS)
+            if r["detector"] and reference
+            else np.nan
+            for r in rows
+        ]
+        axes[2].errorbar(spp, gaps, yerr=bars, fmt=style, color="C5", ms=4, capsize=2, label=tag)
         axes[3].plot(spp, [r["seconds_per_pair"] for r in rows], style, color="C4", ms=4, label=tag)
     axes[0].axhline(WATER_DOLP_TOLERANCE, color="C2", lw=0.8, ls=":")
     axes[2].axhline(DETECTOR_TOLERANCE, color="C5", lw=0.8, ls=":")

@@ -28,13 +28,14 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from polarwater_detector.fileio import ensure_folder, write_figure, write_json
+from polarwater_detector.fileio import ensure_folder, sha256_file, write_figure, write_json
 from polarwater_experiments import range_study, table1
 from polarwater_experiments.runs import (
     BUDGET_SPP,
@@ -42,8 +43,9 @@ from polarwater_experiments.runs import (
     WITHOUT_AZIMUTH,
     Preset,
     describe,
+    geometry_cache,
     render,
-    train_and_score,
+    train_and_score_seeds,
 )
 from polarwater_simulator.scene_config import merge
 from tqdm import tqdm
@@ -75,22 +77,25 @@ class Sizes:
     range_preset: Preset
     range_train_frames: int
     range_frames: int
+    seeds: int  # training seeds per score: the cells are their means, each with its standard error
 
 
+PAPER_SEEDS = 16
 PAPER_RANGE = Preset("paper_range", 1280, 720, BUDGET_SPP, 0.0)
 """The range curve at the paper's operating point, as the range study's paper size runs it (6 training
 frames, 4 range frames); the Stokes and guide layers are kept, for recording the frames again through
 the other film."""
 
 SIZES = {
-    "quick": Sizes(Preset("quick", 160, 90, 2, 0.06), Preset("quick", 160, 90, 2, 0.0), 3, 1),
-    "reduced": Sizes(Preset("reduced", 320, 180, 8, 0.25), Preset("reduced", 640, 360, 8, 0.0), 12, 6),
+    "quick": Sizes(Preset("quick", 160, 90, 2, 0.06), Preset("quick", 160, 90, 2, 0.0), 3, 1, 2),
+    "reduced": Sizes(Preset("reduced", 320, 180, 8, 0.25), Preset("reduced", 640, 360, 8, 0.0), 12, 6, 4),
     # the paper's operating point at the measured budget: Table I on a quarter of the on-road split
     # (14 / 16 frames per world: the whole split, four times, does not fit this machine's session)
-    # and the range curve of paper_range (the same frames: a paper_range run's are reused)
-    "paper": Sizes(Preset("paper", 1280, 720, BUDGET_SPP, 0.25), PAPER_RANGE, 6, 4),
+    # and the range curve of paper_range (the same frames: a paper_range run's are reused); one training
+    # seed's Table I precision scatters by about 0.02 (as the budget's), so each cell is a mean of 16
+    "paper": Sizes(Preset("paper", 1280, 720, BUDGET_SPP, 0.25), PAPER_RANGE, 6, 4, PAPER_SEEDS),
     # the range curve alone
-    "paper_range": Sizes(None, PAPER_RANGE, 6, 4),
+    "paper_range": Sizes(None, PAPER_RANGE, 6, 4, PAPER_SEEDS),
 }
 
 
@@ -116,6 +121,10 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
 
     if film not in FILMS:
         raise ValueError(f"unknown film {film!r}; choose one of {', '.join(FILMS)}")
+    source = {"film": film, "source_manifest": sha256_file(data / "manifest.json")}
+    if _recaptured(out, source):
+        logger.info("%s: recaptured already (%s film, every image verified)", out, film)
+        return out
     if out.exists():
         shutil.rmtree(out)
     shutil.copytree(data, out, ignore=shutil.ignore_patterns("stokes_*.npy", "guides_*.npy"))
@@ -123,6 +132,7 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
     config = SceneConfig.model_validate(json.loads((data / scene_path(seq)).read_text()))
     world = build_world(config)  # the generator's cameras, frame by frame
     cam = config.camera
+    images = {}
     for frame in config.sequence.rendered_frames:
         paths = config.sequence.paths(frame)
         meta = json.loads((data / paths["meta"]).read_text())
@@ -144,7 +154,27 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
             guides = _stored_guides(data, paths, name) if config.render.denoise else None
             views.append(capture.capture(stokes, angles, settings, rng, guides))
         write_png(out / paths["image"], cv2.cvtColor(np.concatenate(views, axis=1), cv2.COLOR_RGB2BGR))
+        images[paths["image"]] = sha256_file(out / paths["image"])
+    write_json(out / RECAPTURE_FILE, {**source, "images": images})  # last: the copy is complete
     return out
+
+
+RECAPTURE_FILE = "recapture.json"
+"""A recaptured copy's record: the film, the source's manifest digest and every image's digest."""
+
+
+def _recaptured(out: Path, source: dict[str, str]) -> bool:
+    """Whether ``out`` is a complete recapture of this source through this film (every image re-hashed)."""
+    record_path = out / RECAPTURE_FILE
+    if not record_path.is_file():
+        return False
+    record = json.loads(record_path.read_text())
+    if {k: record.get(k) for k in source} != source or not record.get("images"):
+        return False
+    return all(
+        (out / name).is_file() and sha256_file(out / name) == digest
+        for name, digest in record["images"].items()
+    )
 
 
 def _stored_guides(data: Path, paths: dict[str, str], view: str) -> Any:
@@ -165,26 +195,41 @@ def _table1_config(sizes: Sizes, name: str) -> Any:
     return _with(table1.sequence_config("on_road", sizes.table1), VARIANTS[name])
 
 
-def _score_table1(data: Path) -> dict[str, Any]:
+def _score_table1(data: Path, seeds: int) -> dict[str, Any]:
+    cache = geometry_cache(data)  # both feature sets, every seed
     return {
-        "without_azimuth": _metrics(train_and_score(data, "on_road", WITHOUT_AZIMUTH, temporal=True)),
-        "with_azimuth": _metrics(train_and_score(data, "on_road", WITH_AZIMUTH, temporal=True)),
+        name: _metrics(train_and_score_seeds(data, "on_road", features, seeds, temporal=True, cache=cache))
+        for name, features in (("without_azimuth", WITHOUT_AZIMUTH), ("with_azimuth", WITH_AZIMUTH))
     }
 
 
+METRICS = ("accuracy", "recall", "precision", "f1")
+
+
 def _metrics(report: dict[str, Any]) -> dict[str, Any]:
-    out = {k: report[k] for k in ("accuracy", "recall", "precision", "f1")}
+    """The seed means of the metrics, single frame and temporal, each with its standard error (``se``)."""
+    se = report["seed_se"]
+    out: dict[str, Any] = {k: report[k] for k in METRICS}
+    out["se"] = {k: se[k] for k in METRICS}
     if "temporal" in report:
-        out["temporal"] = {k: report["temporal"][k] for k in ("accuracy", "recall", "precision", "f1")}
+        out["temporal"] = {k: report["temporal"][k] for k in METRICS}
+        out["temporal"]["se"] = {k: se["temporal"][k] for k in METRICS}
     return out
 
 
-def _range_curve(train_dir: Path, test_dir: Path) -> dict[str, Any]:
-    report = train_and_score(train_dir, "on_road", WITH_AZIMUTH, test_data=test_dir, test_seq="range")
+def _range_curve(train_dir: Path, test_dir: Path, seeds: int) -> dict[str, Any]:
+    report = train_and_score_seeds(
+        train_dir, "on_road", WITH_AZIMUTH, seeds, test_data=test_dir, test_seq="range"
+    )
+    bins = [
+        {**b, "detection_rate_se": e["detection_rate"]}
+        for b, e in zip(report["per_distance"], report["seed_se"]["per_distance"], strict=True)
+    ]
     return {
-        "per_distance": report["per_distance"],
+        "per_distance": bins,
         "recall": report["recall"],
         "precision": report["precision"],
+        "seeds": seeds,
     }
 
 
@@ -221,8 +266,8 @@ def run_realism(
                 tr = recapture(train_dir, out / model / "range_train_per_ray", film, "on_road")
                 te = recapture(test_dir, out / model / "range_per_ray", film, "range")
             if t1 is not None:
-                rows[key] = _score_table1(t1)
-            curves[key] = _range_curve(tr, te)
+                rows[key] = _score_table1(t1, sizes.seeds)
+            curves[key] = _range_curve(tr, te, sizes.seeds)
     result = {
         "size": size,
         "table1_preset": None if sizes.table1 is None else describe(sizes.table1),
@@ -232,6 +277,7 @@ def run_realism(
         "range_preset": describe(sizes.range_preset),
         "range_frames": sizes.range_frames,
         "range_train_frames": sizes.range_train_frames,
+        "seeds": sizes.seeds,
         "variant": variant,
         "table1": rows,
         "range": curves,
@@ -248,12 +294,25 @@ def _with(config: Any, overrides: dict[str, Any]) -> Any:
     return parse_scene(merge(config.model_dump(mode="json"), overrides))
 
 
-def _diff(a: float | None, b: float | None) -> str:
-    return "n/a" if a is None or b is None else f"{b - a:+.3f}"
+def _diff(a: float | None, b: float | None, se_a: float | None = None, se_b: float | None = None) -> str:
+    """``b - a``, with its standard error (both means' in quadrature) where both are known.
+
+    >>> _diff(0.90, 0.93), _diff(0.90, 0.93, 0.003, 0.004), _diff(None, 0.9)
+    ('+0.030', '+0.030 +- 0.005', 'n/a')
+    """
+    if a is None or b is None:
+        return "n/a"
+    if se_a is None or se_b is None:
+        return f"{b - a:+.3f}"
+    return f"{b - a:+.3f} +- {math.hypot(se_a, se_b):.3f}"
 
 
 def findings(rows: dict[str, Any], curves: dict[str, Any]) -> list[str]:
-    """List how Table I and the range curve move with the sky model and with the film frame."""
+    """List how Table I and the range curve move with the sky model and with the film frame.
+
+    Each move is a difference of seed means with its standard error (the training seeds' scatter only:
+    the worlds share their frames' randomness but for the change itself).
+    """
     notes = []
     changes = {
         "sky rayleigh -> cie_clear (lens-plane film)": ("rayleigh/lens_plane", "cie_clear/lens_plane"),
@@ -269,13 +328,21 @@ def findings(rows: dict[str, Any], curves: dict[str, Any]) -> list[str]:
         if a in rows and b in rows:
             cells = []
             for fs in ("without_azimuth", "with_azimuth"):
+                x, y = rows[a][fs], rows[b][fs]
                 for metric in ("accuracy", "recall", "precision"):
-                    cells.append(f"{fs} {metric} {_diff(rows[a][fs][metric], rows[b][fs][metric])}")
+                    errors = ((x.get("se") or {}).get(metric), (y.get("se") or {}).get(metric))
+                    cells.append(f"{fs} {metric} {_diff(x[metric], y[metric], *errors)}")
             notes.append(f"Table I, {label}: " + ", ".join(cells))
         if a not in curves or b not in curves:
             continue
         bins = [
-            f"{x['min_m']:g}-{x['max_m']:g} m {_diff(x['detection_rate'], y['detection_rate'])}"
+            f"{x['min_m']:g}-{x['max_m']:g} m "
+            + _diff(
+                x["detection_rate"],
+                y["detection_rate"],
+                x.get("detection_rate_se"),
+                y.get("detection_rate_se"),
+            )
             for x, y in zip(curves[a]["per_distance"], curves[b]["per_distance"], strict=True)
         ]
         notes.append(f"range curve, {label}: " + ", ".join(bins))

@@ -340,7 +340,9 @@ def _realism_table1(result: dict[str, Any], metrics: tuple[str, ...]) -> Table:
     return Table(
         f"Realism study, Table I on-road ({t1['width']}x{t1['height']} px, {t1['spp']} spp, "
         f"{result['table1_frames'][0]} train / {result['table1_frames'][1]} test frames) per world "
-        "(sky model and polarization pattern, or another scene seed) and film frame.",
+        "(sky model and polarization pattern, or another scene seed) and film frame"
+        + _seeds_note(result)
+        + ".",
         (Column("world"), Column("film"), *(c for m in metrics for c in _metric_columns(m))),
         [
             (
@@ -352,13 +354,24 @@ def _realism_table1(result: dict[str, Any], metrics: tuple[str, ...]) -> Table:
     )
 
 
+def _seeds_note(result: dict[str, Any]) -> str:
+    seeds = result.get("seeds", 1)
+    return (
+        f"; means over {seeds} training seeds (their standard errors are in the findings)"
+        if seeds > 1
+        else ""
+    )
+
+
 def _realism_range(result: dict[str, Any]) -> Table:
     curves = result["range"]
     bins = [(b["min_m"], b["max_m"]) for b in next(iter(curves.values()))["per_distance"]]
     r = result["range_preset"]
     return Table(
         f"Realism study, range curve of the base condition ({r['width']}x{r['height']} px, "
-        f"{r['spp']} spp, {result['range_frames']} frames): detection rate per distance bin.",
+        f"{r['spp']} spp, {result['range_frames']} frames): detection rate per distance bin"
+        + _seeds_note(result)
+        + ".",
         (
             Column("world"),
             Column("film"),

@@ -12,6 +12,7 @@ real one.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -124,17 +125,21 @@ def train_and_score(
     cache: Any = None,
     test_data: Path | None = None,
     test_seq: str | None = None,
+    test_cache: Any = None,
 ) -> dict[str, Any]:
     """Train on ``<seq>_train`` and score on ``<seq>_test`` (or another dataset's test split).
 
     ``cache`` holds the geometry of ``data``'s frames (shared between feature sets); another test
-    dataset gets its own.
+    dataset gets its own (``test_cache``, made when not given).
     """
     from polarwater_detector.evaluate import evaluate
     from polarwater_detector.training import train
 
     cache = geometry_cache(data) if cache is None else cache
-    test_cache = cache if test_data is None else geometry_cache(test_data)
+    if test_data is None:
+        test_cache = cache
+    elif test_cache is None:
+        test_cache = geometry_cache(test_data)
     test_data, test_seq = test_data or data, test_seq or seq
     model = train(data, seq, "train", features=features, seed=seed, cache=cache)
     report = evaluate(
@@ -163,3 +168,53 @@ def ground_truth_check(data: Path, seq: str, cache: Any) -> dict[str, Any]:
 def describe(preset: Preset) -> dict[str, Any]:
     """The preset as a plain dict, for an experiment's JSON."""
     return asdict(preset)
+
+
+def seed_means(reports: list[Any]) -> tuple[Any, Any]:
+    """The mean and the standard error of the mean of same-shaped reports, leaf by leaf.
+
+    Numbers (not booleans) are averaged over the reports where they are finite (``None`` where none is);
+    dicts and equally long lists are walked; any other leaf is the first report's, its error ``None``.
+    Used for the detector's metrics over training seeds, whose scatter is the training's own noise.
+
+    >>> mean, se = seed_means([{"recall": 0.8, "bins": [{"rate": 0.5}], "name": "a"},
+    ...                        {"recall": 0.6, "bins": [{"rate": None}], "name": "a"}])
+    >>> round(mean["recall"], 6), round(se["recall"], 6), mean["bins"], mean["name"]
+    (0.7, 0.1, [{'rate': 0.5}], 'a')
+    """
+    import numpy as np
+
+    first = reports[0]
+    if isinstance(first, dict) and all(isinstance(r, dict) for r in reports):
+        pairs = {key: seed_means([r.get(key) for r in reports]) for key in first}
+        return {k: v[0] for k, v in pairs.items()}, {k: v[1] for k, v in pairs.items()}
+    if isinstance(first, list) and all(isinstance(r, list) and len(r) == len(first) for r in reports):
+        pairs_list = [seed_means([r[i] for r in reports]) for i in range(len(first))]
+        return [m for m, _ in pairs_list], [s for _, s in pairs_list]
+    numeric = [r for r in reports if isinstance(r, int | float) and not isinstance(r, bool)]
+    if len(numeric) < sum(r is not None for r in reports):
+        return first, None  # not a number
+    finite = [r for r in numeric if math.isfinite(r)]
+    if not finite:
+        return None, None  # no report has a finite value (e.g. the precision of no detections)
+    if len(finite) == len(reports) and all(r == finite[0] for r in finite):
+        return finite[0], 0.0 if len(finite) > 1 else None  # a constant (a count) keeps its type
+    values = np.array(finite, dtype=float)
+    se = float(values.std(ddof=1) / np.sqrt(values.size)) if values.size > 1 else None
+    return float(values.mean()), se
+
+
+def train_and_score_seeds(
+    data: Path, seq: str, features: tuple[str, ...], seeds: int, **kwargs: Any
+) -> dict[str, Any]:
+    """:func:`train_and_score` once per training seed ``0 .. seeds - 1``, averaged (:func:`seed_means`).
+
+    The report is the means', with ``seed_se`` (the same shape: each number's standard error) and
+    ``seeds``. The frames' geometry is computed once (``cache``, and the test dataset's when another).
+    """
+    kwargs.setdefault("cache", geometry_cache(data))
+    if kwargs.get("test_data") is not None:
+        kwargs.setdefault("test_cache", geometry_cache(kwargs["test_data"]))
+    reports = [train_and_score(data, seq, features, seed=seed, **kwargs) for seed in range(seeds)]
+    mean, se = seed_means(reports)
+    return {**mean, "seed_se": se, "seeds": seeds}

@@ -67,6 +67,10 @@ def test_quick_budget_run(mi, tmp_path):
         r["detector"] and r["detector"]["split_frames"] == {"train": 2, "test": 2} for r in rows.values()
     )
     assert all(r["detector"]["accuracy"] is not None for r in rows.values() if r["denoise"])
+    # each budget's metrics are the means over the plan's training seeds, which do differ
+    for r in (r for r in rows.values() if r["denoise"]):
+        scores = r["detector"]
+        assert scores["seeds"] == plan.detector_seeds and scores["se"]["precision"] is not None
     # a path cut after 3 bounces keeps a prefix of the same paths: it never gains energy
     shallow = result["max_depth"]["rows"][0]
     assert shallow["max_depth"] == 3 and min(shallow["energy_lost"].values()) >= -1e-6
@@ -94,3 +98,19 @@ def test_reference_noise_is_measured_from_two_independent_renders():
         np.sqrt(5e-5)
     )
     assert budget.reference_noise(rows, 256, "water")["floor_rms"] == pytest.approx(np.sqrt(5e-5))
+
+
+def test_seed_statistics_are_means_and_standard_errors():
+    rng = np.random.default_rng(3)
+    values = rng.uniform(0.8, 1.0, size=(7, 3))
+    reports = [dict(zip(budget.DETECTOR_METRICS, v, strict=True), frames=6) for v in values]
+    stats = budget.seed_statistics(reports)
+    assert stats["seeds"] == 7
+    for k, m in enumerate(budget.DETECTOR_METRICS):
+        assert stats[m] == pytest.approx(values[:, k].mean())
+        assert stats["se"][m] == pytest.approx(values[:, k].std(ddof=1) / np.sqrt(7))
+    failed = budget.seed_statistics([{"error": "every frame flagged", "frames": 0}])
+    assert failed["precision"] is None and failed["error"] == "every frame flagged"
+    # the gap's error adds both means' errors in quadrature
+    gap = budget.gap_errors(stats, {"se": {m: 0.0 for m in budget.DETECTOR_METRICS}})
+    assert gap == pytest.approx(stats["se"])

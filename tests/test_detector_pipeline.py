@@ -160,14 +160,28 @@ def test_temporal_history_from_list_and_neighbours(dataset):
     ]
 
 
-def test_each_frame_geometry_is_computed_once(dataset):
-    """Two feature sets trained, scored with history and checked against ground truth share one cache."""
+def test_each_frame_geometry_is_computed_once(dataset, monkeypatch):
+    """Two feature sets trained, scored with history and checked against ground truth share one cache.
+
+    The second model's temporal filter reuses the first's ground homographies, and scores as a fresh
+    cache would.
+    """
+    from polarwater_detector import temporal
+
+    aligned = []
+    align = temporal.ground_homography
+    monkeypatch.setattr(temporal, "ground_homography", lambda *a: aligned.append(1) or align(*a))
     cache = GeometryCache.for_dataset(dataset, CONFIG)
+    counts = []
     for features in ("sat_l,val_l", "sat_l,sat_r,val_l,theta,psi"):
         model = train(dataset, "synth", features=features, cache=cache)
         assert model.config == CONFIG
-        evaluate(model, dataset, "synth", "test", temporal=True, cache=cache)
+        shared = evaluate(model, dataset, "synth", "test", temporal=True, cache=cache)
+        counts.append(len(aligned))
     groundtruth_report(dataset, "synth", "test", cache=cache)
     assert cache.computed == 10  # every frame of the dataset, once
+    assert counts[0] > 0 and counts[1] == counts[0]  # each pair of frames aligned once
+    fresh = evaluate(model, dataset, "synth", "test", temporal=True)
+    assert shared["temporal"] == fresh["temporal"]
     with pytest.raises(ValueError, match="other pipeline settings"):
         evaluate(train(dataset, "synth", config=PipelineConfig()), dataset, "synth", cache=cache)

@@ -36,5 +36,34 @@ def test_recapture_reproduces_the_generator_and_the_old_film_changes_only_the_ri
         assert diff.max() > 0  # the vertical film's frame differs off axis...
         assert diff[22:32, 40:56].max() <= 1  # ...and not near the optical axis
     assert not list(same.rglob("stokes_*")) and not list(same.rglob("guides_*"))  # the copy is lean
+    # a rerun verifies the copy's images and keeps them; a damaged one makes it record them again
+    image = same / config.sequence.paths(config.sequence.rendered_frames[0])["image"]
+    stamp = image.stat().st_mtime_ns
+    assert realism.recapture(data, same, "lens_plane", "tiny") == same and image.stat().st_mtime_ns == stamp
+    image.write_bytes(b"damaged")
+    realism.recapture(data, same, "lens_plane", "tiny")
+    np.testing.assert_array_equal(cv2.imread(str(image)), cv2.imread(str(data / image.relative_to(same))))
+    assert not realism._recaptured(same, {"film": "per_ray", "source_manifest": "x"})  # another film
     with pytest.raises(ValueError, match="film"):
         realism.recapture(data, tmp_path / "x", "tilted", "tiny")
+
+
+@pytest.mark.slow
+def test_quick_realism_study_scores_every_world_over_training_seeds(mi, tmp_path):
+    """Each cell is a mean over the size's training seeds, and the seeds do train different models."""
+    result = realism.run_realism(tmp_path, mi.variant(), size="quick", progress=False)
+    seeds = realism.SIZES["quick"].seeds
+    assert result["seeds"] == seeds > 1
+    assert set(result["table1"]) == {
+        "rayleigh/lens_plane",
+        "rayleigh/per_ray",
+        "cie_clear/lens_plane",
+        "cie_clear/per_ray",
+        "cie_clear_berry/lens_plane",
+        "cie_clear_other_world/lens_plane",
+    }
+    errors = [row[fs]["se"]["precision"] for row in result["table1"].values() for fs in row]
+    assert all(e is None or e >= 0 for e in errors) and any(e for e in errors)  # the seeds differ
+    curve = result["range"]["cie_clear/lens_plane"]["per_distance"]
+    assert all(isinstance(b["gt_pixels"], int) for b in curve)  # counts stay counts
+    assert all(" +- " in f or "n/a" in f for f in result["findings"])
