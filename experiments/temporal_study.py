@@ -11,8 +11,10 @@ path, with the drive's speed and frame interval from its metadata):
   (:mod:`polarwater_detector.temporal`).
 
 It prints precision and recall with their change against ``single`` (target: precision +0.10 or more at
-a recall loss of 0.02 or less) and the ground-homography success rate.
-Run ``python -m polarwater_experiments.temporal_study DATA SEQ [DATA SEQ ...] [--json FILE]``.
+a recall loss of 0.02 or less) and the ground-homography success rate. With ``--seeds N`` every row is
+the mean over N trainings (pixel samples and mixture starts), and the gain and the loss carry the
+standard errors of their paired differences: one training's numbers scatter by about 0.02.
+Run ``python -m polarwater_experiments.temporal_study DATA SEQ [DATA SEQ ...] [--seeds N] [--json FILE]``.
 """
 
 from __future__ import annotations
@@ -23,7 +25,13 @@ from pathlib import Path
 from typing import Any
 
 from polarwater_detector.fileio import write_json
-from polarwater_experiments.runs import WITH_AZIMUTH, WITHOUT_AZIMUTH, train_and_score
+from polarwater_experiments.runs import (
+    WITH_AZIMUTH,
+    WITHOUT_AZIMUTH,
+    geometry_cache,
+    seed_means,
+    train_and_score,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -33,20 +41,42 @@ TARGET_RECALL_LOSS = 0.02
 DECISIONS = ("single", "single + prior", "temporal")
 
 
-def study_row(data: Path, seq: str, features: tuple[str, ...]) -> dict[str, Any]:
-    """Precision, recall and F1 of the three decisions on a test split, and the homography counts."""
-    report = train_and_score(data, seq, features, temporal=True)
+def study_row(
+    data: Path, seq: str, features: tuple[str, ...], seeds: int = 1, cache: Any = None
+) -> dict[str, Any]:
+    """Precision, recall and F1 of the three decisions on a test split, and the homography counts.
+
+    With ``seeds`` > 1 the model is trained once per seed and every number is the seeds' mean, with its
+    standard error in ``se`` (:func:`~polarwater_experiments.runs.seed_means`); ``precision_gain`` and
+    ``recall_loss`` (temporal against single) are taken per seed first, so their errors are those of
+    the paired differences.
+    """
+    cache = geometry_cache(data) if cache is None else cache
+    rows = [
+        _seed_row(train_and_score(data, seq, features, temporal=True, seed=k, cache=cache))
+        for k in range(seeds)
+    ]
+    mean, se = seed_means(rows)
+    return {**mean, "se": se, "seeds": seeds}
+
+
+def _seed_row(report: dict[str, Any]) -> dict[str, Any]:
     metrics = ("precision", "recall", "f1")
     sources = {
         "single": report,
         "single + prior": report["single_with_prior"],
         "temporal": report["temporal"],
     }
-    return {
+    row = {
         "frames": report["frames"],
         "homography": report["homography"],
         **{name: {m: source[m] for m in metrics} for name, source in sources.items()},
     }
+    single, temporal = row["single"], row["temporal"]
+    if None not in (single["precision"], temporal["precision"], single["recall"], temporal["recall"]):
+        row["precision_gain"] = temporal["precision"] - single["precision"]
+        row["recall_loss"] = single["recall"] - temporal["recall"]
+    return row
 
 
 def format_rows(rows: dict[str, dict[str, Any]]) -> str:
@@ -70,10 +100,20 @@ def format_rows(rows: dict[str, dict[str, Any]]) -> str:
             )
             verdict = ""
             if decision == "temporal" and None not in (values["precision"], values["recall"]):
-                gain = values["precision"] - base["precision"]
-                loss = base["recall"] - values["recall"]
+                gain = row.get("precision_gain", values["precision"] - base["precision"])
+                loss = row.get("recall_loss", base["recall"] - values["recall"])
                 ok = gain >= TARGET_PRECISION_GAIN and loss <= TARGET_RECALL_LOSS
-                verdict = f"  {refined}/{counts.get('attempts', 0)} {'target met' if ok else 'target missed'}"
+                errors = row.get("se") or {}
+                spread = (
+                    f" gain {gain:+.4f} +- {errors['precision_gain']:.4f}, loss {loss:+.4f} +- "
+                    f"{errors['recall_loss']:.4f} ({row['seeds']} seeds)"
+                    if errors.get("precision_gain") is not None and errors.get("recall_loss") is not None
+                    else ""
+                )
+                verdict = (
+                    f"  {refined:g}/{counts.get('attempts', 0):g}{spread} "
+                    f"{'target met' if ok else 'target missed'}"
+                )
             lines.append(f"{name:<36}{decision:<16}{cells}{verdict}")
     return "\n".join(lines)
 
@@ -83,14 +123,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("pairs", nargs="+", help="DATA SEQ pairs: dataset folder and sequence name")
     parser.add_argument("--json", type=Path, default=None, help="write the rows as JSON")
+    parser.add_argument("--seeds", type=int, default=1, help="training seeds per row (means and errors)")
     args = parser.parse_args(argv)
     if len(args.pairs) % 2:
         parser.error("give DATA SEQ pairs")
     rows: dict[str, dict[str, Any]] = {}
     for data, seq in zip(args.pairs[::2], args.pairs[1::2], strict=True):
+        cache = geometry_cache(Path(data))  # both feature sets, every seed
         for label, features in FEATURE_SETS.items():
-            logger.info("%s %s %s", data, seq, label)
-            rows[f"{Path(data).name} {seq} {label}"] = study_row(Path(data), seq, features)
+            logger.info("%s %s %s, %d training seeds", data, seq, label, args.seeds)
+            rows[f"{Path(data).name} {seq} {label}"] = study_row(Path(data), seq, features, args.seeds, cache)
     print(format_rows(rows))
     if args.json is not None:
         write_json(args.json, rows, allow_nan=True)

@@ -205,3 +205,17 @@ def test_temporal_study_judges_the_target_from_the_numbers():
     verdicts = [line.split()[-2:] for line in text.splitlines() if " temporal " in line]
     assert verdicts == [["target", "met"], ["target", "missed"], ["target", "missed"]]
     assert "9/10" in text and "(+0.110)" in text
+
+
+def test_temporal_study_over_seeds_averages_paired_differences(tmp_path):
+    from polarwater_detector.testing import write_dataset
+    from polarwater_experiments.runs import WITH_AZIMUTH
+    from polarwater_experiments.temporal_study import format_rows, study_row
+
+    data = write_dataset(tmp_path, SyntheticCamera(), frames=8, seed=5)
+    row = study_row(data, "synth", WITH_AZIMUTH, seeds=2)
+    assert row["seeds"] == 2 and row["se"]["precision_gain"] is not None
+    # the mean of the per-seed differences is the difference of the means
+    assert row["precision_gain"] == pytest.approx(row["temporal"]["precision"] - row["single"]["precision"])
+    assert row["recall_loss"] == pytest.approx(row["single"]["recall"] - row["temporal"]["recall"])
+    assert "+-" in format_rows({"synth": row}) and "(2 seeds)" in format_rows({"synth": row})
