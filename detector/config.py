@@ -48,6 +48,11 @@ class PipelineConfig:
         from there, the frame falls back to SGBM. The refinement's second round makes the plane
         independent of its start (:attr:`~polarwater_detector.plane_refinement.PlaneRefineConfig.rounds`),
         so tracking saves the disparity and fit stages without moving the plane.
+    track_refine : PlaneRefineConfig or None
+        Refinement settings from a tracked start (None, default: ``refine``'s). A tracked start lies
+        within a few pixels of horizon of the frame's own plane, far closer than an SGBM seed, which is
+        what a second round is for; the fast settings refine it once, on every 4th row (their accuracy
+        against the exact pipeline is measured in ``experiments/bench_detector.py``).
     """
 
     stereo: StereoConfig = field(default_factory=StereoConfig)
@@ -59,6 +64,7 @@ class PipelineConfig:
     classify_refine: bool = False
     refine_margin: float = 2.0
     track_plane: int = 0
+    track_refine: PlaneRefineConfig | None = None
 
     def __post_init__(self) -> None:
         if self.classify_step < 1:
@@ -91,9 +97,11 @@ FAST_PIPELINE = PipelineConfig(
     classify_step=2,
     classify_refine=True,
     track_plane=TRACK_FRAMES,
+    track_refine=PlaneRefineConfig(rounds=1, row_step=4),
 )
-"""Faster settings at 1280x720: the plane refinement (the exact pipeline's) starts from a neighbouring
-frame's plane, or from SGBM at quarter size on the triangle's rows only where there is none; mixtures
+"""Faster settings at 1280x720: the plane refinement starts from a neighbouring frame's plane (one round,
+on every 4th row), or from SGBM at quarter size on the triangle's rows only where there is none (then
+the exact pipeline's refinement); mixtures
 scored on a 2x2 grid and again pixel by pixel near the decision (see ``experiments/bench_detector.py``)."""
 
 
@@ -118,10 +126,15 @@ def pipeline_config_from_dict(data: dict[str, Any]) -> PipelineConfig:
     """
     if not isinstance(data, dict):
         raise ValueError(f"pipeline settings must be a JSON object, got {type(data).__name__}")
-    nested = {"stereo": StereoConfig, "plane": PlaneFitConfig, "refine": PlaneRefineConfig}
+    nested = {
+        "stereo": StereoConfig,
+        "plane": PlaneFitConfig,
+        "refine": PlaneRefineConfig,
+        "track_refine": PlaneRefineConfig,
+    }
     values = dict(data)
     for key, kind in nested.items():
-        if key in values:
+        if values.get(key) is not None:
             values[key] = _dataclass_from_dict(kind, values[key], key)
     return _dataclass_from_dict(PipelineConfig, values, "pipeline")
 

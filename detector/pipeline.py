@@ -154,8 +154,9 @@ def process_geometry(
     name : str
         Frame name for messages.
     start : GroundPlane, optional
-        Plane to refine instead of an SGBM fit, e.g. the previous frame's (``config.track_plane``);
-        when the refinement does not trust its result from there, SGBM runs as without it.
+        Plane to refine instead of an SGBM fit, e.g. the previous frame's (``config.track_plane``), with
+        ``config.track_refine``; when the refinement does not trust its result from there, SGBM runs
+        as without it.
 
     Returns
     -------
@@ -176,7 +177,8 @@ def process_geometry(
     left, right = calib.rectify(left, right)
     watch.lap("rectify")
     shape = left.shape[:2]
-    plane = None if start is None else refine_ground_plane(left, right, start, config.refine, config.plane)
+    tracked = config.refine if config.track_refine is None else config.track_refine
+    plane = None if start is None else refine_ground_plane(left, right, start, tracked, config.plane)
     timings.update(disparity=0.0, plane=0.0)
     if plane is None or plane is start:  # no start, or its refinement is not trusted: SGBM
         watch.lap("refine")

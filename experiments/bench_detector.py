@@ -6,9 +6,11 @@ Each setting of :data:`SETTINGS` (the exact pipeline, then approximations added 
 :func:`~polarwater_detector.pipeline.classify`, median over the timed frames (the machine may be
 shared; the load average is printed). With ``--data DIR --seq S`` every setting is also trained and
 scored on that dataset's splits, which gives the speed/accuracy curve: each metric against the exact
-pipeline's (target: within 0.005).
+pipeline's (target: within 0.005), as means over ``--seeds`` trainings (one training's precision
+scatters by about 0.02), and the test frames' planes against the generator's truth.
 
-Run ``python -m polarwater_experiments.bench_detector [--frames N] [--data DIR --seq S] [--json FILE]``.
+Run ``python -m polarwater_experiments.bench_detector [--frames N] [--data DIR --seq S [--seeds K]]
+[--only TEXT ...] [--json FILE]``.
 """
 
 from __future__ import annotations
@@ -53,7 +55,10 @@ SETTINGS: dict[str, PipelineConfig] = {
         stereo=StereoConfig(scale=0.25), disparity_region="triangle", classify_step=2
     ),
     "+ 2x2 scoring, exact near the decision": dataclasses.replace(FAST_PIPELINE, track_plane=0),
-    "+ plane tracked from the previous frame (fast)": FAST_PIPELINE,
+    "+ plane tracked from the previous frame, refined as the exact (two rounds, every 2nd row)": (
+        dataclasses.replace(FAST_PIPELINE, track_refine=None)
+    ),
+    "+ plane tracked, refined once on every 4th row (fast)": FAST_PIPELINE,
     "fast, seed plane from 1000 points in 10 steps": dataclasses.replace(
         FAST_PIPELINE, plane=PlaneFitConfig(max_points=1000, grid_step=4, max_iterations=10)
     ),
@@ -94,15 +99,41 @@ def _moved(plane: GroundPlane, horizon_px: float) -> GroundPlane:
     return GroundPlane(plane.a, plane.b, plane.c - plane.b * horizon_px)
 
 
-def score_setting(data: Path, seq: str, config: PipelineConfig) -> dict[str, Any]:
-    """Train on ``<seq>_train`` and score ``<seq>_test`` of a dataset with one setting."""
-    from polarwater_detector.evaluate import evaluate
+def score_setting(data: Path, seq: str, config: PipelineConfig, seeds: int = 1) -> dict[str, Any]:
+    """Train on ``<seq>_train`` and score ``<seq>_test`` of a dataset with one setting, and check its planes.
 
+    With ``seeds`` > 1 the model is trained once per seed (pixel samples and mixture starts) and the
+    scores are the means (one training's precision scatters by about 0.02, more than the tolerance),
+    with their standard errors in ``scores_se``. ``geometry`` holds the test frames' horizon row error
+    (median and 95th percentile of its absolute value [px]) and psi's mean absolute error [deg].
+    """
+    from polarwater_detector.evaluate import evaluate
+    from polarwater_detector.frames import GeometryCache
+    from polarwater_detector.groundtruth import groundtruth_report
+    from polarwater_experiments.runs import seed_means
+
+    cache = GeometryCache.for_dataset(data, config)
+    reports = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        model = train(data, seq, "train", config=config)
-        report = evaluate(model, data, seq, "test")
-    return {key: report[key] for key in (*METRICS, "frames", "skipped")}
+        for seed in range(seeds):
+            model = train(data, seq, "train", seed=seed, cache=cache)
+            report = evaluate(model, data, seq, "test", cache=cache)
+            reports.append({key: report[key] for key in (*METRICS, "frames", "skipped")})
+    scores, errors = seed_means(reports)
+    frames = groundtruth_report(data, seq, "test", cache=cache)["frames"]
+    horizon = np.abs([f["horizon_row_error_px"] for f in frames if "horizon_row_error_px" in f])
+    psi = [f["psi_mean_abs_deg"] for f in frames if f.get("psi_mean_abs_deg") is not None]
+    return {
+        "scores": scores,
+        "scores_se": {m: errors[m] for m in METRICS},
+        "seeds": seeds,
+        "geometry": {
+            "horizon_median_px": float(np.median(horizon)) if horizon.size else None,
+            "horizon_p95_px": float(np.percentile(horizon, 95)) if horizon.size else None,
+            "psi_mae_deg": float(np.mean(psi)) if psi else None,
+        },
+    }
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -112,6 +143,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--data", type=Path, default=None, help="rendered dataset for the accuracy curve")
     parser.add_argument("--seq", default=None, help="its sequence name (with --data)")
     parser.add_argument("--json", type=Path, default=None, help="write the results as JSON")
+    parser.add_argument("--seeds", type=int, default=1, help="training seeds per scored setting (means)")
     parser.add_argument(
         "--only", nargs="+", default=None, metavar="TEXT", help="run only the settings whose name holds TEXT"
     )
@@ -129,7 +161,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         entry: dict[str, Any] = {"config": dataclasses.asdict(config)}
         entry.update(time_setting(frame, camera, config, args.frames))
         if args.data is not None:
-            entry["scores"] = score_setting(args.data, args.seq, config)
+            entry.update(score_setting(args.data, args.seq, config, args.seeds))
         results["settings"][name] = entry
     results["load_average_1min"] = (load_before, os.getloadavg()[0])
     if args.data is not None:
@@ -151,13 +183,27 @@ BENCH_CAPTION = (
 
 def largest_gap(entry: dict[str, Any], exact: dict[str, Any]) -> float | None:
     """Largest absolute metric difference of a scored setting from the exact pipeline's [-]."""
+    gap = _largest(entry, exact)
+    return None if gap is None else gap[1]
+
+
+def largest_gap_error(entry: dict[str, Any], exact: dict[str, Any]) -> float | None:
+    """Standard error of :func:`largest_gap` (both settings' seed errors in quadrature); None: one seed."""
+    gap = _largest(entry, exact)
+    if gap is None or entry is exact:
+        return None
+    mine, theirs = ((e.get("scores_se") or {}).get(gap[0]) for e in (entry, exact))
+    return None if mine is None or theirs is None else float(np.hypot(mine, theirs))
+
+
+def _largest(entry: dict[str, Any], exact: dict[str, Any]) -> tuple[str, float] | None:
     scores = entry.get("scores")
     if scores is None or exact.get("scores") is None:
         return None
-    gaps = [
-        abs(scores[m] - exact["scores"][m]) for m in METRICS if None not in (scores[m], exact["scores"][m])
-    ]
-    return max(gaps) if gaps else None
+    gaps = {
+        m: abs(scores[m] - exact["scores"][m]) for m in METRICS if None not in (scores[m], exact["scores"][m])
+    }
+    return max(gaps.items(), key=lambda item: item[1]) if gaps else None
 
 
 STAGES = ("rectify", "disparity", "plane", "refine", "warp", "angles", "features", "classify")
@@ -200,22 +246,34 @@ def bench_tables(results: dict[str, Any]) -> tuple[Table, ...]:
     if exact.get("scores") is None:
         return (speed,)
     gaps = {name: largest_gap(entry, exact) for name, entry in settings.items()}
+    seeds = exact.get("seeds", 1)
     scored = Table(
         f"Accuracy of each setting on {results.get('data', 'the dataset')} (trained on its train split, "
-        f"scored on its test split) and the change from the exact pipeline; tolerance "
-        f"{ACCURACY_TOLERANCE}.",
+        f"scored on its test split"
+        + (f"; means over {seeds} training seeds" if seeds > 1 else "")
+        + f"), the change from the exact pipeline (tolerance {ACCURACY_TOLERANCE}) with its standard "
+        "error, and the test frames' planes against the ground truth (horizon row error, psi).",
         (
             Column("setting"),
             *(Column(m, unit="fraction", fmt="{:.3f}") for m in METRICS),
             Column("largest change", unit="fraction", fmt="{:.3f}"),
+            Column("its SE", unit="fraction", fmt="{:.3f}"),
             Column("within tolerance"),
+            Column("median", unit="px", fmt="{:.2f}", group="horizon error"),
+            Column("p95", unit="px", fmt="{:.2f}", group="horizon error"),
+            Column("psi MAE", unit="deg", fmt="{:.2f}"),
         ),
         [
             (
                 name,
                 *(entry["scores"][m] for m in METRICS),
                 gaps[name],
+                largest_gap_error(entry, exact),
                 _verdict(gaps[name]),
+                *(
+                    (entry.get("geometry") or {}).get(k)
+                    for k in ("horizon_median_px", "horizon_p95_px", "psi_mae_deg")
+                ),
             )
             for name, entry in settings.items()
         ],

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from polarwater_detector.config import PipelineConfig, pipeline_config_from_dict
+from polarwater_detector.config import FAST_PIPELINE, PipelineConfig, pipeline_config_from_dict
 from polarwater_detector.frames import GeometryCache
 from polarwater_detector.geometry import plane_from_pose
 from polarwater_detector.ground import DEFAULT_PLANE_FIT, GroundPlane
@@ -144,6 +144,34 @@ def test_a_tracked_start_gives_the_sgbm_start_s_plane_without_the_disparity_stag
     lost = process_geometry(pair, calib, start=_horizon_moved(fresh.plane, 150.0))  # not trusted: SGBM
     assert lost.timings["disparity"] > 0.0
     assert _horizon_error(lost.plane, fresh.plane) < 0.05
+
+
+def test_a_tracked_start_is_refined_with_the_tracking_settings(rig, monkeypatch):
+    """The fast settings refine a tracked start once on every 4th row; an SGBM seed fully.
+
+    The tracked plane lies within 0.5 px of horizon of the exact pipeline's here.
+    """
+    from polarwater_detector import pipeline
+
+    calib, pair = rig
+    exact = process_geometry(pair, calib)
+    config = FAST_PIPELINE
+    assert config.track_refine is not None and config.track_refine.rounds == 1
+    assert pipeline_config_from_dict(config.to_dict()) == config
+    assert pipeline_config_from_dict(PipelineConfig().to_dict()).track_refine is None
+    used = []
+    refine = pipeline.refine_ground_plane
+
+    def spy(left, right, plane, settings, region):
+        used.append(settings)
+        return refine(left, right, plane, settings, region)
+
+    monkeypatch.setattr(pipeline, "refine_ground_plane", spy)
+    tracked = process_geometry(pair, calib, config, start=_horizon_moved(exact.plane, 2.0))
+    seeded = process_geometry(pair, calib, config)
+    assert used == [config.track_refine, config.refine]
+    assert tracked.timings["disparity"] == 0.0 < seeded.timings["disparity"]
+    assert _horizon_error(tracked.plane, exact.plane) < 0.5
 
 
 def test_the_cache_tracks_the_plane_between_neighbouring_frames_only(tmp_path):

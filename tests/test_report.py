@@ -124,7 +124,7 @@ def test_an_unclassified_example_frame_says_why(tmp_path, monkeypatch):
 
 
 def test_detector_bench_tables_and_curve(tmp_path):
-    from polarwater_experiments.bench_detector import bench_tables, largest_gap, plot_bench
+    from polarwater_experiments.bench_detector import bench_tables, largest_gap, largest_gap_error, plot_bench
 
     def entry(frame_s, scores=None):
         stages = {"disparity": frame_s / 2, "classify": frame_s / 2}
@@ -143,7 +143,13 @@ def test_detector_bench_tables_and_curve(tmp_path):
     speed, scored = bench_tables(results)
     assert [row[0] for row in speed.rows] == ["exact", "near", "far"]
     assert speed.rows[2][1] == pytest.approx(50)  # fps of a 20 ms frame
-    assert [row[-1] for row in scored.rows] == ["yes", "yes", "no"]  # far: recall 0.02 off
+    verdict = [c.name for c in scored.columns].index("within tolerance")
+    assert [row[verdict] for row in scored.rows] == ["yes", "yes", "no"]  # far: recall 0.02 off
+    # with seed means, the change carries both settings' errors in quadrature
+    se = {"accuracy": 0.001, "recall": 0.003, "precision": 0.004, "f1": 0.002}
+    with_errors = {k: dict(v, scores_se=se) for k, v in results["settings"].items()}
+    assert largest_gap_error(with_errors["far"], with_errors["exact"]) == pytest.approx(0.003 * 2**0.5)
+    assert largest_gap_error(with_errors["exact"], with_errors["exact"]) is None
     assert cv2.imread(str(plot_bench(results, tmp_path / "b.png"))) is not None
     unscored = dict(results, settings={k: dict(v, scores=None) for k, v in results["settings"].items()})
     assert len(bench_tables(unscored)) == 1
