@@ -13,6 +13,13 @@ from polarwater_detector.stereo import StereoConfig
 DISPARITY_REGIONS = ("image", "triangle")
 
 
+FAR_ROAD = PlaneFitConfig(bottom=0.75)
+"""The fit triangle cut at three quarters of the height: the fallback seed's region. A puddle filling the
+near road decorrelates the SGBM points there: on the Table I on-road test frame 118 (1280x720) the fit
+on the whole triangle put the horizon 310 px off (19 % inliers) and the refinement declined it; the far
+road's fit was 14 px off, and refined to 2.2 px."""
+
+
 @dataclass(frozen=True)
 class PipelineConfig:
     """Settings of the per-frame pipeline.
@@ -53,6 +60,11 @@ class PipelineConfig:
         within a few pixels of horizon of the frame's own plane, far closer than an SGBM seed, which is
         what a second round is for; the fast settings refine it once, on every 4th row (their accuracy
         against the exact pipeline is measured in ``experiments/bench_detector.py``).
+    fallback_plane : PlaneFitConfig or None
+        When the refinement declines the SGBM fit, the plane is fitted again on this region's SGBM
+        points and refined from there (:data:`FAR_ROAD`, default: the far road, where water rarely
+        covers the whole width); None keeps the fit. (Rows beyond the fit's triangle have no
+        disparity with ``disparity_region="triangle"``: the region lies inside it.)
     """
 
     stereo: StereoConfig = field(default_factory=StereoConfig)
@@ -65,6 +77,7 @@ class PipelineConfig:
     refine_margin: float = 2.0
     track_plane: int = 0
     track_refine: PlaneRefineConfig | None = None
+    fallback_plane: PlaneFitConfig | None = FAR_ROAD
 
     def __post_init__(self) -> None:
         if self.classify_step < 1:
@@ -131,6 +144,7 @@ def pipeline_config_from_dict(data: dict[str, Any]) -> PipelineConfig:
         "plane": PlaneFitConfig,
         "refine": PlaneRefineConfig,
         "track_refine": PlaneRefineConfig,
+        "fallback_plane": PlaneFitConfig,
     }
     values = dict(data)
     for key, kind in nested.items():

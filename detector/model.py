@@ -6,10 +6,11 @@ class ``water`` / ``ground``, ``<class>_weights (K,)``, ``<class>_means (K, F)``
 ``calibration`` and ``pipeline`` (JSON text: the training data's calibration and the
 :class:`~polarwater_detector.config.PipelineConfig` the model was trained with, and must be scored with),
 ``water_fraction`` (the share of water among the training frames' ground pixels, the temporal filter's
-prior) and ``format_version`` (5; older files are refused: version 1 lacks ``pipeline``, version 2
+prior) and ``format_version`` (6; older files are refused: version 1 lacks ``pipeline``, version 2
 predates the plane refinement, so its settings would score it with another geometry than it was trained
 on, version 3 lacks ``water_fraction``, version 4 refined the plane in one round, which its settings
-do not record).
+do not record, version 5 judged the refinement on every block, water included, and had no far-road
+fallback seed).
 Training is in :mod:`polarwater_detector.training`.
 """
 
@@ -34,12 +35,14 @@ from polarwater_detector.fileio import write_npz
 if TYPE_CHECKING:  # scikit-learn is imported when a model is trained, not with the package
     from sklearn.mixture import GaussianMixture
 
-FORMAT_VERSION = 5
+FORMAT_VERSION = 6
 _OLD_FORMATS = {
     1: "does not record its pipeline settings",
     2: "was trained without the plane refinement of format 3",
     3: "does not record the share of water in its training frames",
     4: "refined the ground plane in one round (format 5: two, PlaneRefineConfig.rounds)",
+    5: "judged the plane refinement on every block and had no far-road seed (format 6: on the fit's "
+    "inliers, and PipelineConfig.fallback_plane)",
 }
 _CLASSES = ("water", "ground")
 _PARAMS = ("weights", "means", "covariances")

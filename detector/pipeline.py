@@ -30,7 +30,7 @@ from polarwater_detector.ground import (
     triangle_rows,
 )
 from polarwater_detector.images import split_side_by_side
-from polarwater_detector.plane_refinement import refine_ground_plane
+from polarwater_detector.plane_refinement import refine_ground_plane, refine_or_reseed
 from polarwater_detector.stereo import compute_disparity
 from polarwater_detector.warp import warp_right_to_left
 
@@ -185,9 +185,19 @@ def process_geometry(
         rows = triangle_rows(shape, config.plane) if config.disparity_region == "triangle" else None
         disparity = compute_disparity(left, right, config.stereo, rows=rows)
         watch.lap("disparity")
-        plane = fit_ground_plane(disparity, config.plane, seed=config.seed, calib=calib)
+        fitted = fit_ground_plane(disparity, config.plane, seed=config.seed, calib=calib)
         watch.lap("plane")
-        plane = refine_ground_plane(left, right, plane, config.refine, config.plane)
+        plane = refine_or_reseed(
+            left,
+            right,
+            disparity,
+            fitted,
+            config.refine,
+            config.plane,
+            config.fallback_plane,
+            calib,
+            config.seed,
+        )
     horizon = horizon_line(plane, shape)
     watch.lap("refine")
     ground = horizon.below(shape)

@@ -20,8 +20,11 @@ of the fit rather than pixels mixed into a block average. A coarse level (both v
 first widens the reach; the fine levels run at full size, where the road texture is.
 
 The alignment is only as good as the texture the two views share. Its sharpness, the median over the
-blocks used of ``m_k(1) / m_k(0) - 1`` with ``m_k(s)`` the block's mean squared misfit ``(W - L)^2`` at
-``s`` pixels off the plane (the mean of both sides), separates the cases measured here: 0.20 to 0.38
+blocks the update fitted (the Cauchy fit's inliers, within ``cauchy_scale_px``; all blocks used when
+fewer than ``min_blocks`` are) of ``m_k(1) / m_k(0) - 1`` with ``m_k(s)`` the block's mean squared
+misfit ``(W - L)^2`` at ``s`` pixels off the plane (the mean of both sides), separates the cases
+measured here (on every block used, before the inliers were chosen: a puddle covering the near road
+then dragged the median down to 0.05-0.08 on correct planes, on-road Table I frames 41 and 118): 0.20 to 0.38
 on the grained asphalt of 1280x720 renders (4 to 64 spp, denoised), 1.5 undenoised at 256 spp, 0.4 to
 10 on the ray-cast test frames, against 0.01 to 0.06 on the earlier, nearly textureless renders and on
 a 4 spp 640x360 render, where the misfit is flat and the plane drifted by 100 px of horizon. Views
@@ -40,11 +43,14 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from polarwater_detector.calibration import StereoCalibration
+from polarwater_detector.errors import NoGroundError
 from polarwater_detector.ground import (
     DEFAULT_PLANE_FIT,
     GroundPlane,
     PlaneFitConfig,
     cauchy_fit,
+    fit_ground_plane,
     triangle_box,
     triangle_mask,
 )
@@ -237,6 +243,51 @@ def refine_ground_plane(
             break
         current = refined
     return current
+
+
+def refine_or_reseed(
+    left: np.ndarray,
+    right: np.ndarray,
+    disparity: np.ndarray,
+    fitted: GroundPlane,
+    config: PlaneRefineConfig = DEFAULT_PLANE_REFINE,
+    region: PlaneFitConfig = DEFAULT_PLANE_FIT,
+    fallback: PlaneFitConfig | None = None,
+    calib: StereoCalibration | None = None,
+    seed: int = 0,
+    allowed: np.ndarray | None = None,
+) -> GroundPlane:
+    """Refine an SGBM fit; when the refinement declines it, refit on ``fallback``'s points and refine that.
+
+    Parameters
+    ----------
+    left, right, config, region, allowed
+        As in :func:`refine_ground_plane`.
+    disparity : numpy.ndarray
+        ``(H, W)`` disparity [px] ``fitted`` was fitted to, NaN where invalid.
+    fitted : GroundPlane
+        Its fit on ``region``'s triangle (:func:`~polarwater_detector.ground.fit_ground_plane`).
+    fallback : PlaneFitConfig, optional
+        Region of the second fit (the far road,
+        :data:`~polarwater_detector.config.FAR_ROAD`); None: no second try.
+    calib, seed
+        As in :func:`~polarwater_detector.ground.fit_ground_plane`.
+
+    Returns
+    -------
+    GroundPlane
+        The refined plane from the first seed the refinement trusts; ``fitted`` when it trusts none
+        (or the second fit finds no ground).
+    """
+    plane = refine_ground_plane(left, right, fitted, config, region, allowed)
+    if plane is not fitted or fallback is None:
+        return plane
+    try:
+        second = fit_ground_plane(disparity, fallback, seed=seed, calib=calib)
+    except NoGroundError:
+        return fitted
+    again = refine_ground_plane(left, right, second, config, region, allowed)
+    return fitted if again is second else again
 
 
 def _refinement_region(
@@ -460,7 +511,12 @@ class _Level:
             c=plane.c + d0 - du - dv,
             inlier_fraction=float(np.mean(np.abs(residual) <= config.cauchy_scale_px)),
         )
-        sharpness = _sharpness(warped, left[crop], error, grid, usable) if measure_sharpness else np.nan
+        sharpness = np.nan
+        if measure_sharpness:  # on the blocks the update fitted (its inliers): the road, not the water
+            inliers = np.zeros_like(usable)
+            inliers[v_index, u_index] = np.abs(residual) <= config.cauchy_scale_px
+            measured = inliers if inliers.sum() >= config.min_blocks else usable
+            sharpness = _sharpness(warped, left[crop], error, grid, measured)
         return refined, sharpness
 
 

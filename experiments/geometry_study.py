@@ -38,13 +38,14 @@ import cv2
 import numpy as np
 from polarwater_detector.angles import horizon_angles
 from polarwater_detector.calibration import StereoCalibration, load_calibration
+from polarwater_detector.config import FAR_ROAD
 from polarwater_detector.dataset import load_gt_angles, load_split
 from polarwater_detector.errors import NoGroundError
 from polarwater_detector.fileio import write_json
 from polarwater_detector.ground import PlaneFitConfig, fit_ground_plane, ground_triangle, horizon_line
 from polarwater_detector.groundtruth import pose_errors, true_plane
 from polarwater_detector.images import read_mask, read_stereo_frame
-from polarwater_detector.plane_refinement import PlaneRefineConfig, refine_ground_plane
+from polarwater_detector.plane_refinement import PlaneRefineConfig, refine_or_reseed
 from polarwater_detector.stereo import StereoConfig, compute_disparity
 
 TARGETS = {
@@ -68,6 +69,7 @@ class Variant:
     road_only: bool = False
     refine: PlaneRefineConfig = dataclasses.field(default_factory=lambda: PlaneRefineConfig(method="none"))
     smooth_sigma_px: float = StereoConfig().smooth_sigma_px
+    fallback: PlaneFitConfig | None = None  # refit region when the refinement declines the fit
 
     @property
     def stereo(self) -> StereoConfig | None:
@@ -91,8 +93,9 @@ VARIANTS = (
     Variant("sgbm, triangle narrow low", 0.625, PlaneFitConfig(apex=(0.5, 0.7), base=(0.25, 0.75))),
     Variant("sgbm, triangle wide", 0.625, PlaneFitConfig(apex=(0.5, 0.5), base=(0.0, 1.0), bottom=1.0)),
     Variant("sgbm, pose prior", 0.625, PlaneFitConfig(prior="pose")),
-    Variant("default: sgbm + refinement", 0.625, refine=REFINED),
-    Variant("fast: sgbm 1/4 + refinement", 0.25, refine=REFINED),
+    Variant("default: sgbm + refinement", 0.625, refine=REFINED, fallback=FAR_ROAD),
+    Variant("fast: sgbm 1/4 + refinement", 0.25, refine=REFINED, fallback=FAR_ROAD),
+    Variant("sgbm + refinement, no far-road fallback", 0.625, refine=REFINED),
     Variant("sgbm + refinement, no coarse", 0.625, refine=PlaneRefineConfig(coarse_iterations=0)),
     Variant("sgbm + refinement, 2 iterations", 0.625, refine=PlaneRefineConfig(iterations=2)),
     Variant("sgbm + refinement, one round", 0.625, refine=PlaneRefineConfig(rounds=1)),
@@ -149,9 +152,17 @@ def frame_rows(
             row["sgbm_mad_px"] = float(np.median(np.abs(error - np.median(error)))) if error.size else None
         row["road_fraction"] = float(road[triangle].mean())
         try:
-            plane = fit_ground_plane(disparity, variant.plane, calib=calib)
-            plane = refine_ground_plane(
-                left, right, plane, variant.refine, variant.plane, allowed=road if variant.road_only else None
+            fitted = fit_ground_plane(disparity, variant.plane, calib=calib)
+            plane = refine_or_reseed(
+                left,
+                right,
+                disparity,
+                fitted,
+                variant.refine,
+                variant.plane,
+                variant.fallback,
+                calib,
+                allowed=road if variant.road_only else None,
             )
             horizon = horizon_line(plane, shape)
         except NoGroundError as exc:

@@ -151,7 +151,7 @@ def test_a_tracked_start_is_refined_with_the_tracking_settings(rig, monkeypatch)
 
     The tracked plane lies within 0.5 px of horizon of the exact pipeline's here.
     """
-    from polarwater_detector import pipeline
+    from polarwater_detector import pipeline, plane_refinement
 
     calib, pair = rig
     exact = process_geometry(pair, calib)
@@ -162,11 +162,12 @@ def test_a_tracked_start_is_refined_with_the_tracking_settings(rig, monkeypatch)
     used = []
     refine = pipeline.refine_ground_plane
 
-    def spy(left, right, plane, settings, region):
+    def spy(left, right, plane, settings, region, *allowed):
         used.append(settings)
-        return refine(left, right, plane, settings, region)
+        return refine(left, right, plane, settings, region, *allowed)
 
     monkeypatch.setattr(pipeline, "refine_ground_plane", spy)
+    monkeypatch.setattr(plane_refinement, "refine_ground_plane", spy)
     tracked = process_geometry(pair, calib, config, start=_horizon_moved(exact.plane, 2.0))
     seeded = process_geometry(pair, calib, config)
     assert used == [config.track_refine, config.refine]
@@ -190,3 +191,40 @@ def test_the_cache_tracks_the_plane_between_neighbouring_frames_only(tmp_path):
         assert started == (path != frames[0])  # every frame but the first starts from its predecessor
     for path in frames[::2]:  # frames 0 and 2: two apart, beyond a reach of 1
         assert far.get(path).geometry.timings["disparity"] > 0.0
+
+
+def test_a_declined_fit_is_refined_again_from_the_far_road(rig, monkeypatch):
+    """A declined SGBM fit: the fit on FAR_ROAD seeds the refinement; declined again, the fit stays."""
+    from polarwater_detector import pipeline, plane_refinement
+    from polarwater_detector.config import FAR_ROAD
+
+    calib, pair = rig
+    regions, refine, fit = [], plane_refinement.refine_ground_plane, pipeline.fit_ground_plane
+
+    def spy_fit(disparity, region, **kwargs):
+        regions.append(region)
+        return fit(disparity, region, **kwargs)
+
+    def declining(first_only):
+        calls = []
+
+        def spy(left, right, plane, settings, region, *allowed):
+            calls.append(plane)
+            if len(calls) == 1 or not first_only:
+                return plane
+            return refine(left, right, plane, settings, region, *allowed)
+
+        return spy
+
+    monkeypatch.setattr(pipeline, "fit_ground_plane", spy_fit)
+    monkeypatch.setattr(plane_refinement, "fit_ground_plane", spy_fit)
+    monkeypatch.setattr(plane_refinement, "refine_ground_plane", declining(first_only=True))
+    rescued = process_geometry(pair, calib)
+    assert regions == [DEFAULT_PLANE_FIT, FAR_ROAD]
+    monkeypatch.setattr(plane_refinement, "refine_ground_plane", declining(first_only=False))
+    kept = process_geometry(pair, calib)
+    monkeypatch.undo()
+    unrefined = process_geometry(pair, calib, PipelineConfig(refine=PlaneRefineConfig(method="none")))
+    assert kept.plane == unrefined.plane != rescued.plane  # declined twice: the SGBM fit
+    exact = process_geometry(pair, calib)
+    assert _horizon_error(rescued.plane, exact.plane) < 0.05  # the far road's seed refines to the same plane
