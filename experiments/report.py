@@ -463,6 +463,11 @@ def sections(out: Path) -> list[Section]:
             figures=(Figure(figure, BENCH_CAPTION),),
         )
 
+    def tracking_section(rows: dict[str, Any]) -> Section:
+        from polarwater_experiments.temporal_study import tracking_table
+
+        return Section("Tracking: the temporal filter against single frames", tables=(tracking_table(rows),))
+
     def ablation_section(ablations: dict[str, Any]) -> Section:
         findings = "\n".join(f"- {f}" for f in ablations["findings"])
         return Section("Ablations", findings, tables=(ablation_table(ablations),))
@@ -494,6 +499,7 @@ def sections(out: Path) -> list[Section]:
         _from_file(out / "range" / "range.json", "range study result", range_section),
         _from_file(out / "budget" / "budget.json", "budget result", budget_section),
         _from_file(out / "detector_bench" / "bench_detector.json", "detector bench", detector_bench_section),
+        _from_file(out / "temporal" / "tracking.json", "tracking study", tracking_section),
         _from_file(
             out / "realism" / "realism.json",
             "realism study result",
@@ -583,6 +589,7 @@ DOCS_RESULTS = {  # docs/results file -> where `polarwater report` looks for it 
     "range_paper.json": "range/range.json",
     "budget.json": "budget/budget.json",
     "bench_detector.json": "detector_bench/bench_detector.json",
+    "tracking_table1.json": "temporal/tracking.json",
     "realism.json": "realism/realism.json",
     "ablations.json": "ablations/ablations.json",
     "run.json": "run.json",

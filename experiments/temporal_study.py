@@ -32,6 +32,7 @@ from polarwater_experiments.runs import (
     seed_means,
     train_and_score,
 )
+from polarwater_experiments.tables import Column, Table
 
 logger = logging.getLogger(__name__)
 
@@ -116,6 +117,58 @@ def format_rows(rows: dict[str, dict[str, Any]]) -> str:
                 )
             lines.append(f"{name:<36}{decision:<16}{cells}{verdict}")
     return "\n".join(lines)
+
+
+def tracking_table(rows: dict[str, dict[str, Any]]) -> Table:
+    """The rows as a captioned table: single and temporal precision and recall, the gain and the loss."""
+    seeds = max((row.get("seeds", 1) for row in rows.values()), default=1)
+    body = []
+    for name, row in rows.items():
+        single, temporal, counts = row["single"], row["temporal"], row["homography"]
+        errors = row.get("se") or {}
+        gain, loss = row.get("precision_gain"), row.get("recall_loss")
+        met = (
+            None
+            if gain is None or loss is None
+            else gain >= TARGET_PRECISION_GAIN and loss <= TARGET_RECALL_LOSS
+        )
+        body.append(
+            (
+                name,
+                single["precision"],
+                temporal["precision"],
+                gain,
+                errors.get("precision_gain"),
+                single["recall"],
+                temporal["recall"],
+                loss,
+                errors.get("recall_loss"),
+                f"{counts.get('attempts', 0) - counts.get('failures', 0):g}/{counts.get('attempts', 0):g}",
+                None if met is None else ("met" if met else "missed"),
+            )
+        )
+    f3, f4 = "{:.3f}", "{:.4f}"
+    return Table(
+        "Tracking against single frames"
+        + (f", means over {seeds} training seeds" if seeds > 1 else "")
+        + f": precision gain (target +{TARGET_PRECISION_GAIN:.2f} or more) and recall loss (target "
+        f"{TARGET_RECALL_LOSS:.2f} or less) of the temporal filter, each with the standard error of the "
+        "per-seed differences, and the ground homographies refined by ECC.",
+        (
+            Column("dataset / features"),
+            Column("single", fmt=f3, group="precision"),
+            Column("temporal", fmt=f3, group="precision"),
+            Column("gain", fmt=f4, group="precision"),
+            Column("gain SE", fmt=f4, group="precision"),
+            Column("single", fmt=f3, group="recall"),
+            Column("temporal", fmt=f3, group="recall"),
+            Column("loss", fmt=f4, group="recall"),
+            Column("loss SE", fmt=f4, group="recall"),
+            Column("homographies refined"),
+            Column("target"),
+        ),
+        body,
+    )
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

@@ -205,6 +205,14 @@ def test_temporal_study_judges_the_target_from_the_numbers():
     verdicts = [line.split()[-2:] for line in text.splitlines() if " temporal " in line]
     assert verdicts == [["target", "met"], ["target", "missed"], ["target", "missed"]]
     assert "9/10" in text and "(+0.110)" in text
+    from polarwater_experiments.temporal_study import tracking_table
+
+    rows = {"met": row(0.91, 0.975), "recall lost": row(0.95, 0.96)}
+    for r in rows.values():  # the per-seed differences a seeded study stores
+        r["precision_gain"] = r["temporal"]["precision"] - r["single"]["precision"]
+        r["recall_loss"] = r["single"]["recall"] - r["temporal"]["recall"]
+    table = tracking_table(rows)
+    assert [r[-1] for r in table.rows] == ["met", "missed"] and table.rows[0][-2] == "9/10"
 
 
 def test_temporal_study_over_seeds_averages_paired_differences(tmp_path):
