@@ -301,9 +301,9 @@ class RenderConfig(Strict):
 
     # The budget is the measured one: `polarwater experiment budget` (docs/results/budget.json,
     # "choice", 12 frames at 1280x720) picks the cheapest spp, raw or denoised, whose detector
-    # metrics are within 0.01 of the 256-spp reference's and whose water (H-V)/(H+V) error, net
-    # of the reference's own noise, is <= 0.02: 16 spp with OIDN (water 0.017, precision +0.007;
-    # 8 spp with OIDN: water 0.020, precision -0.039).
+    # metrics (means over 32 trainings) are within 0.01 of the 256-spp reference's and whose water
+    # (H-V)/(H+V) error, net of the reference's own noise, is <= 0.02: 16 spp with OIDN (water
+    # 0.017, precision -0.0096 +- 0.0056; 8 spp with OIDN: water 0.020, precision -0.011 +- 0.006).
     spp: Annotated[int, Field(ge=1, le=65536)] = 16
     # 8 bounces lose 0.01 % of the light on water and nothing on the road against 16 (same file)
     max_depth: Annotated[int, Field(ge=2, le=64)] = 8

@@ -60,9 +60,9 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     page.feed(page_path.read_text())
     assert "pre" not in page.tags
     captions = [t["caption"] for t in page.tables]
-    # sweep, Table I + ground-truth check, 2 range, 2 budget, 2 detector bench, 2 realism (Table I and
-    # the range curve), ablations, 3 run
-    assert len(page.tables) == 15, captions
+    # sweep, Table I + ground-truth check, 2 range, 2 budget, 2 detector bench, tracking, 2 realism
+    # (Table I and the range curve), ablations, 3 run
+    assert len(page.tables) == 16, captions
     for table in page.tables:
         assert table["caption"].strip(), table
         numbers = [(cls, text) for cls, text in table["body"] if NUMBER.match(text)]
@@ -81,7 +81,7 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
 
     md = md_path.read_text()
     assert "```" not in md
-    assert md.count("Table: ") == 15
+    assert md.count("Table: ") == 16
     assert "| sequence | source | train [frames] | test [frames] | accuracy without ψ [fraction] |" in md
     assert "| :--- | :--- | ---: | ---: | ---: |" in md
     assert md.count("![") == 7
