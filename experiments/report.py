@@ -387,8 +387,10 @@ def _realism_range(result: dict[str, Any]) -> Table:
 def ablation_table(result: dict[str, Any]) -> Table:
     """One row per scene variant and feature set."""
     metrics = ("accuracy", "recall", "precision", "f1")
+    preset = result.get("preset") or {}
+    size = f" ({preset['width']}x{preset['height']} px, {preset['spp']} spp)" if preset else ""
     return Table(
-        "Ablations: the on-road scene with one thing changed, scored with three feature sets. "
+        f"Ablations{size}: the on-road scene with one thing changed, scored with three feature sets. "
         "Pixel fractions over the test frames.",
         (Column("variant"), Column("features"), *(Column(m, unit=FRACTION, fmt=RATE) for m in metrics)),
         [
@@ -591,7 +593,7 @@ DOCS_RESULTS = {  # docs/results file -> where `polarwater report` looks for it 
     "bench_detector.json": "detector_bench/bench_detector.json",
     "tracking_table1.json": "temporal/tracking.json",
     "realism.json": "realism/realism.json",
-    "ablations.json": "ablations/ablations.json",
+    "ablations_1280x720.json": "ablations/ablations.json",
     "run.json": "run.json",
 }
 
