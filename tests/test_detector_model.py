@@ -136,12 +136,13 @@ def test_model_file_carries_its_pipeline_settings(tmp_path):
 
 @pytest.mark.parametrize(
     ("version", "changes"),
-    [(1, {"pipeline": None}), (2, {}), (3, {"water_fraction": None}), (4, {})],
+    [(1, {"pipeline": None}), (2, {}), (3, {"water_fraction": None}), (4, {}), (5, {})],
     ids=[
         "without pipeline",
         "before the plane refinement",
         "without the water prior",
         "one-round refinement",
+        "refinement judged on every block, no far-road seed",
     ],
 )
 def test_older_model_formats_are_refused_with_one_line(tmp_path, version, changes):
