@@ -790,7 +790,7 @@ def score_detectors(out: Path, plan: BudgetPlan) -> None:
         cache = geometry_cache(data)  # the frames' geometry, shared by the seeds
         try:
             reports = [
-                train_and_score(data, SEQ, WITH_AZIMUTH, seed=seed, cache=cache)
+                train_and_score(data, SEQ, WITH_AZIMUTH, seed=seed, cache=cache, check=False)
                 for seed in range(plan.detector_seeds)
             ]
         except TrainingDataError as exc:  # e.g. every training frame flagged at 1 spp: a result

@@ -126,11 +126,13 @@ def train_and_score(
     test_data: Path | None = None,
     test_seq: str | None = None,
     test_cache: Any = None,
+    check: bool = True,
 ) -> dict[str, Any]:
     """Train on ``<seq>_train`` and score on ``<seq>_test`` (or another dataset's test split).
 
     ``cache`` holds the geometry of ``data``'s frames (shared between feature sets); another test
-    dataset gets its own (``test_cache``, made when not given).
+    dataset gets its own (``test_cache``, made when not given). With ``check`` the report carries the
+    test frames' :func:`ground_truth_check`, which depends on the geometry only (not on the model).
     """
     from polarwater_detector.evaluate import evaluate
     from polarwater_detector.training import train
@@ -152,7 +154,8 @@ def train_and_score(
         temporal_config=temporal_settings(test_data, test_seq),
     )
     report["features"] = list(features)
-    report["ground_truth_check"] = ground_truth_check(test_data, test_seq, test_cache)
+    if check:
+        report["ground_truth_check"] = ground_truth_check(test_data, test_seq, test_cache)
     return report
 
 
@@ -210,11 +213,15 @@ def train_and_score_seeds(
     """:func:`train_and_score` once per training seed ``0 .. seeds - 1``, averaged (:func:`seed_means`).
 
     The report is the means', with ``seed_se`` (the same shape: each number's standard error) and
-    ``seeds``. The frames' geometry is computed once (``cache``, and the test dataset's when another).
+    ``seeds``. The frames' geometry is computed once (``cache``, and the test dataset's when another),
+    and so is the ground-truth check (the first seed's: it does not depend on the model).
     """
-    kwargs.setdefault("cache", geometry_cache(data))
-    if kwargs.get("test_data") is not None:
-        kwargs.setdefault("test_cache", geometry_cache(kwargs["test_data"]))
-    reports = [train_and_score(data, seq, features, seed=seed, **kwargs) for seed in range(seeds)]
+    if kwargs.get("cache") is None:
+        kwargs["cache"] = geometry_cache(data)
+    if kwargs.get("test_data") is not None and kwargs.get("test_cache") is None:
+        kwargs["test_cache"] = geometry_cache(kwargs["test_data"])
+    reports = [
+        train_and_score(data, seq, features, seed=seed, check=seed == 0, **kwargs) for seed in range(seeds)
+    ]
     mean, se = seed_means(reports)
     return {**mean, "seed_se": se, "seeds": seeds}

@@ -54,7 +54,7 @@ def study_row(
     """
     cache = geometry_cache(data) if cache is None else cache
     rows = [
-        _seed_row(train_and_score(data, seq, features, temporal=True, seed=k, cache=cache))
+        _seed_row(train_and_score(data, seq, features, temporal=True, seed=k, cache=cache, check=False))
         for k in range(seeds)
     ]
     mean, se = seed_means(rows)

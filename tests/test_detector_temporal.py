@@ -227,3 +227,17 @@ def test_temporal_study_over_seeds_averages_paired_differences(tmp_path):
     assert row["precision_gain"] == pytest.approx(row["temporal"]["precision"] - row["single"]["precision"])
     assert row["recall_loss"] == pytest.approx(row["single"]["recall"] - row["temporal"]["recall"])
     assert "+-" in format_rows({"synth": row}) and "(2 seeds)" in format_rows({"synth": row})
+
+
+def test_seeded_scores_check_the_ground_truth_once(tmp_path, monkeypatch):
+    """The ground-truth check depends on the geometry only: three trainings run it once."""
+    from polarwater_detector.testing import write_dataset
+    from polarwater_experiments import runs
+
+    data = write_dataset(tmp_path, SyntheticCamera(), frames=6, seed=2)
+    calls = []
+    check = runs.ground_truth_check
+    monkeypatch.setattr(runs, "ground_truth_check", lambda *a: calls.append(1) or check(*a))
+    report = runs.train_and_score_seeds(data, "synth", runs.WITH_AZIMUTH, 3)
+    assert len(calls) == 1 and report["seeds"] == 3
+    assert report["ground_truth_check"]["frames"] == check(data, "synth", runs.geometry_cache(data))["frames"]
