@@ -9,6 +9,7 @@ same number, next to the listed image, and one warning counts the lines affected
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -85,17 +86,22 @@ def parse_remap(text: str) -> tuple[str, str]:
 Remap = tuple[str, str] | list[tuple[str, str]] | None
 
 
-def load_split(data_dir: str | Path, seq: str, split: str, remap: Remap = None) -> list[FrameRecord]:
-    """Read the split list ``<data_dir>/<seq>_<split>.txt``.
+Names = str | Sequence[str]
+
+
+def load_split(data_dir: str | Path, seq: Names, split: Names, remap: Remap = None) -> list[FrameRecord]:
+    """Read the split list ``<data_dir>/<seq>_<split>.txt``, or several, one after another.
 
     Parameters
     ----------
     data_dir : str or pathlib.Path
         Dataset folder.
-    seq : str
-        Sequence name, e.g. ``"on_road"`` (``"both_road"`` for the lists of every sequence).
-    split : str
-        ``"train"`` or ``"test"`` (any name with a matching file).
+    seq : str or sequence of str
+        Sequence name, e.g. ``"on_road"`` (``"both_road"`` for the lists of every sequence, a
+        scenario's name for its worlds of one role); several names read each one's list in turn
+        (a held-out protocol's training worlds).
+    split : str or sequence of str
+        ``"train"`` or ``"test"`` (any name with a matching file); several read each in turn.
     remap : tuple of str or list of tuple, optional
         ``(old, new)`` prefix replacements applied to every path before resolving
         it against the list's folder (published lists use another machine's prefix); the
@@ -115,6 +121,12 @@ def load_split(data_dir: str | Path, seq: str, split: str, remap: Remap = None) 
         If a line has fewer than two paths or the list is empty.
     """
     data_dir = Path(data_dir)
+    if not isinstance(seq, str) or not isinstance(split, str):
+        seqs = [seq] if isinstance(seq, str) else list(seq)
+        splits = [split] if isinstance(split, str) else list(split)
+        if not seqs or not splits:
+            raise DataError(f"{data_dir}: no split list named (sequences {seqs}, splits {splits})")
+        return [r for s in seqs for p in splits for r in load_split(data_dir, s, p, remap)]
     check_format(data_dir)
     list_path = data_dir / layout.list_name(seq, split)
     if not list_path.is_file():
@@ -169,8 +181,11 @@ def _on_disk(listed: Path, image: Path) -> Path | None:
 
 
 def _sequence(seq: str, mask: Path) -> str:
-    """Name the record's sequence: ``seq``, or for a ``both_road`` list the mask's folder name."""
-    return mask.parent.name if seq == layout.BOTH else seq
+    """Name the record's sequence: the mask's folder name under ``masks/``, else ``seq``.
+
+    A combined list (``both_road``, or a scenario's worlds of one role) names several sequences.
+    """
+    return mask.parent.name if seq == layout.BOTH or mask.parent.parent.name == "masks" else seq
 
 
 def load_gt_depth(path: Path, shape: tuple[int, int]) -> np.ndarray:

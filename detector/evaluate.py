@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 from polarwater_detector.calibration import StereoCalibration, load_calibration
-from polarwater_detector.dataset import FrameRecord, load_gt_depth
+from polarwater_detector.dataset import FrameRecord, Names, load_gt_depth
 from polarwater_detector.frames import GeometryCache, processed_frames, split_frames
 from polarwater_detector.images import frame_index, shifted_frame_path
 from polarwater_detector.model import WaterModel
@@ -173,8 +173,8 @@ def filter_with_history(
 def evaluate(
     model: WaterModel,
     data_dir: str | Path,
-    seq: str,
-    split: str = "test",
+    seq: Names,
+    split: Names = "test",
     temporal: bool = False,
     remap: tuple[str, str] | list[tuple[str, str]] | None = None,
     temporal_config: TemporalConfig = DEFAULT_TEMPORAL,

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from polarwater_detector.calibration import StereoCalibration, load_calibration
 from polarwater_detector.config import PipelineConfig
-from polarwater_detector.dataset import FrameRecord, load_split
+from polarwater_detector.dataset import FrameRecord, Names, load_split
 from polarwater_detector.errors import NoGroundError
 from polarwater_detector.ground import GroundPlane
 from polarwater_detector.images import frame_index, read_mask, read_stereo_frame
@@ -179,8 +179,8 @@ class SplitFrame:
 
 def split_frames(
     data_dir: str | Path,
-    seq: str,
-    split: str,
+    seq: Names,
+    split: Names,
     cache: GeometryCache,
     remap: tuple[str, str] | list[tuple[str, str]] | None = None,
 ) -> Iterator[SplitFrame]:

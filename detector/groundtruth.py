@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -10,9 +11,12 @@ import numpy as np
 from polarwater_detector.calibration import StereoCalibration
 from polarwater_detector.config import DEFAULT_PIPELINE, PipelineConfig
 from polarwater_detector.dataset import load_gt_angles
+from polarwater_detector.errors import DataError
+from polarwater_detector.fileio import read_json
 from polarwater_detector.frames import GeometryCache, ProcessedFrame, split_frames
 from polarwater_detector.geometry import plane_from_pose, pose_from_plane
 from polarwater_detector.ground import GroundPlane, Horizon
+from polarwater_detector.layout import scene_path
 
 
 def true_plane(calib: StereoCalibration) -> GroundPlane:
@@ -83,6 +87,25 @@ def frame_errors(
     return errors
 
 
+def sequence_pose(calib: StereoCalibration, data_dir: str | Path, seq: str) -> StereoCalibration:
+    """``calib`` with the true pose of sequence ``seq``: its ``meta/<seq>/scene.json`` camera when present.
+
+    The sequences of one folder share the camera but may differ in pose (a scenario's worlds draw the
+    rig's height, pitch and roll), so ``calibration.json`` leaves a differing pose out.
+    """
+    path = Path(data_dir) / scene_path(seq)
+    if not path.is_file():
+        return calib
+    camera = read_json(path, "scene record").get("camera", {})
+    try:
+        pose = {k: float(camera[k]) for k in ("height_m", "pitch_deg", "roll_deg")}
+    except (KeyError, TypeError, ValueError):
+        raise DataError(f"{path}: camera.height_m, pitch_deg and roll_deg must be numbers") from None
+    return replace(
+        calib, camera_height_m=pose["height_m"], pitch_deg=pose["pitch_deg"], roll_deg=pose["roll_deg"]
+    )
+
+
 def groundtruth_report(
     data_dir: str | Path,
     seq: str,
@@ -107,13 +130,14 @@ def groundtruth_report(
         ``frames`` (list of per-frame dicts with ``image``) and ``mean_abs`` (key -> mean |error|).
     """
     cache = GeometryCache.for_dataset(data_dir, config) if cache is None else cache
-    frames = [
-        {
-            "image": str(item.record.image),
-            **frame_errors(item.frame, cache.calib, item.record.gt_path("angles")),
-        }
-        for item in split_frames(data_dir, seq, split, cache)
-    ]
+    poses: dict[str, StereoCalibration] = {}
+    frames = []
+    for item in split_frames(data_dir, seq, split, cache):
+        record = item.record
+        if record.seq not in poses:
+            poses[record.seq] = sequence_pose(cache.calib, record.data_dir, record.seq)
+        errors = frame_errors(item.frame, poses[record.seq], record.gt_path("angles"))
+        frames.append({"image": str(record.image), **errors})
     keys = sorted(
         {
             k

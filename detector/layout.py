@@ -296,9 +296,18 @@ def list_text(lines: Sequence[str]) -> str:
     return "".join(f"{line}\n" for line in lines)
 
 
-def dataset_record(sequences: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """Content of ``dataset.json`` for the given per-sequence records."""
-    return {"format_version": FORMAT_VERSION, "sequences": dict(sorted(sequences.items()))}
+def dataset_record(
+    sequences: dict[str, dict[str, Any]], scenarios: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Content of ``dataset.json`` for the given per-sequence records.
+
+    ``scenarios`` (by name) record the scenarios the sequences were drawn from, each with its
+    distributions and every world's role and drawn values (the dataset card's source).
+    """
+    record: dict[str, Any] = {"format_version": FORMAT_VERSION, "sequences": dict(sorted(sequences.items()))}
+    if scenarios:
+        record["scenarios"] = dict(sorted(scenarios.items()))
+    return record
 
 
 def read_dataset_record(data: Any, source: str) -> dict[str, Any]:

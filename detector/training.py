@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 from polarwater_detector.calibration import StereoCalibration, load_calibration
 from polarwater_detector.config import DEFAULT_PIPELINE, PipelineConfig
+from polarwater_detector.dataset import Names
 from polarwater_detector.errors import TrainingDataError
 from polarwater_detector.features import DEFAULT_FEATURES, parse_features
 from polarwater_detector.frames import GeometryCache, split_frames
@@ -36,8 +37,8 @@ def sample_pixels(
 
 def train(
     data_dir: str | Path,
-    seq: str,
-    split: str = "train",
+    seq: Names,
+    split: Names = "train",
     features: Sequence[str] | str = DEFAULT_FEATURES,
     seed: int = 0,
     n_components: int = 5,

@@ -164,6 +164,12 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     if args.address is not None and args.backend != "ray":
         raise ConfigError("--address names a Ray cluster: use it with --backend ray")
+    if (args.scene is None) == (args.scenario is None):
+        raise ConfigError("render: give a SCENE or --scenario FILE (with --worlds N), not both")
+    if args.scenario is not None:
+        return _render_scenario(args)
+    if args.worlds is not None:
+        raise ConfigError("--worlds: draws worlds of a --scenario; a SCENE is one world")
     config = load_scene(resolve(args.scene), scene_overrides(args), OPTION_KEYS)
     ensure_folder(args.out)  # before loading Mitsuba: a bad --out fails at once
     _mitsuba(args)
@@ -176,6 +182,35 @@ def cmd_render(args: argparse.Namespace) -> int:
         progress=logging.getLogger().isEnabledFor(logging.INFO),
     )
     print(summary.line(Path(args.out)))
+    return 0
+
+
+def _render_scenario(args: argparse.Namespace) -> int:
+    """``polarwater render --scenario FILE --worlds N``: draw N worlds and render each as a sequence."""
+    from polarwater_simulator.backend import active_variant
+    from polarwater_simulator.generate import generate_many
+    from polarwater_simulator.scenario import draw_worlds, load_scenario, scenario_record
+
+    scenario = load_scenario(args.scenario)
+    overrides = scene_overrides(args)
+    overrides.pop("seed", None)  # --seed is the scenario's root seed, not a scene's
+    worlds = draw_worlds(scenario, args.worlds or 1, args.seed, overrides)
+    ensure_folder(args.out)
+    _mitsuba(args)
+    summary = generate_many(
+        [w.config for w in worlds],
+        args.out,
+        active_variant(),
+        backend=args.backend,
+        address=args.address,
+        progress=logging.getLogger().isEnabledFor(logging.INFO),
+        scenario=scenario_record(scenario, worlds, args.seed),
+    )
+    roles = sum(w.role == "test" for w in worlds)
+    print(
+        f"{scenario.name}: {len(worlds)} world(s), {roles} held out for testing; "
+        + summary.line(Path(args.out))
+    )
     return 0
 
 
@@ -287,7 +322,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(handler=cmd_demo)
 
     p = sub.add_parser("render", help="render a synthetic dataset from a scene file")
-    p.add_argument("scene", help="a shipped scene's name (on_road, off_road, range) or a scene YAML file")
+    p.add_argument(
+        "scene", nargs="?", help="a shipped scene's name (on_road, off_road, range) or a scene YAML file"
+    )
+    p.add_argument(
+        "--scenario",
+        default=None,
+        help="draw worlds from a scenario: a shipped one's name (on_road, off_road) or a file",
+    )
+    p.add_argument(
+        "--worlds", type=_positive_int, default=None, help="worlds to draw (with --scenario; default 1)"
+    )
     p.add_argument("--out", required=True, help="dataset folder")
     p.add_argument("--frames", type=_positive_int, default=None)
     p.add_argument("--spp", type=_positive_int, default=None)

@@ -49,3 +49,38 @@ def resolve(scene: str | Path) -> Path:
             raise MissingFileError(f"scene file not found: {given} (shipped scenes: {', '.join(names())})")
         return given
     return path(str(scene))
+
+
+SCENARIOS_DIR = SCENES_DIR / "scenarios"
+
+
+def scenario_names() -> list[str]:
+    """The shipped scenarios' names, sorted.
+
+    >>> scenario_names()
+    ['off_road', 'on_road']
+    """
+    return sorted(p.stem for p in SCENARIOS_DIR.glob("*.yaml"))
+
+
+def resolve_scenario(scenario: str | Path) -> Path:
+    """A scenario file given as a path, or a shipped scenario's name (``on_road``, ``off_road``).
+
+    Raises
+    ------
+    MissingFileError
+        Neither an existing file nor a shipped scenario's name.
+    """
+    given = Path(scenario)
+    if given.is_file():
+        return given
+    if given.suffix or len(given.parts) != 1:
+        raise MissingFileError(
+            f"scenario file not found: {given} (shipped scenarios: {', '.join(scenario_names())})"
+        )
+    candidate = SCENARIOS_DIR / f"{scenario}.yaml"
+    if not candidate.is_file():
+        raise MissingFileError(
+            f"no shipped scenario named {scenario!r}; shipped: {', '.join(scenario_names())}"
+        )
+    return candidate

@@ -98,28 +98,48 @@ def split_lists(config: SceneConfig) -> dict[str, list[str]]:
     return config.sequence.split_lists()
 
 
-def check_same_camera(config: SceneConfig, out: Path, listed: Mapping[str, str] | None = None) -> None:
+POSE_KEYS = ("camera_height_m", "pitch_deg", "roll_deg")
+"""Keys of ``calibration.json`` that may differ between the sequences of one folder (the rig's mount
+per world; each sequence's pose is in its ``meta/<seq>/scene.json``)."""
+
+
+def _camera_part(record: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in json.loads(json.dumps(record)).items() if k not in POSE_KEYS}
+
+
+def check_same_camera(
+    config: SceneConfig, out: Path, listed: Mapping[str, str] | None = None
+) -> dict[str, Any]:
     """Refuse a scene whose camera differs from the one of the sequences already in ``out``.
 
-    A damaged ``calibration.json`` is judged by the digest the old manifest (``listed``)
-    gives it: the same camera writes the same bytes.
+    The camera is the intrinsics, baseline and polarizers; the pose (:data:`POSE_KEYS`) may differ
+    between sequences. A damaged ``calibration.json`` is judged by the digest the old manifest
+    (``listed``) gives it: the same camera writes the same bytes. Returns the record to write:
+    this scene's, with the pose set to None where another sequence of the folder has another.
     """
     path = out / layout.CALIBRATION_FILE
-    if not path.is_file():
-        return
     record = calibration(config)
+    if not path.is_file():
+        return record
     other = ConfigError(
         f"{path}: the sequences of one dataset folder share one camera, and scene "
         f"{config.name!r} has another; use another --out"
     )
     try:
-        if fileio.read_json(path, "calibration") != json.loads(json.dumps(record)):
-            raise other
+        existing = fileio.read_json(path, "calibration")
     except DataError as exc:
         digest = (listed or {}).get(layout.CALIBRATION_FILE)
         if digest is not None and digest != hashlib.sha256(fileio.json_bytes(record)).hexdigest():
             raise other from None
         logger.warning("%s; rewriting it", exc)
+        return record
+    if _camera_part(existing) != _camera_part(record):
+        raise other
+    others = set(_dataset_sequences(out)) - {config.name}
+    for key in POSE_KEYS:
+        if others and existing.get(key) != record[key]:
+            record[key] = None  # the sequences' poses differ: see meta/<seq>/scene.json
+    return record
 
 
 def _dataset_sequences(out: Path) -> dict[str, Any]:
@@ -145,16 +165,30 @@ def _dataset_sequences(out: Path) -> dict[str, Any]:
 
 
 def write_sequence_files(
-    config: SceneConfig, out: Path, listed: Mapping[str, str] | None = None
+    config: SceneConfig,
+    out: Path,
+    listed: Mapping[str, str] | None = None,
+    scenario: Mapping[str, Any] | None = None,
 ) -> dict[str, str]:
-    """Write calibration.json, SN0.conf, the scene, the split lists, dataset.json and the both_road lists.
+    """Write calibration.json, SN0.conf, the scene, the split lists, dataset.json and the combined lists.
 
     Returns the SHA-256 of every file written, by relative path (for the manifest).
-    ``listed`` is the old manifest, which judges a damaged ``calibration.json``.
+    ``listed`` is the old manifest, which judges a damaged ``calibration.json``. ``scenario``
+    (:func:`polarwater_simulator.scenario.scenario_record`) is kept in ``dataset.json``, with its
+    worlds merged into those already recorded; the worlds of each role get combined lists
+    ``<scenario>_<role>.txt`` (every listed frame of the role's worlds).
     """
-    check_same_camera(config, out, listed)
+    record = check_same_camera(config, out, listed)
+    sequences = _dataset_sequences(out)
+    sequences[config.name] = config.sequence.describe()
+    scenarios = _merged_scenarios(_dataset_scenarios(out), scenario)
+    for name in set(scenarios) & set(sequences):
+        raise ConfigError(
+            f"{out}: sequence {name!r} and scenario {name!r} would share the lists {name}_*.txt; "
+            "use another --out"
+        )
     written = {
-        layout.CALIBRATION_FILE: write_json(out / layout.CALIBRATION_FILE, calibration(config)),
+        layout.CALIBRATION_FILE: write_json(out / layout.CALIBRATION_FILE, record),
         layout.zed_conf_name(): fileio.write_text(
             out / layout.zed_conf_name(), layout.zed_conf_text(intrinsics(config), config.camera.baseline_m)
         ),
@@ -164,15 +198,66 @@ def write_sequence_files(
     for split, text in lists.items():
         name = layout.list_name(config.name, split)
         written[name] = fileio.write_text(out / name, text)
-    sequences = _dataset_sequences(out)
-    sequences[config.name] = config.sequence.describe()
-    written[layout.DATASET_FILE] = write_json(out / layout.DATASET_FILE, layout.dataset_record(sequences))
-    if len(sequences) > 1:
-        for split in layout.SPLITS:
-            text = "".join(
-                lists[split] if seq == config.name else fileio.read_text(out / layout.list_name(seq, split))
-                for seq in sorted(sequences)
+    written[layout.DATASET_FILE] = write_json(
+        out / layout.DATASET_FILE, layout.dataset_record(sequences, scenarios)
+    )
+
+    def list_of(seq: str, split: str) -> str:
+        return lists[split] if seq == config.name else fileio.read_text(out / layout.list_name(seq, split))
+
+    members = {w for record_ in scenarios.values() for w in record_["worlds"]}
+    role_lists = {}
+    for name, record_ in scenarios.items():
+        for role in layout.SPLITS:
+            worlds = sorted(
+                w for w, info in record_["worlds"].items() if info["role"] == role and w in sequences
             )
+            lines = [
+                line for w in worlds for split in layout.SPLITS for line in list_of(w, split).splitlines()
+            ]
+            role_lists[name, role] = layout.list_text(sorted(lines))  # by world, then frame
+            rel = layout.list_name(name, role)
+            written[rel] = fileio.write_text(out / rel, role_lists[name, role])
+    if len(sequences) > 1:  # a scenario's worlds enter by role: held out by world, as the role lists
+        for split in layout.SPLITS:
             name = layout.list_name(layout.BOTH, split)
+            text = "".join(role_lists[s, split] for s in sorted(scenarios)) + "".join(
+                list_of(s, split) for s in sorted(sequences) if s not in members
+            )
             written[name] = fileio.write_text(out / name, text)
     return written
+
+
+def _dataset_scenarios(out: Path) -> dict[str, Any]:
+    """The scenarios ``dataset.json`` records (none when it is missing or damaged)."""
+    path = out / layout.DATASET_FILE
+    if not path.is_file():
+        return {}
+    try:
+        record = layout.read_dataset_record(fileio.read_json(path, "dataset record"), str(path))
+    except DataError:
+        return {}
+    return dict(record.get("scenarios") or {})
+
+
+def _merged_scenarios(recorded: dict[str, Any], scenario: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``recorded`` with ``scenario`` added: its worlds join those of the same scenario and seed.
+
+    Raises
+    ------
+    ConfigError
+        The folder holds worlds of a scenario of this name drawn from another scenario or seed.
+    """
+    if scenario is None:
+        return recorded
+    name = scenario["name"]
+    old = recorded.get(name)
+    if old is not None and {k: v for k, v in old.items() if k != "worlds"} != {
+        k: v for k, v in json.loads(json.dumps(scenario)).items() if k != "worlds"
+    }:
+        raise ConfigError(
+            f"dataset.json holds worlds of scenario {name!r} drawn from another scenario file or seed; "
+            "use another --out"
+        )
+    worlds = {**(old or {}).get("worlds", {}), **scenario["worlds"]}
+    return {**recorded, name: {**scenario, "worlds": dict(sorted(worlds.items()))}}

@@ -111,13 +111,25 @@ def _frame_rendered(out: Path, manifest: Manifest, config: SceneConfig, frame: i
 
 
 def _render_local(
-    config: SceneConfig, out: Path, frames: list[int], variant: str, progress: bool, manifest: Manifest
+    jobs: list[tuple[SceneConfig, list[int]]], out: Path, variant: str, progress: bool, manifest: Manifest
 ) -> None:
     from polarwater_simulator.backend import load_mitsuba
 
-    renderer = SequenceRenderer.create(config, load_mitsuba(variant))
-    for frame in tqdm(frames, desc=f"render {config.name}", unit="frame", disable=not progress):
-        _frame_rendered(out, manifest, config, frame, renderer.render_frame(frame, out, variant))
+    mi = load_mitsuba(variant)
+    total = sum(len(frames) for _, frames in jobs)
+    names = ", ".join(config.name for config, frames in jobs if frames)
+    with tqdm(total=total, desc=f"render {_short(names)}", unit="frame", disable=not progress) as bar:
+        for config, frames in jobs:
+            if not frames:
+                continue
+            renderer = SequenceRenderer.create(config, mi)
+            for frame in frames:
+                _frame_rendered(out, manifest, config, frame, renderer.render_frame(frame, out, variant))
+                bar.update(1)
+
+
+def _short(names: str, width: int = 40) -> str:
+    return names if len(names) <= width else names[: width - 3] + "..."
 
 
 _WORKER_CACHE: dict[str, SequenceRenderer] = {}
@@ -128,6 +140,7 @@ def _render_task(config_json: str, out: str, frame: int, variant: str) -> tuple[
     from polarwater_simulator.backend import load_mitsuba
 
     if config_json not in _WORKER_CACHE:
+        _WORKER_CACHE.clear()  # one loaded scene per worker: the worlds of a scenario come one by one
         _WORKER_CACHE[config_json] = SequenceRenderer.create(
             SceneConfig.model_validate_json(config_json), load_mitsuba(variant)
         )
@@ -209,25 +222,32 @@ def connect_ray(address: str | None) -> Any:
 
 
 def _render_ray(
-    config: SceneConfig,
+    jobs: list[tuple[SceneConfig, list[int]]],
     out: Path,
-    frames: list[int],
     variant: str,
     progress: bool,
     address: str | None,
     manifest: Manifest,
 ) -> None:
+    """Every frame of every sequence is one Ray task, all submitted at once (worlds and frames)."""
     ray = connect_ray(address)
     task = ray.remote(num_gpus=1 if variant.startswith("cuda") else 0, num_cpus=1)(_render_task)
-    config_json = config.model_dump_json()
-    waiting = [task.remote(config_json, str(out.resolve()), f, variant) for f in frames]
+    configs = {}
+    waiting = []
+    for config, frames in jobs:
+        config_json = config.model_dump_json()
+        for frame in frames:
+            ref = task.remote(config_json, str(out.resolve()), frame, variant)
+            configs[ref] = config
+            waiting.append(ref)
+    names = ", ".join(config.name for config, frames in jobs if frames)
     with tqdm(
-        total=len(frames), desc=f"render {config.name} (ray)", unit="frame", disable=not progress
+        total=len(waiting), desc=f"render {_short(names)} (ray)", unit="frame", disable=not progress
     ) as bar:
         while waiting:
             ready, waiting = ray.wait(waiting, num_returns=1)
             frame, timings = ray.get(ready[0])
-            _frame_rendered(out, manifest, config, frame, timings)
+            _frame_rendered(out, manifest, configs[ready[0]], frame, timings)
             bar.update(1)
 
 
@@ -252,26 +272,45 @@ def generate(
     ClusterError
         ``address`` does not answer.
     """
+    return generate_many([config], out, variant, backend, address, progress)
+
+
+def generate_many(
+    configs: list[SceneConfig],
+    out: str | Path,
+    variant: str,
+    backend: str = "local",
+    address: str | None = None,
+    progress: bool = True,
+    scenario: dict[str, Any] | None = None,
+) -> GenerateSummary:
+    """Render several sequences (the worlds of a scenario) into one folder, as :func:`generate` does one.
+
+    Every sequence's files are written first, then the frames: one sequence after another
+    locally, or every frame of every sequence as one Ray task. ``scenario`` is the record
+    ``dataset.json`` keeps of the scenario the sequences were drawn from
+    (:func:`polarwater_simulator.scenario.scenario_record`). Raises as :func:`generate`.
+    """
     if backend not in BACKENDS:
         raise ConfigError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
     out = fileio.ensure_folder(out)
     with fileio.folder_lock(out):
         manifest = Manifest.resume(out)
-        trusted = _check_same_scene(config, out, manifest.previous)
         _clean_partial_files(out)
-        manifest.add_written(write_sequence_files(config, out, manifest.previous))
-        todo, done, damaged = pending_frames(config, manifest, trusted)
-        if not trusted:  # this sequence's old entries vouch for nothing
-            own = {rel for frame in todo for rel in frame_files(config.sequence, frame)}
-            manifest.previous = {rel: d for rel, d in manifest.previous.items() if rel not in own}
+        jobs, done, damaged = [], [], []
+        for config in configs:
+            todo, complete, broken = _prepare(config, out, manifest, scenario)
+            jobs.append((config, todo))
+            done += complete
+            damaged += broken
         for rel in manifest.keep_unchanged():
             logger.warning("%s: changed or missing since manifest.json listed it; no longer listed", rel)
         manifest.write()
         start = time.perf_counter()
-        if todo and backend == "local":
-            _render_local(config, out, todo, variant, progress, manifest)
-        elif todo:
-            _render_ray(config, out, todo, variant, progress, address, manifest)
+        if any(frames for _, frames in jobs) and backend == "local":
+            _render_local(jobs, out, variant, progress, manifest)
+        elif any(frames for _, frames in jobs):
+            _render_ray(jobs, out, variant, progress, address, manifest)
         manifest.write()
         strays = manifest.strays()
         if strays:
@@ -282,7 +321,21 @@ def generate(
                 out,
                 ", ".join(strays[:5]) + (", ..." if len(strays) > 5 else ""),
             )
-    return GenerateSummary(todo, done, time.perf_counter() - start, len(manifest.files), damaged)
+    rendered = [frame for _, frames in jobs for frame in frames]
+    return GenerateSummary(rendered, done, time.perf_counter() - start, len(manifest.files), damaged)
+
+
+def _prepare(
+    config: SceneConfig, out: Path, manifest: Manifest, scenario: dict[str, Any] | None
+) -> tuple[list[int], list[int], list[int]]:
+    """Write one sequence's files and sort its frames into to render, complete and damaged."""
+    trusted = _check_same_scene(config, out, manifest.previous)
+    manifest.add_written(write_sequence_files(config, out, manifest.previous, scenario))
+    todo, done, damaged = pending_frames(config, manifest, trusted)
+    if not trusted:  # this sequence's old entries vouch for nothing
+        own = {rel for frame in todo for rel in frame_files(config.sequence, frame)}
+        manifest.previous = {rel: d for rel, d in manifest.previous.items() if rel not in own}
+    return todo, done, damaged
 
 
 def _check_same_scene(config: SceneConfig, out: Path, previous: dict[str, str]) -> bool:

@@ -38,8 +38,15 @@ def illumination(world: World) -> Illumination:
 
 
 def view_seeds(seed: int, frame: int) -> tuple[int, int]:
-    """Sampler seeds of the left and right view of ``frame``: distinct for every view of a sequence."""
-    return seed * 100003 + frame * 2, seed * 100003 + frame * 2 + 1
+    """Sampler seeds of the left and right view of ``frame``: distinct for every view of a sequence.
+
+    They wrap at 2**32 (Mitsuba's seeds are 32-bit), which leaves every seed below 42949 as it was.
+
+    >>> view_seeds(1, 3), view_seeds(2**31, 0)[0] < 2**32
+    ((100009, 100010), True)
+    """
+    first = (int(seed) * 100003 + int(frame) * 2) % 2**32
+    return first, (first + 1) % 2**32
 
 
 @dataclass

@@ -1,0 +1,50 @@
+# Country roads: the shipped on_road scene with its sun, sky, road, puddles, objects, confusers and
+# rig drawn per world. The ranges cover the shipped scene's values and go wider where real roads do.
+# polarwater render --scenario on_road --worlds 50 --out DIR   (50 worlds x 20 listed frames)
+name: on_road
+base: on_road
+seed: 2017
+test_worlds: 0.5            # every second world is held out for testing
+description: asphalt country roads, open sky with roadside poles, trees and parked cars
+scene:
+  sky:
+    sun: {zenith_deg: {min: 15.0, max: 70.0}, azimuth_deg: 30.0}
+    heading_deg: {min: 0.0, max: 360.0}     # the road's heading against the sun: towards and away
+    model: [cie_clear, rayleigh]
+    polarization: {dist: choice, values: [rayleigh, berry], weights: [0.7, 0.3]}
+    eta_max: {min: 0.6, max: 0.85}
+    tau_550: {min: 0.08, max: 0.12}
+    diffuse_fraction: {min: 0.1, max: 0.25}
+  camera:
+    height_m: {dist: normal, mean: 1.77, sd: 0.04, min: 1.65, max: 1.9}
+    pitch_deg: {min: 3.5, max: 6.5}
+    roll_deg: {dist: normal, mean: 0.0, sd: 0.7, min: -2.0, max: 2.0}
+    exposure: {dist: loguniform, min: 0.8, max: 1.25}
+    noise:
+      enabled: [false, true]
+      read_noise_e: {min: 2.0, max: 8.0}
+  ground:
+    road_width_m: {min: 5.5, max: 9.0}
+    markings: {dist: choice, values: [true, false], weights: [0.8, 0.2]}
+    verge_width_m: {min: 2.0, max: 8.0}
+  puddles:
+    count: {min: 6, max: 24}
+    diameter_m: {min: {min: 0.2, max: 0.5}, max: {min: 2.5, max: 6.0}}
+    lateral_m: {min: -3.5, max: 3.5}
+    irregularity: {min: 0.1, max: 0.4}
+    ripple_amplitude_m: {min: 0.0, max: 0.001}
+    sigma_t_per_m: {dist: loguniform, min: 1.0, max: 30.0}
+    particle_albedo: {min: 0.6, max: 0.95}
+    wet_rim_m: {min: 0.0, max: 0.3}
+  objects:
+    kerbs: [true, false]
+    poles: {min: 0, max: 10}
+    cars: {min: 0, max: 4}
+    trees: {min: 0, max: 12}
+    tree_offset_m: {min: 1.0, max: 8.0}
+  confusers:
+    stains: {min: 0, max: 6}
+    wet_patches: {min: 0, max: 3}
+  drive:
+    frames: 20               # listed frames per world: 50 worlds give 1000
+    speed_mps: {min: 6.0, max: 12.0}

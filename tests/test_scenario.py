@@ -1,0 +1,238 @@
+"""The scenario sampler: parsing, determinism, the drawn laws (KS), roles and held-out lists."""
+
+from __future__ import annotations
+
+import json
+import math
+from datetime import datetime
+
+import numpy as np
+import pytest
+import yaml
+from polarwater_detector.errors import ConfigError, MissingFileError
+from polarwater_scenes import resolve, scenario_names
+from polarwater_simulator import scenario as sc
+from polarwater_simulator.scene_config import SunAngles, SunSite, load_scene
+from scipy import stats
+
+TINY_SCENE = {
+    "name": "tiny",
+    "seed": 3,
+    "camera": {"width": 32, "height": 18, "focal_px": 18.0},
+    "ground": {"length_m": 60.0},
+    "puddles": {"count": 2, "distance_m": {"min": 3.0, "max": 20.0}},
+    "drive": {"frames": 4, "speed_mps": 1.0, "fps": 1.0, "earlier_step": 1},
+    "render": {"spp": 1, "max_depth": 3, "denoise": False, "layout": "compact"},
+}
+TINY_SCENARIO = {
+    "name": "tiny",
+    "base": "tiny.yaml",
+    "seed": 5,
+    "test_worlds": 0.5,
+    "scene": {
+        "sky": {"sun": {"zenith_deg": {"min": 20.0, "max": 60.0}}, "model": ["cie_clear", "rayleigh"]},
+        "camera": {"pitch_deg": {"min": 4.0, "max": 6.0}},
+        "puddles": {"count": {"min": 1, "max": 3}},
+    },
+}
+
+
+def write_scenario(folder, scenario=None, scene=None):
+    (folder / "tiny.yaml").write_text(yaml.safe_dump(scene or TINY_SCENE))
+    path = folder / "tiny_scenario.yaml"
+    path.write_text(yaml.safe_dump(scenario or TINY_SCENARIO))
+    return path
+
+
+def parse(scene_section, base=None):
+    return sc.parse_scenario({"name": "t", "scene": scene_section}, "s.yaml") if base is None else None
+
+
+# -- parsing --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("section", "needle"),
+    [
+        ({"sky": {"colour": 1}}, "scene.sky.colour: unknown key"),
+        ({"sky": {"eta_max": {"min": 0.5, "max": 1.5}}}, "scene.sky.eta_max: 1.5 is not allowed"),
+        ({"sky": {"eta_max": {"min": 0.9, "max": 0.5}}}, "min (0.9) must be <= max (0.5)"),
+        ({"sky": {"model": ["cie_clear", "prague"]}}, "scene.sky.model: 'prague' is not allowed"),
+        ({"sky": {"eta_max": {"dist": "gamma", "a": 1}}}, "unknown distribution 'gamma'"),
+        ({"sky": {"eta_max": {"dist": "normal", "mean": 0.5}}}, "scene.sky.eta_max: sd: Field required"),
+        ({"puddles": {"count": {"min": 1.5, "max": 3}}}, "integer ends"),
+        ({"puddles": {"count": {"dist": "normal", "mean": 3, "sd": 1}}}, "normal needs a real key"),
+        ({"puddles": {"diameter_m": {"min": {"min": 0.01, "max": 0.5}, "max": 3}}}, "diameter_m.min: 0.01"),
+        ({"sky": {"eta_max": {"lo": 1}}}, "expected a value, {min, max}, a list or {dist: ...}"),
+    ],
+)
+def test_a_bad_scenario_key_is_one_line_naming_it(section, needle):
+    with pytest.raises(ConfigError) as info:
+        sc.parse_scenario({"name": "t", "scene": section}, "s.yaml")
+    message = str(info.value)
+    assert message.startswith("s.yaml: scene.") and needle in message and "\n" not in message
+
+
+def test_scenario_settings_are_checked():
+    with pytest.raises(ConfigError, match=r"s.yaml: name: String should match"):
+        sc.parse_scenario({"name": "on_road2"}, "s.yaml")  # a digit would be read as the frame number
+    with pytest.raises(ConfigError, match=r"s.yaml: worlds: unknown key"):
+        sc.parse_scenario({"name": "t", "worlds": 3}, "s.yaml")
+    with pytest.raises(MissingFileError, match="no shipped scenario named 'nowhere'"):
+        sc.load_scenario("nowhere")
+
+
+def test_a_range_key_takes_its_own_range_as_a_value():
+    draws = sc.parse_scenario({"name": "t", "scene": {"puddles": {"diameter_m": {"min": 0.3, "max": 5.0}}}}, "s").draws
+    assert {k: d.candidates() for k, d in draws.items()} == {
+        "puddles.diameter_m.min": [0.3],
+        "puddles.diameter_m.max": [5.0],
+    }
+
+
+def test_the_drawn_scene_holds_the_drawn_values(tmp_path):
+    scenario = sc.load_scenario(write_scenario(tmp_path))
+    world = sc.draw_world(scenario, 2)
+    assert world.name == "tiny_aac" and world.config.name == "tiny_aac"
+    assert world.config.sky.sun.zenith_deg == world.drawn["sky.sun.zenith_deg"]
+    assert world.config.camera.pitch_deg == world.drawn["camera.pitch_deg"]
+    assert world.config.puddles.count == world.drawn["puddles.count"]
+    assert world.config.camera.width == 32  # the base scene's, not drawn
+    assert world.config.seed == sc.scene_seed(5, 2)
+
+
+def test_a_site_sun_replaces_the_base_scenes_angles():
+    scenario = sc.load_scenario("off_road")
+    world = sc.draw_world(scenario, 0)
+    assert isinstance(world.config.sky.sun, SunSite)
+    hour = sc.solar_hour(world.config.sky.sun.time_utc, world.config.sky.sun.longitude_deg)
+    assert 9.0 <= hour <= 15.0
+    on_road = sc.draw_world(sc.load_scenario("on_road"), 0)
+    assert isinstance(on_road.config.sky.sun, SunAngles)
+
+
+# -- determinism ----------------------------------------------------------------------------------------
+
+
+def dumps(worlds):
+    return [json.dumps(w.config.model_dump(mode="json"), sort_keys=True) for w in worlds]
+
+
+def test_the_same_seed_gives_the_same_worlds_and_another_seed_others():
+    scenario = sc.load_scenario("on_road")
+    first, again = sc.draw_worlds(scenario, 6), sc.draw_worlds(scenario, 6)
+    assert dumps(first) == dumps(again)
+    other = sc.draw_worlds(scenario, 6, seed=scenario.config.seed + 1)
+    assert not set(dumps(first)) & set(dumps(other))
+    assert len(set(dumps(first))) == 6  # the worlds of one draw differ from each other
+
+
+def test_a_world_does_not_depend_on_how_many_are_drawn():
+    scenario = sc.load_scenario("on_road")
+    assert dumps(sc.draw_worlds(scenario, 3)) == dumps(sc.draw_worlds(scenario, 8))[:3]
+
+
+def test_adding_a_key_leaves_the_other_keys_draws_as_they_were():
+    base = {"sky": {"eta_max": {"min": 0.5, "max": 0.9}}}
+    more = {"sky": {"eta_max": {"min": 0.5, "max": 0.9}, "tau_550": {"min": 0.08, "max": 0.12}}}
+    a = sc.draw_world(sc.parse_scenario({"name": "t", "scene": base}, "s"), 4)
+    b = sc.draw_world(sc.parse_scenario({"name": "t", "scene": more}, "s"), 4)
+    assert a.drawn["sky.eta_max"] == b.drawn["sky.eta_max"] and a.config.seed == b.config.seed
+    assert a.config.sky.tau_550 != b.config.sky.tau_550
+
+
+def test_world_names_hold_no_digit_and_roles_split_every_prefix():
+    names = [sc.world_name("on_road", i) for i in range(60)]
+    assert len(set(names)) == 60 and not any(ch.isdigit() for name in names for ch in name)
+    for share in (0.25, 0.5, 1 / 3):
+        roles = [sc.world_role(i, share) for i in range(40)]
+        for n in range(1, 41):
+            assert roles[:n].count("test") == math.floor(n * share + 1e-9)
+
+
+# -- the drawn laws ---------------------------------------------------------------------------------------
+
+KS_WORLDS = 400
+
+
+@pytest.fixture(scope="module")
+def drawn_worlds():
+    scenario = sc.load_scenario("on_road")
+    return scenario, [w.drawn for w in sc.draw_worlds(scenario, KS_WORLDS)]
+
+
+def test_continuous_draws_follow_their_laws_ks(drawn_worlds):
+    scenario, drawn = drawn_worlds
+    tested = 0
+    for path, draw in scenario.draws.items():
+        law = draw.reference()
+        if isinstance(law, tuple):
+            continue
+        values = np.array([d[path] for d in drawn], dtype=float)
+        assert stats.kstest(values, law.cdf).pvalue > 1e-3, path
+        # and the test can fail: the same values shifted by a fifth of the law's 10-90 % spread
+        shifted = law.mean() + 0.2 * (law.ppf(0.9) - law.ppf(0.1))
+        assert stats.kstest(values - law.mean() + shifted, law.cdf).pvalue < 1e-3, path
+        tested += 1
+    assert tested >= 15
+
+
+def test_discrete_draws_follow_their_laws_chi_square(drawn_worlds):
+    scenario, drawn = drawn_worlds
+    tested = 0
+    for path, draw in scenario.draws.items():
+        law = draw.reference()
+        if not isinstance(law, tuple) or len(law[0]) < 2:
+            continue
+        values, probabilities = law
+        observed = [sum(d[path] == v for d in drawn) for v in values]
+        assert sum(observed) == KS_WORLDS, path
+        expected = np.array(probabilities) * KS_WORLDS
+        assert stats.chisquare(observed, expected).pvalue > 1e-3, path
+        tested += 1
+    assert tested >= 8
+
+
+def test_solar_time_draws_a_uniform_solar_hour():
+    scenario = sc.load_scenario("off_road")
+    draw = scenario.draws["sky.sun.time_utc"]
+    hours = [sc.solar_hour(draw.sample(sc.key_stream(1, i, "x")), 149.13583) for i in range(300)]
+    assert stats.kstest(hours, draw.reference().cdf).pvalue > 1e-3
+
+
+# -- the shipped scenarios cover the shipped scenes ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["on_road", "off_road"])
+def test_a_shipped_scenarios_ranges_cover_its_shipped_scene(name):
+    scenario = sc.load_scenario(name)
+    scene = load_scene(resolve(name))
+    assert scenario_names() == ["off_road", "on_road"]
+    covered = 0
+    for path, draw in scenario.draws.items():
+        value = scene
+        for key in path.split("."):
+            value = getattr(value, key, None)
+        if value is None or path.startswith("drive.frames"):
+            continue
+        candidates = draw.candidates()
+        if isinstance(draw, sc.SolarTime):
+            moment = datetime.fromisoformat(value)
+            assert draw.first <= moment.date() <= draw.last
+            assert draw.hour_low <= sc.solar_hour(value, draw.longitude_deg) <= draw.hour_high
+        elif isinstance(value, bool | str):
+            assert value in candidates, path
+        elif path.endswith(".min"):  # a range's low end: the worlds' ranges reach as low
+            assert min(candidates) <= value, (path, value, candidates)
+        elif path.endswith(".max"):
+            assert max(candidates) >= value, (path, value, candidates)
+        elif isinstance(value, int | float):
+            assert min(candidates) <= value <= max(candidates), (path, value, candidates)
+        covered += 1
+    assert covered >= 20
+
+
+def test_the_benchmark_scenarios_list_twenty_frames_per_world():
+    for name in ("on_road", "off_road"):
+        world = sc.draw_world(sc.load_scenario(name), 0)
+        assert world.config.drive.frames == 20 and world.config.render.layout == "real"
