@@ -189,6 +189,15 @@ class SequenceLayout:
     optional_layers : tuple of str
         The optional layers each frame has (of :data:`OPTIONAL_LAYERS`): the Stokes images, and
         with them, in a denoised dataset, the denoiser's guides.
+    split : {"interleaved", "stretch"}
+        ``interleaved``: test frames spread evenly over the drive, between training frames.
+        ``stretch``: the first ``1 - test_fraction`` of the listed frames train, and the test
+        frames are the listed frames more than ``split_gap_m`` beyond the last training frame;
+        the frames between are in neither list.
+    spacing_m : float
+        Distance between consecutive frames [m] (speed / fps), for the stretch split.
+    split_gap_m : float
+        Least distance between any training and any test frame of a stretch split [m].
     """
 
     seq: str
@@ -200,6 +209,9 @@ class SequenceLayout:
     fps: float = DRIVE_FPS
     test_fraction: float = 0.5
     optional_layers: tuple[str, ...] = STOKES_LAYERS
+    split: Literal["interleaved", "stretch"] = "interleaved"
+    spacing_m: float = 0.0
+    split_gap_m: float = 100.0
 
     def __post_init__(self) -> None:
         if self.layout == "real":
@@ -218,9 +230,11 @@ class SequenceLayout:
             )
         if not 0.0 <= self.test_fraction <= 1.0:
             raise ConfigError(f"{self.seq}: test_fraction must lie in [0, 1], got {self.test_fraction}")
+        if self.split == "stretch" and self.spacing_m <= 0.0:
+            raise ConfigError(f"{self.seq}: a stretch split needs a moving drive (speed_mps > 0)")
         if self.layout == "real":
-            test = len(self.test_frames())
-            for split, count in (("train", self.frames - test), ("test", test)):
+            sizes = (("train", len(self.train_frames())), ("test", len(self.test_frames())))
+            for split, count in sizes:
                 if count == 1:
                     raise ConfigError(
                         f"{self.seq}: drive.frames {self.frames} and drive.test_fraction "
@@ -259,22 +273,36 @@ class SequenceLayout:
     def test_frames(self) -> list[int]:
         """Listed frames of the test split: ``test_fraction`` of them, spread evenly over the drive.
 
+        A stretch split's are the frames beyond the gap after the training stretch.
+
         >>> SequenceLayout("s", frames=10, test_fraction=0.3).test_frames()
         [16, 20, 25]
+        >>> SequenceLayout("s", frames=10, split="stretch", spacing_m=40.0).test_frames()
+        [23, 24, 25]
         """
+        if self.split == "stretch":
+            last = self.train_frames()[-1] if self.train_frames() else self.history_frames - 1
+            return [
+                f for f in self.listed_frames if f > last and (f - last) * self.spacing_m > self.split_gap_m
+            ]
         count = int(round(self.frames * self.test_fraction))
         if count == 0:
             return []
         picks = np.round(np.linspace(0, self.frames - 1, count))
         return sorted({self.history_frames + int(i) for i in picks})
 
+    def train_frames(self) -> list[int]:
+        """Listed frames of the training split (a stretch split's first ``1 - test_fraction``)."""
+        if self.split == "stretch":
+            count = self.frames - int(round(self.frames * self.test_fraction))
+            return list(self.listed_frames)[:count]
+        test = set(self.test_frames())
+        return [f for f in self.listed_frames if f not in test]
+
     def split_lists(self) -> dict[str, list[str]]:
         """Lines of ``<seq>_train.txt`` and ``<seq>_test.txt``."""
-        test = set(self.test_frames())
-        lists: dict[str, list[str]] = {split: [] for split in SPLITS}
-        for frame in self.listed_frames:
-            lists["test" if frame in test else "train"].append(self.split_line(frame))
-        return lists
+        frames = {"train": self.train_frames(), "test": self.test_frames()}
+        return {split: [self.split_line(f) for f in frames[split]] for split in SPLITS}
 
     def describe(self) -> dict[str, Any]:
         """Describe this sequence for ``dataset.json``."""
@@ -288,7 +316,7 @@ class SequenceLayout:
             "listed_frames": self.frames,
             "test_frames": self.test_frames(),
             "fps": self.fps,
-        }
+        } | ({"split": "stretch", "split_gap_m": self.split_gap_m} if self.split == "stretch" else {})
 
 
 def list_text(lines: Sequence[str]) -> str:

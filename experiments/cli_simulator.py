@@ -249,6 +249,12 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         result = run_budget(args.out, variant, quick=size == "quick")
         print(format_budget(result))
         print(f"figure {plot_budget(result, Path(args.out) / 'budget.png')}")
+    elif args.name == "generalization":
+        from polarwater_experiments.generalization import findings, format_generalization, run_generalization
+
+        result = run_generalization(args.out, variant, size=size, scenario=args.scenario, data=args.data)
+        print(format_generalization(result))
+        print("\n".join(f"finding: {line}" for line in findings(result)))
     elif args.name == "range":
         from polarwater_experiments.range_study import key_points, run_range
 
@@ -267,6 +273,7 @@ EXPERIMENT_SIZES = {  # experiment -> its sizes, the default first
     "realism": ("paper", "paper_range", "reduced", "quick"),
     "ablations": ("full_resolution", "full", "quick"),
     "budget": ("full", "quick"),
+    "generalization": ("reduced", "paper", "quick"),
 }
 
 
@@ -302,7 +309,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the simulator and experiment subcommands to the root parser's subparsers."""
-    p = sub.add_parser("experiment", help="run an experiment: table1, range, realism, ablations or budget")
+    p = sub.add_parser(
+        "experiment", help="run an experiment: table1, range, realism, ablations, budget or generalization"
+    )
     p.add_argument("name", choices=tuple(EXPERIMENT_SIZES))
     p.add_argument("--out", required=True)
     p.add_argument("--quick", action="store_true", help="small version (tests, demo): --size quick")
@@ -310,6 +319,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--size",
         help="paper (1280x720 at the measured budget; the default), full or reduced (the first "
         "generation's reduced sizes), quick; ablations: full_resolution, full, quick",
+    )
+    p.add_argument(
+        "--scenario", default="on_road", help="generalization: the scenario the worlds are drawn from"
+    )
+    p.add_argument(
+        "--data", default=None, help="generalization: a folder of the scenario's worlds (the benchmark set)"
     )
     p.set_defaults(handler=cmd_experiment)
 

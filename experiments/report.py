@@ -432,6 +432,13 @@ def run_tables(run: dict[str, Any]) -> tuple[Table, ...]:
     return tuple(tables)
 
 
+CARD_CAPTION = (
+    "The dataset card: the distributions of the worlds the generalization study drew (puddles in view, "
+    "sun, sky, water per frame, and the DoLP of water and road). Check that the puddle distances reach "
+    "the far bins and that water and road DoLP overlap where the detector has to work."
+)
+
+
 def sections(out: Path) -> list[Section]:
     """Every part present in ``out``, in reading order."""
 
@@ -469,6 +476,24 @@ def sections(out: Path) -> list[Section]:
         from polarwater_experiments.temporal_study import tracking_table
 
         return Section("Tracking: the temporal filter against single frames", tables=(tracking_table(rows),))
+
+    def generalization_section(result: dict[str, Any]) -> Section:
+        from polarwater_experiments.generalization import (
+            RANGE_CAPTION,
+            findings,
+            generalization_tables,
+            plot_generalization_range,
+        )
+
+        figure = plot_generalization_range(result, out / "generalization" / "generalization_range.png")
+        card = out / "generalization" / "dataset_card.png"
+        text = "\n".join(f"- {f}" for f in findings(result))
+        return Section(
+            "Generalization: held-out worlds, the range across worlds, and the dataset card",
+            text,
+            tables=generalization_tables(result),
+            figures=(Figure(figure, RANGE_CAPTION), Figure(card, CARD_CAPTION)),
+        )
 
     def ablation_section(ablations: dict[str, Any]) -> Section:
         findings = "\n".join(f"- {f}" for f in ablations["findings"])
@@ -510,6 +535,9 @@ def sections(out: Path) -> list[Section]:
                 "\n".join(f"- {f}" for f in r["findings"]),
                 tables=realism_tables(r),
             ),
+        ),
+        _from_file(
+            out / "generalization" / "generalization.json", "generalization result", generalization_section
         ),
         _from_file(out / "ablations" / "ablations.json", "ablation result", ablation_section),
         _from_file(
@@ -594,6 +622,8 @@ DOCS_RESULTS = {  # docs/results file -> where `polarwater report` looks for it 
     "tracking_table1.json": "temporal/tracking.json",
     "realism.json": "realism/realism.json",
     "ablations_1280x720.json": "ablations/ablations.json",
+    "generalization.json": "generalization/generalization.json",
+    "dataset_card.png": "generalization/dataset_card.png",
     "run.json": "run.json",
 }
 

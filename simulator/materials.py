@@ -96,7 +96,7 @@ def aggregate(
     centres = rng.uniform(0.0, size, (count, 2))
     rows, cols = np.mgrid[0:size, 0:size]
     texels = np.stack([rows.ravel(), cols.ravel()], axis=-1) + 0.5
-    distance, index = cKDTree(centres, boxsize=size).query(texels, k=2)
+    distance, index = cKDTree(centres, boxsize=size).query(texels, k=2, workers=-1)
     brightness = rng.lognormal(0.0, 0.45, count)
     seam_px = 0.6e-3 / (tile_m / size)  # 0.6 mm of binder either side of a cell edge
     seam = np.clip((distance[:, 1] - distance[:, 0]) / max(seam_px, 1e-9), 0.0, 1.0)
@@ -130,12 +130,20 @@ def asphalt(darken: float = 1.0, alpha: float = 0.35, seeds: TextureSeeds = FIXE
     The albedo is the :func:`aggregate` pattern (stones of 4 to 20 mm) over
     soft patches and stains at the scale of metres.
     """
-    stones = aggregate(seeds.asphalt)
-    blotches = _noise(seeds.asphalt, size=ASPHALT_TEXTURE_PX, grain=0.0)
+    albedo = _asphalt_albedo(seeds.asphalt) * darken
+    return {"type": "pplastic", "diffuse_reflectance": _bitmap(albedo, ASPHALT_TILE_M), "alpha": alpha}
+
+
+@cache
+def _asphalt_albedo(seed: int) -> np.ndarray:
+    """The dry asphalt albedo of one texture seed (computed once: every road patch and rim shares it)."""
+    stones = aggregate(seed)
+    blotches = _noise(seed, size=ASPHALT_TEXTURE_PX, grain=0.0)
     pattern = (0.7 * stones + 0.3 * blotches)[..., None]
     base = np.asarray((0.10, 0.10, 0.095))
-    albedo = np.clip(base * (1.0 + 0.6 * (pattern - 0.5) * 2.0), 0.0, 1.0) * darken
-    return {"type": "pplastic", "diffuse_reflectance": _bitmap(albedo, ASPHALT_TILE_M), "alpha": alpha}
+    albedo = np.clip(base * (1.0 + 0.6 * (pattern - 0.5) * 2.0), 0.0, 1.0)
+    albedo.setflags(write=False)
+    return albedo
 
 
 def gravel(darken: float = 1.0, alpha: float = 0.5, seeds: TextureSeeds = FIXED_TEXTURES) -> dict[str, Any]:

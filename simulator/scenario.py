@@ -573,7 +573,7 @@ def _check_candidates(draw: Draw, info: Any, where: str, bounds: tuple[float, fl
         for candidate in draw.candidates():
             if isinstance(candidate, int | float) and not bounds[0] <= candidate <= bounds[1]:
                 raise ConfigError(
-                    f"{where}: {candidate!r} is not allowed (the range lies in [{bounds[0]:g}, {bounds[1]:g}])"
+                    f"{where}: {candidate!r} is not allowed (ranges lie in [{bounds[0]:g}, {bounds[1]:g}])"
                 )
     annotation = Annotated[info.annotation, *info.metadata] if info.metadata else info.annotation
     adapter: TypeAdapter = TypeAdapter(annotation)  # type: ignore[arg-type]

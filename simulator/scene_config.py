@@ -280,7 +280,9 @@ class DriveConfig(Strict):
     ``earlier_step`` is the number of frames between the 5 earlier frames of a split-list line
     (2 on-road, 1 off-road in the published lists). ``history_frames`` (default: 16, the authors'
     loader's history, in the real layout; 0 in the compact one) are rendered before the first
-    listed frame, which stands at ``start_m``.
+    listed frame, which stands at ``start_m``. ``split`` is ``interleaved`` (test frames spread
+    over the drive) or ``stretch`` (the first ``1 - test_fraction`` of the frames train, and the
+    test frames lie more than ``split_gap_m``, the view range by default, beyond them).
     """
 
     frames: Annotated[int, Field(ge=1, le=100000)] = 4
@@ -290,6 +292,8 @@ class DriveConfig(Strict):
     test_fraction: Fraction = 0.5
     earlier_step: Annotated[int, Field(ge=1, le=30)] = 2
     history_frames: Annotated[int, Field(ge=0, le=1000)] | None = None
+    split: Literal["interleaved", "stretch"] = "interleaved"
+    split_gap_m: Annotated[float, Field(ge=0.0, le=10000.0)] = 100.0
 
 
 class RenderConfig(Strict):
@@ -353,6 +357,9 @@ class SceneConfig(Strict):
             fps=drive.fps,
             test_fraction=drive.test_fraction,
             optional_layers=self.render.optional_layers,
+            split=drive.split,
+            spacing_m=drive.speed_mps / drive.fps,
+            split_gap_m=drive.split_gap_m,
         )
 
     @model_validator(mode="after")

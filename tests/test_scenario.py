@@ -83,7 +83,9 @@ def test_scenario_settings_are_checked():
 
 
 def test_a_range_key_takes_its_own_range_as_a_value():
-    draws = sc.parse_scenario({"name": "t", "scene": {"puddles": {"diameter_m": {"min": 0.3, "max": 5.0}}}}, "s").draws
+    draws = sc.parse_scenario(
+        {"name": "t", "scene": {"puddles": {"diameter_m": {"min": 0.3, "max": 5.0}}}}, "s"
+    ).draws
     assert {k: d.candidates() for k, d in draws.items()} == {
         "puddles.diameter_m.min": [0.3],
         "puddles.diameter_m.max": [5.0],
@@ -236,3 +238,105 @@ def test_the_benchmark_scenarios_list_twenty_frames_per_world():
     for name in ("on_road", "off_road"):
         world = sc.draw_world(sc.load_scenario(name), 0)
         assert world.config.drive.frames == 20 and world.config.render.layout == "real"
+
+
+# -- rendering worlds (slow: 32x18 at 1 spp) ------------------------------------------------------------
+
+
+def render_cli(argv):
+    from polarwater_experiments.cli import main
+
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["render", "--out", "x"], "give a SCENE or --scenario FILE"),
+        (["render", "on_road", "--scenario", "on_road", "--out", "x"], "not both"),
+        (["render", "on_road", "--worlds", "3", "--out", "x"], "--worlds: draws worlds of a --scenario"),
+        (["render", "--scenario", "nowhere", "--out", "x"], "no shipped scenario named 'nowhere'"),
+    ],
+)
+def test_render_scenario_user_errors_are_one_line(argv, needle, capsys):
+    assert render_cli(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory, variant):
+    folder = tmp_path_factory.mktemp("scenario")
+    path = write_scenario(folder)
+    out = folder / "data"
+    assert render_cli(["-q", "render", "--scenario", str(path), "--worlds", "3", "--out", str(out)]) == 0
+    return folder, path, out
+
+
+def files_of(out):
+    return {
+        p.relative_to(out).as_posix(): p.read_bytes()
+        for p in sorted(out.rglob("*"))
+        if p.is_file() and p.name not in ("timings.json", ".polarwater.lock")
+    }
+
+
+def test_worlds_are_sequences_with_role_lists_and_a_scenario_record(rendered):
+    from polarwater_detector.dataset import load_split
+    from polarwater_simulator.manifest import verify
+
+    _, _, out = rendered
+    record = json.loads((out / "dataset.json").read_text())
+    worlds = record["scenarios"]["tiny"]["worlds"]
+    assert sorted(record["sequences"]) == ["tiny_aaa", "tiny_aab", "tiny_aac"] == sorted(worlds)
+    assert [worlds[w]["role"] for w in sorted(worlds)] == ["train", "test", "train"]
+    assert (
+        worlds["tiny_aab"]["drawn"]["sky.sun.zenith_deg"]
+        == json.loads((out / "meta/tiny_aab/scene.json").read_text())["sky"]["sun"]["zenith_deg"]
+    )
+    assert {r.seq for r in load_split(out, "tiny", "train")} == {"tiny_aaa", "tiny_aac"}
+    assert {r.seq for r in load_split(out, "tiny", "test")} == {"tiny_aab"}
+    # both_road enters the worlds by role: its test list is the held-out worlds' frames
+    assert (out / "both_road_test.txt").read_text() == (out / "tiny_test.txt").read_text()
+    assert json.loads((out / "calibration.json").read_text())["pitch_deg"] is None  # drawn per world
+    assert not any(verify(out).values())
+
+
+def test_the_role_lists_do_not_leak_and_the_check_finds_a_leak(rendered):
+    from polarwater_detector.dataset import load_split
+    from polarwater_experiments.splits import SplitLeakError, check_no_leak, split_leaks
+
+    _, _, out = rendered
+    train, test = load_split(out, "tiny", "train"), load_split(out, "tiny", "test")
+    assert check_no_leak(train, test, "roles").empty
+    assert split_leaks(train, test).puddles == []
+    own_train, own_test = load_split(out, "tiny_aab", "train"), load_split(out, "tiny_aab", "test")
+    leaks = split_leaks(own_train, own_test)  # the interleaved split of one world shares it
+    assert leaks.worlds == ["tiny_aab"] and leaks.puddles
+    with pytest.raises(SplitLeakError, match="share"):
+        check_no_leak(train + own_test[:1], test, "a leaked frame")
+
+
+def test_the_same_seed_renders_the_same_bytes_and_a_rerun_resumes(rendered, tmp_path, caplog):
+    folder, path, out = rendered
+    again = tmp_path / "again"
+    assert render_cli(["-q", "render", "--scenario", str(path), "--worlds", "3", "--out", str(again)]) == 0
+    assert files_of(again) == files_of(out)
+    # a fourth world: the first three are kept (not rendered again), the roles' lists grow
+    before = {rel: data for rel, data in files_of(again).items() if rel.startswith("video_")}
+    assert render_cli(["render", "--scenario", str(path), "--worlds", "4", "--out", str(again)]) == 0
+    after = files_of(again)
+    assert all(after[rel] == data for rel, data in before.items())
+    assert "tiny_aad" in json.loads((again / "dataset.json").read_text())["sequences"]
+    assert "video_tiny_aad/img_000000003.png" in (again / "tiny_test.txt").read_text()
+
+
+def test_another_seed_draws_other_worlds_and_cannot_join_the_folder(rendered, tmp_path):
+    _, path, out = rendered
+    code = render_cli(
+        ["-q", "render", "--scenario", str(path), "--worlds", "1", "--seed", "9", "--out", str(out)]
+    )
+    assert code == 2  # world tiny_aaa of seed 9 is another scene than the folder's tiny_aaa

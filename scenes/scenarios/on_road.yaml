@@ -45,6 +45,8 @@ scene:
   confusers:
     stains: {min: 0, max: 6}
     wet_patches: {min: 0, max: 3}
+  render:
+    stokes_layers: false     # 66 MB a frame of float32 Stokes at 1280x720: 1000 frames would not fit a disk here
   drive:
     frames: 20               # listed frames per world: 50 worlds give 1000
     speed_mps: {min: 6.0, max: 12.0}

@@ -1,0 +1,781 @@
+"""Generalization: the detector scored on worlds it has not seen, with errors over worlds and seeds.
+
+Worlds are drawn from a scenario (:mod:`polarwater_simulator.scenario`) and rendered as the
+sequences of one folder; each world's role (``train`` or ``test``) is fixed by its index. Every
+test world's own ``test`` split is scored three ways, so the rows differ only in what was
+trained on:
+
+``interleaved``
+    trained on the same world's ``train`` split, whose frames lie between the test frames a
+    fraction of a metre away (the single-world protocol of Table I, kept as a labelled row);
+``held_out``
+    trained on ``K`` of the training worlds (all their listed frames), drawn afresh for each
+    replicate, so the replicates vary the world draw and the training seed together;
+``stretch`` (one long world of the scenario)
+    trained on the first stretch of its drive and scored on frames ``stretch_gap_m`` beyond it
+    (:class:`~polarwater_detector.layout.SequenceLayout`, ``split: stretch``). The gap is 200 m,
+    twice the view range: at 100 m the leak check found a puddle of the test stretch in the
+    training frames' instance maps (a far puddle is a few pixels, but it is seen).
+
+A metric's value per (replicate, test world) forms a matrix; its summary gives the mean, the
+standard error over worlds (of the per-world means), over replicates (of the per-replicate
+means) and their root sum of squares, the figure's error. The range study is the held-out
+models' detection rate per distance bin, averaged per world and then over the test worlds.
+Every split is checked for leaks (:mod:`polarwater_experiments.splits`) before it is scored.
+The stress axes come from the worlds' own draws: the test worlds are grouped by a drawn value
+(sun zenith, sky model, sky polarization pattern, noise), with the difference of the groups'
+means and its Welch standard error.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from polarwater_detector.dataset import load_split
+from polarwater_detector.evaluate import DISTANCE_EDGES_M
+from polarwater_detector.fileio import ensure_folder, write_json
+from polarwater_detector.intrinsics import zed_focal_px
+from polarwater_experiments.dataset_card import dataset_card, plot_dataset_card
+from polarwater_experiments.dataset_card import summary as card_summary
+from polarwater_experiments.runs import (
+    BUDGET_SPP,
+    WITH_AZIMUTH,
+    WITHOUT_AZIMUTH,
+    geometry_cache,
+    temporal_settings,
+)
+from polarwater_experiments.splits import check_no_leak, split_leaks
+from tqdm import tqdm
+
+logger = logging.getLogger(__name__)
+METRICS = ("accuracy", "recall", "precision", "f1")
+FEATURE_SETS = {"without_azimuth": WITHOUT_AZIMUTH, "with_azimuth": WITH_AZIMUTH}
+
+
+@dataclass(frozen=True)
+class WorldSet:
+    """A size of the study: resolution, spp, listed frames and worlds, training replicates.
+
+    ``layout`` ``real`` renders each world's history frames (the benchmark set's layout);
+    ``compact`` does not. ``train_worlds`` is K, the training worlds of one held-out replicate.
+    """
+
+    name: str
+    width: int
+    height: int
+    spp: int
+    frames: int
+    worlds: int
+    replicates: int
+    train_worlds: int
+    layout: str = "compact"
+    stretch_frames: int = 40
+    stretch_spacing_m: float = 12.0
+    stretch_gap_m: float = 200.0
+
+    def overrides(self) -> dict[str, Any]:
+        """Scene overrides of every world: resolution, spp, layout, listed frames."""
+        if self.layout == "real" and self.name == "paper":
+            return {}  # the benchmark set as `polarwater render --scenario NAME --worlds N` renders it
+        return {
+            "camera": {"width": self.width, "height": self.height, "focal_px": zed_focal_px(self.width)},
+            "render": {"spp": self.spp, "layout": self.layout, "stokes_layers": False},
+            "drive": {"frames": self.frames},
+        }
+
+
+SIZES = {
+    "quick": WorldSet("quick", 320, 180, 4, 3, 4, 2, 1, stretch_frames=14, stretch_spacing_m=30.0),
+    "reduced": WorldSet("reduced", 640, 360, BUDGET_SPP, 8, 32, 4, 8),
+    "paper": WorldSet("paper", 1280, 720, BUDGET_SPP, 20, 50, 4, 8, layout="real"),
+}
+"""``quick`` for the tests; ``reduced`` 640x360 at the measured budget, 32 worlds of 8 frames;
+``paper`` the benchmark set (1280x720, 50 worlds of 20 frames in the real layout)."""
+
+
+def draw(scenario_name: str, size: WorldSet, worlds: int | None = None) -> tuple[Any, list[Any]]:
+    """The scenario and its first ``worlds`` worlds at ``size``."""
+    from polarwater_simulator.scenario import draw_worlds, load_scenario
+
+    scenario = load_scenario(scenario_name)
+    return scenario, draw_worlds(scenario, worlds or size.worlds, overrides=size.overrides())
+
+
+def render_worlds(out: Path, variant: str, scenario: Any, worlds: list[Any], progress: bool = True) -> Path:
+    """Render (or finish) the worlds into ``out``; returns ``out``."""
+    from polarwater_simulator.generate import generate_many
+    from polarwater_simulator.scenario import scenario_record
+
+    generate_many(
+        [w.config for w in worlds],
+        out,
+        variant,
+        progress=progress,
+        scenario=scenario_record(scenario, worlds),
+    )
+    return out
+
+
+def stretch_scene(scenario: Any, size: WorldSet) -> Any:
+    """World 0 of the scenario as one long drive split by stretch (its own sequence ``<name>_stretch``)."""
+    from polarwater_simulator.scenario import draw_world
+    from polarwater_simulator.scene_config import parse_scene
+
+    base = draw_world(scenario, 0, overrides=size.overrides()).config
+    route = (size.stretch_frames - 1) * size.stretch_spacing_m
+    data = base.model_dump(mode="json")
+    data["name"] = f"{scenario.name}_stretch"
+    speed = data["drive"]["speed_mps"]
+    data["drive"] |= {
+        "frames": size.stretch_frames,
+        "fps": speed / size.stretch_spacing_m,
+        "split": "stretch",
+        "split_gap_m": size.stretch_gap_m,
+        "test_fraction": 0.5,
+        "history_frames": 0,
+    }
+    data["render"]["layout"] = "compact"
+    reach = data["puddles"]["distance_m"]["max"]
+    data["puddles"]["distance_m"] = {"min": data["puddles"]["distance_m"]["min"], "max": route + reach}
+    data["puddles"]["count"] = int(round(data["puddles"]["count"] * (route + reach) / reach))
+    data["puddles"]["spots"] = []
+    data["ground"]["length_m"] = data["drive"]["start_m"] + route + reach + 50.0
+    return parse_scene(data, f"{scenario.source} (stretch world)")
+
+
+# -- summaries ---------------------------------------------------------------------------------------------
+
+
+def summarize(matrix: list[list[float | None]]) -> dict[str, Any]:
+    """Mean of a (replicate x world) matrix and its standard errors over worlds, replicates and both.
+
+    ``None`` cells (a metric undefined on a world) are left out.
+
+    >>> s = summarize([[0.8, 0.6], [0.7, 0.5]])
+    >>> round(s["mean"], 3), round(s["se_worlds"], 3), round(s["se_replicates"], 3), round(s["se"], 3)
+    (0.65, 0.1, 0.05, 0.112)
+    """
+    values = np.array([[np.nan if v is None else float(v) for v in row] for row in matrix], dtype=float)
+    finite = np.isfinite(values)
+    if not finite.any():
+        return {
+            "mean": None,
+            "se": None,
+            "se_worlds": None,
+            "se_replicates": None,
+            "worlds": 0,
+            "replicates": 0,
+        }
+    per_world = np.array([col[np.isfinite(col)].mean() for col in values.T if np.isfinite(col).any()])
+    per_replicate = np.array([row[np.isfinite(row)].mean() for row in values if np.isfinite(row).any()])
+    se_w = _se(per_world)
+    se_r = _se(per_replicate)
+    parts = [s for s in (se_w, se_r) if s is not None]
+    return {
+        "mean": float(np.nanmean(values)),
+        "se": float(math.sqrt(sum(s * s for s in parts))) if parts else None,
+        "se_worlds": se_w,
+        "se_replicates": se_r,
+        "worlds": int(per_world.size),
+        "replicates": int(per_replicate.size),
+    }
+
+
+def _se(values: np.ndarray) -> float | None:
+    return float(values.std(ddof=1) / math.sqrt(values.size)) if values.size > 1 else None
+
+
+def metric_matrix(cells: list[list[dict[str, Any]]], metric: str, temporal: bool = False) -> list[list[Any]]:
+    """One metric of every (replicate, world) report, single-frame or temporally filtered."""
+    return [
+        [(c.get("temporal") or {}).get(metric) if temporal else c.get(metric) for c in row] for row in cells
+    ]
+
+
+def summarize_cells(cells: list[list[dict[str, Any]]]) -> dict[str, Any]:
+    """:func:`summarize` of every metric, single-frame and temporal, and of the range bins."""
+    out: dict[str, Any] = {"single": {}, "temporal": {}}
+    for kind in out:
+        temporal = kind == "temporal"
+        for metric in METRICS:
+            out[kind][metric] = summarize(metric_matrix(cells, metric, temporal))
+        out[kind]["per_distance"] = range_bins(cells, temporal)
+    return out
+
+
+def range_bins(cells: list[list[dict[str, Any]]], temporal: bool = False) -> list[dict[str, Any]]:
+    """Detection rate per distance bin: mean over replicates per world, then mean +- SE over worlds."""
+    edges = DISTANCE_EDGES_M
+    bins = []
+    for index, (low, high) in enumerate(itertools.pairwise(edges)):
+        matrix = [
+            [
+                ((c.get("temporal") or {}) if temporal else c)
+                .get("per_distance", [{}] * len(edges))[index]
+                .get("detection_rate")
+                for c in row
+            ]
+            for row in cells
+        ]
+        s = summarize(matrix)
+        bins.append({"min_m": float(low), "max_m": float(high), **s})
+    return bins
+
+
+def group_difference(values_a: list[float], values_b: list[float]) -> dict[str, Any]:
+    """Means of two groups of worlds, their difference and its Welch standard error.
+
+    >>> d = group_difference([0.8, 0.9], [0.6, 0.7])
+    >>> round(d["difference"], 3), round(d["se"], 3)
+    (0.2, 0.1)
+    """
+    a, b = np.asarray(values_a, dtype=float), np.asarray(values_b, dtype=float)
+    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+    if a.size < 2 or b.size < 2:
+        return {
+            "mean_a": None,
+            "mean_b": None,
+            "difference": None,
+            "se": None,
+            "n_a": int(a.size),
+            "n_b": int(b.size),
+        }
+    se = math.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)
+    return {
+        "mean_a": float(a.mean()),
+        "mean_b": float(b.mean()),
+        "difference": float(a.mean() - b.mean()),
+        "se": se,
+        "n_a": int(a.size),
+        "n_b": int(b.size),
+    }
+
+
+# -- the protocols -------------------------------------------------------------------------------------------
+
+
+def _score(model: Any, data: Path, world: str, cache: Any, temporal: bool = True) -> dict[str, Any]:
+    from polarwater_detector.evaluate import evaluate
+
+    report = evaluate(
+        model,
+        data,
+        world,
+        "test",
+        temporal=temporal,
+        cache=cache,
+        temporal_config=temporal_settings(data, world),
+    )
+    return {k: report.get(k) for k in (*METRICS, "per_distance", "frames", "skipped", "temporal")}
+
+
+def _strip(report: dict[str, Any]) -> dict[str, Any]:
+    temporal = report.get("temporal")
+    out = {k: report.get(k) for k in (*METRICS, "per_distance", "frames", "skipped")}
+    if temporal:
+        out["temporal"] = {k: temporal.get(k) for k in (*METRICS, "per_distance")}
+    return out
+
+
+def interleaved_cells(
+    data: Path, tests: list[str], features: tuple[str, ...], replicates: int, cache: Any, bar: Any
+) -> list[list[dict[str, Any]]]:
+    """Each test world scored by models trained on its own ``train`` split (one per seed)."""
+    from polarwater_detector.errors import TrainingDataError
+    from polarwater_detector.training import train
+
+    cells = []
+    for seed in range(replicates):
+        row = []
+        for world in tests:
+            try:
+                model = train(data, world, "train", features=features, seed=seed, cache=cache)
+            except TrainingDataError as exc:  # no usable training frame in this world: an empty cell
+                logger.warning("interleaved row, %s: %s", world, exc)
+                row.append(_empty_cell(str(exc)))
+            else:
+                row.append(_strip(_score(model, data, world, cache)))
+            bar.update(1)
+        cells.append(row)
+    return cells
+
+
+def _empty_cell(reason: str) -> dict[str, Any]:
+    bins = [{"detection_rate": None} for _ in DISTANCE_EDGES_M[1:]]
+    cell: dict[str, Any] = {m: None for m in METRICS} | {"per_distance": bins, "error": reason}
+    return cell | {"temporal": {m: None for m in METRICS} | {"per_distance": bins}}
+
+
+def training_draw(pool: list[str], k: int, replicate: int) -> list[str]:
+    """The ``k`` training worlds of held-out replicate ``replicate`` (a seeded draw from ``pool``).
+
+    >>> training_draw(["a", "b", "c"], 2, 0) == training_draw(["a", "b", "c"], 2, 0)
+    True
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(20, spawn_key=(replicate,)))
+    return sorted(rng.choice(pool, size=min(k, len(pool)), replace=False).tolist())
+
+
+def held_out_cells(
+    data: Path,
+    pool: list[str],
+    tests: list[str],
+    features: tuple[str, ...],
+    size: WorldSet,
+    cache: Any,
+    bar: Any,
+) -> tuple[list[list[dict[str, Any]]], list[list[str]]]:
+    """Each test world scored by models trained on K other worlds (a fresh draw and seed per replicate)."""
+    from polarwater_detector.training import train
+
+    cells, draws = [], []
+    for replicate in range(size.replicates):
+        worlds = training_draw(pool, size.train_worlds, replicate)
+        model = train(data, worlds, ("train", "test"), features=features, seed=replicate, cache=cache)
+        cells.append([_strip(_score(model, data, world, cache)) for world in tests])
+        draws.append(worlds)
+        bar.update(len(tests))
+    return cells, draws
+
+
+def check_splits(data: Path, pool: list[str], tests: list[str]) -> dict[str, Any]:
+    """Leak checks: held-out worlds share nothing with the training pool; the interleaved row shares a world.
+
+    The interleaved row is meant to share its world (it is labelled so); the check records what
+    it shares, which is also the proof that the check can find a leak.
+    """
+    train = load_split(data, pool, ("train", "test"))
+    test = load_split(data, tests, "test")
+    held = check_no_leak(train, test, f"{data}: held-out worlds")
+    own = split_leaks(load_split(data, tests, "train"), test)
+    if not own.worlds:
+        raise AssertionError("the interleaved row should share each world between train and test")
+    return {"held_out": held.describe(), "interleaved": own.describe()}
+
+
+def world_values(worlds: list[Any]) -> dict[str, dict[str, Any]]:
+    """Each world's drawn values, with its sun zenith [deg] and the stress axes' values resolved.
+
+    The sun's zenith is resolved for a site too; the axes' values are the world's scene's, drawn or not.
+    """
+    from polarwater_simulator.world import sun_position
+
+    return {
+        w.name: {
+            **w.drawn,
+            "sun_zenith_deg": sun_position(w.config).zenith_deg,
+            "sky.model": w.config.sky.model,
+            "sky.polarization": w.config.sky.polarization,
+            "camera.noise.enabled": w.config.camera.noise.enabled,
+        }
+        for w in worlds
+    }
+
+
+def stress_axes(
+    cells: list[list[dict[str, Any]]], tests: list[str], values: dict[str, dict[str, Any]]
+) -> list[dict[str, Any]]:
+    """The test worlds grouped by a drawn value: F1 and near/far detection rates per group, and the move."""
+    zeniths = [values[w]["sun_zenith_deg"] for w in tests]
+    median = float(np.median(zeniths))
+    axes = [
+        (
+            "sun zenith",
+            lambda w: values[w]["sun_zenith_deg"] <= median,
+            f"<= {median:.0f} deg",
+            f"> {median:.0f} deg",
+        ),
+        ("sky model", lambda w: values[w].get("sky.model") == "cie_clear", "cie_clear", "rayleigh"),
+        ("sky polarization", lambda w: values[w].get("sky.polarization") == "rayleigh", "rayleigh", "berry"),
+        ("sensor noise", lambda w: not values[w].get("camera.noise.enabled"), "off", "on"),
+    ]
+    per_world: dict[str, dict[str, Any]] = {
+        w: {
+            "f1": _nanmean([row[i].get("f1") for row in cells]),
+            "rates": [
+                _nanmean([row[i]["per_distance"][b]["detection_rate"] for row in cells])
+                for b in range(len(DISTANCE_EDGES_M) - 1)
+            ],
+        }
+        for i, w in enumerate(tests)
+    }
+    out = []
+    for name, is_a, label_a, label_b in axes:
+        group_a = [w for w in tests if is_a(w)]
+        group_b = [w for w in tests if not is_a(w)]
+        out.append(
+            {
+                "axis": name,
+                "a": label_a,
+                "b": label_b,
+                "f1": group_difference(
+                    [per_world[w]["f1"] for w in group_a], [per_world[w]["f1"] for w in group_b]
+                ),
+                "rates": [
+                    {
+                        "min_m": float(DISTANCE_EDGES_M[b]),
+                        "max_m": float(DISTANCE_EDGES_M[b + 1]),
+                        **group_difference(
+                            [per_world[w]["rates"][b] for w in group_a],
+                            [per_world[w]["rates"][b] for w in group_b],
+                        ),
+                    }
+                    for b in range(len(DISTANCE_EDGES_M) - 1)
+                ],
+            }
+        )
+    return out
+
+
+def _nanmean(values: list[Any]) -> float:
+    finite = [float(v) for v in values if v is not None and math.isfinite(float(v))]
+    return float(np.mean(finite)) if finite else math.nan
+
+
+def stretch_row(out: Path, variant: str, scenario: Any, size: WorldSet, progress: bool) -> dict[str, Any]:
+    """Train on a long world's first stretch, score frames more than the view range beyond it."""
+    from polarwater_detector.training import train
+    from polarwater_simulator.generate import generate
+
+    config = stretch_scene(scenario, size)
+    data = out / "stretch"
+    generate(config, data, variant, progress=progress)
+    seq = config.name
+    leaks = check_no_leak(
+        load_split(data, seq, "train"),
+        load_split(data, seq, "test"),
+        f"{data}: stretch split",
+        same_world=True,
+    )
+    cache = geometry_cache(data)
+    rows = {}
+    for name, features in FEATURE_SETS.items():
+        cells = []
+        for seed in range(size.replicates):
+            model = train(data, seq, "train", features=features, seed=seed, cache=cache)
+            cells.append([_strip(_score(model, data, seq, cache, temporal=False))])
+        rows[name] = {"single": {m: summarize(metric_matrix(cells, m)) for m in METRICS}}
+    sequence = config.sequence
+    return {
+        "sequence": seq,
+        "train_frames": len(sequence.train_frames()),
+        "test_frames": len(sequence.test_frames()),
+        "gap_m": (sequence.test_frames()[0] - sequence.train_frames()[-1]) * sequence.spacing_m,
+        "leaks": leaks.describe(),
+        "rows": rows,
+    }
+
+
+def run_generalization(
+    out: str | Path,
+    variant: str,
+    size: str = "reduced",
+    scenario: str = "on_road",
+    progress: bool = True,
+    data: str | Path | None = None,
+    worlds: int | None = None,
+    stretch: bool = True,
+) -> dict[str, Any]:
+    """Render (or reuse) the worlds, score every protocol; write ``generalization.json``.
+
+    ``data`` reuses a folder of the scenario's worlds (the benchmark set at ``paper`` size);
+    ``worlds`` scores only the first so many (those rendered so far).
+    """
+    out = ensure_folder(out)
+    if size not in SIZES:
+        from polarwater_detector.errors import ConfigError
+
+        raise ConfigError(f"unknown generalization size {size!r}; choose one of {', '.join(SIZES)}")
+    world_set = SIZES[size]
+    scenario_obj, drawn = draw(scenario, world_set, worlds)
+    folder = Path(data) if data is not None else out / "worlds" / scenario_obj.name
+    start = time.perf_counter()
+    if data is None:
+        render_worlds(folder, variant, scenario_obj, drawn, progress)
+    rendered = time.perf_counter()
+    pool = [w.name for w in drawn if w.role == "train"]
+    tests = [w.name for w in drawn if w.role == "test"]
+    splits = check_splits(folder, pool, tests)
+    cache = geometry_cache(folder)
+    rows: dict[str, Any] = {"interleaved": {}, "held_out": {}}
+    cells_of: dict[str, Any] = {}
+    total = len(FEATURE_SETS) * world_set.replicates * len(tests) * 2
+    with tqdm(total=total, desc="generalization", unit="score", disable=not progress) as bar:
+        for name, features in FEATURE_SETS.items():
+            inter = interleaved_cells(folder, tests, features, world_set.replicates, cache, bar)
+            held, draws = held_out_cells(folder, pool, tests, features, world_set, cache, bar)
+            rows["interleaved"][name] = summarize_cells(inter)
+            rows["held_out"][name] = summarize_cells(held) | {"training_worlds": draws}
+            cells_of[name] = {"interleaved": inter, "held_out": held}
+    scored = time.perf_counter()
+    values = world_values(drawn)
+    result = {
+        "size": asdict(world_set),
+        "scenario": scenario_obj.name,
+        "variant": variant,
+        "data": str(folder),
+        "train_worlds": pool,
+        "test_worlds": tests,
+        "splits": splits,
+        "rows": rows,
+        "per_world": {
+            name: {
+                row: {
+                    w: {m: _nanmean([r[i].get(m) for r in cells]) for m in METRICS}
+                    for i, w in enumerate(tests)
+                }
+                for row, cells in kinds.items()
+            }
+            for name, kinds in cells_of.items()
+        },
+        "stress": stress_axes(cells_of["with_azimuth"]["held_out"], tests, values),
+        "world_values": values,
+        "seconds": {"render": rendered - start, "detector": scored - rendered},
+    }
+    card = dataset_card(folder)
+    result["dataset_card"] = card_summary(card)
+    plot_dataset_card(card, out / "dataset_card.png")
+    if stretch:
+        begin = time.perf_counter()
+        result["stretch"] = stretch_row(out, variant, scenario_obj, world_set, progress)
+        result["seconds"]["stretch"] = time.perf_counter() - begin
+    write_json(out / "generalization.json", result, sort_keys=False, allow_nan=True)
+    return result
+
+
+# -- presentation --------------------------------------------------------------------------------------------
+
+
+def fmt(summary: dict[str, Any] | None) -> str:
+    """``mean +- se`` rounded to the error's first significant digit (two when it starts with 1).
+
+    >>> fmt({"mean": 0.81234, "se": 0.0234}), fmt({"mean": 0.81234, "se": 0.0123}), fmt({"mean": None})
+    ('0.81 +- 0.02', '0.812 +- 0.012', 'n/a')
+    """
+    if not summary or summary.get("mean") is None:
+        return "n/a"
+    mean, se = float(summary["mean"]), summary.get("se")
+    if not se:
+        return f"{mean:.3f}"
+    digits = max(0, -math.floor(math.log10(se)) + (1 if f"{se:.1e}".startswith("1") else 0))
+    return f"{mean:.{digits}f} +- {se:.{digits}f}"
+
+
+def format_generalization(result: dict[str, Any]) -> str:
+    """Markdown tables: Table I by protocol, the range across worlds, the stress axes."""
+    size = result["size"]
+    lines = [
+        f"## Generalization ({result['scenario']}, {size['width']}x{size['height']}, {size['spp']} spp; "
+        f"{len(result['train_worlds'])} training worlds, {len(result['test_worlds'])} test worlds, "
+        f"{size['replicates']} replicates, K = {size['train_worlds']})",
+        "",
+        "| protocol | features | filter | accuracy | recall | precision | F1 |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    labels = {
+        "interleaved": "interleaved (trained on the test world, frames between the test frames)",
+        "held_out": "held-out worlds (trained on K other worlds)",
+    }
+    for row, label in labels.items():
+        for name, summary in result["rows"][row].items():
+            for kind in ("single", "temporal"):
+                cells = " | ".join(fmt(summary[kind][m]) for m in METRICS)
+                lines.append(f"| {label} | {name.replace('_', ' ')} | {kind} | {cells} |")
+    stretch = result.get("stretch")
+    if stretch:
+        for name, summary in stretch["rows"].items():
+            cells = " | ".join(fmt(summary["single"][m]) for m in METRICS)
+            label = (
+                f"held-out stretch of one world ({stretch['train_frames']} / {stretch['test_frames']} "
+                f"frames, gap {stretch['gap_m']:.0f} m; SE over seeds only)"
+            )
+            lines.append(f"| {label} | {name.replace('_', ' ')} | single | {cells} |")
+    lines += [
+        "",
+        "Detection rate against distance, held-out worlds (with azimuth), mean +- SE over test worlds:",
+        "",
+    ]
+    bins = result["rows"]["held_out"]["with_azimuth"]["single"]["per_distance"]
+    lines.append("| filter | " + " | ".join(f"{b['min_m']:g}-{b['max_m']:g} m" for b in bins) + " |")
+    lines.append("|---|" + "---|" * len(bins))
+    for kind in ("single", "temporal"):
+        bins = result["rows"]["held_out"]["with_azimuth"][kind]["per_distance"]
+        lines.append(f"| {kind} | " + " | ".join(f"{fmt(b)} ({b['worlds']})" for b in bins) + " |")
+    lines += [
+        "",
+        "Stress axes from the worlds' draws (held-out, with azimuth): group a - group b, Welch SE:",
+        "",
+    ]
+    lines.append("| axis | a | b | F1 a | F1 b | F1 a - b |")
+    lines.append("|---|---|---|---|---|---|")
+    for axis in result["stress"]:
+        f1 = axis["f1"]
+        move = fmt({"mean": f1["difference"], "se": f1["se"]})
+        lines.append(
+            f"| {axis['axis']} | {axis['a']} ({f1['n_a']}) | {axis['b']} ({f1['n_b']}) | "
+            f"{_num(f1['mean_a'])} | {_num(f1['mean_b'])} | {move} |"
+        )
+    return "\n".join(lines)
+
+
+def _num(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.2f}"
+
+
+def findings(result: dict[str, Any]) -> list[str]:
+    """Sentences generated from the numbers: interleaved against held-out, and which moves survive."""
+    out = []
+    for name in FEATURE_SETS:
+        inter = result["rows"]["interleaved"][name]["single"]
+        held = result["rows"]["held_out"][name]["single"]
+        for metric in ("precision", "f1"):
+            a, b = inter[metric], held[metric]
+            if a["mean"] is None or b["mean"] is None or a["se"] is None or b["se"] is None:
+                continue
+            diff, se = b["mean"] - a["mean"], math.hypot(a["se"], b["se"])
+            verdict = "beyond" if abs(diff) > 2 * se else "within"
+            out.append(
+                f"{name.replace('_', ' ')}: held-out {metric} {fmt(b)} against interleaved {fmt(a)}: "
+                f"a move of {fmt({'mean': diff, 'se': se})}, {verdict} two standard errors"
+            )
+    for axis in result["stress"]:
+        f1 = axis["f1"]
+        if f1["difference"] is None:
+            continue
+        verdict = "survives" if abs(f1["difference"]) > 2 * f1["se"] else "does not survive"
+        move = fmt({"mean": f1["difference"], "se": f1["se"]})
+        out.append(
+            f"{axis['axis']} ({axis['a']} - {axis['b']}): F1 moves by {move} over worlds; "
+            f"it {verdict} world-to-world variation"
+        )
+    return out
+
+
+# -- report --------------------------------------------------------------------------------------------------
+
+RANGE_CAPTION = (
+    "Detection rate against distance on held-out worlds: each point is the mean over the test worlds that "
+    "have water in that bin (each world's rate averaged over the training replicates), the bar its standard "
+    "error over worlds and replicates. Beside it the interleaved row, trained on the test world itself. "
+    "Look at how far the two curves part, and at the width of the bars beyond 35 m."
+)
+
+
+def generalization_tables(result: dict[str, Any]) -> tuple[Any, ...]:
+    """Table I by protocol, the range across worlds and the stress axes, as report tables."""
+    from polarwater_experiments.tables import Column, Table
+
+    size = result["size"]
+    where = (
+        f"{result['scenario']} scenario, {size['width']}x{size['height']} at {size['spp']} spp; "
+        f"{len(result['test_worlds'])} test worlds, {len(result['train_worlds'])} training worlds, "
+        f"{size['replicates']} replicates (K = {size['train_worlds']} training worlds, a training seed each)"
+    )
+    rows = []
+    for protocol, label in (("interleaved", "interleaved, one world"), ("held_out", "held-out worlds")):
+        for name, summary in result["rows"][protocol].items():
+            for kind in ("single", "temporal"):
+                rows.append((label, name.replace("_", " "), kind, *(fmt(summary[kind][m]) for m in METRICS)))
+    stretch = result.get("stretch")
+    if stretch:
+        for name, summary in stretch["rows"].items():
+            label = f"held-out stretch, gap {stretch['gap_m']:.0f} m (SE over seeds only)"
+            rows.append(
+                (label, name.replace("_", " "), "single", *(fmt(summary["single"][m]) for m in METRICS))
+            )
+    table1 = Table(
+        f"Table I by protocol ({where}). Cells are mean +- standard error over test worlds and replicates, "
+        "rounded to the error.",
+        (Column("protocol"), Column("features"), Column("filter"), *(Column(m) for m in METRICS)),
+        rows,
+    )
+    bins = result["rows"]["held_out"]["with_azimuth"]["single"]["per_distance"]
+    range_rows = []
+    for protocol in ("held_out", "interleaved"):
+        for kind in ("single", "temporal"):
+            cells = result["rows"][protocol]["with_azimuth"][kind]["per_distance"]
+            range_rows.append(
+                (protocol.replace("_", "-"), kind, *(f"{fmt(b)} ({b['worlds']})" for b in cells))
+            )
+    ranges = Table(
+        "Detection rate per distance bin, with azimuth: mean +- SE over test worlds "
+        "(in brackets the worlds with water in the bin).",
+        (
+            Column("protocol"),
+            Column("filter"),
+            *(Column(f"{b['min_m']:g}-{b['max_m']:g}", unit="m") for b in bins),
+        ),
+        range_rows,
+    )
+    stress_rows = [
+        (
+            axis["axis"],
+            f"{axis['a']} ({axis['f1']['n_a']})",
+            f"{axis['b']} ({axis['f1']['n_b']})",
+            _num(axis["f1"]["mean_a"]),
+            _num(axis["f1"]["mean_b"]),
+            fmt({"mean": axis["f1"]["difference"], "se": axis["f1"]["se"]}),
+        )
+        for axis in result["stress"]
+    ]
+    stress = Table(
+        "Stress axes from the worlds' own draws (held-out, with azimuth): F1 of two groups of test worlds "
+        "and their difference with its Welch standard error over worlds.",
+        (
+            Column("axis"),
+            Column("group a (worlds)"),
+            Column("group b (worlds)"),
+            Column("F1 a"),
+            Column("F1 b"),
+            Column("F1 a - b"),
+        ),
+        stress_rows,
+    )
+    return table1, ranges, stress
+
+
+def plot_generalization_range(result: dict[str, Any], path: str | Path) -> Path:
+    """Detection rate against distance, held-out worlds and interleaved, with error bars."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from polarwater_detector.fileio import write_figure
+
+    figure, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, kind in zip(axes, ("single", "temporal"), strict=True):
+        for protocol, style in (("held_out", "o-"), ("interleaved", "s--")):
+            bins = [
+                b
+                for b in result["rows"][protocol]["with_azimuth"][kind]["per_distance"]
+                if b["mean"] is not None
+            ]
+            x = [math.sqrt(b["min_m"] * b["max_m"]) for b in bins]
+            ax.errorbar(
+                x,
+                [b["mean"] for b in bins],
+                yerr=[b["se"] or 0.0 for b in bins],
+                fmt=style,
+                capsize=3,
+                label=protocol.replace("_", "-"),
+            )
+        ax.set_xscale("log")
+        ax.set_xlabel("distance [m]")
+        ax.set_title(f"{kind} frame" if kind == "single" else "temporal filter")
+        ax.set_ylim(0, 1.05)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("detection rate")
+    axes[0].legend()
+    figure.suptitle(f"{result['scenario']}: {len(result['test_worlds'])} test worlds")
+    figure.tight_layout()
+    out = Path(path)
+    write_figure(out, figure, dpi=110)
+    plt.close(figure)
+    return out

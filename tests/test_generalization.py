@@ -1,0 +1,102 @@
+"""The generalization study: held-out worlds against the interleaved row, leak checks, errors, report."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from polarwater_experiments import generalization as gen
+
+PLAIN = {
+    "name": "plain",
+    "base": "on_road",
+    "seed": 11,
+    "test_worlds": 0.5,
+    "scene": {
+        "sky": {"sun": {"zenith_deg": {"min": 30.0, "max": 50.0}, "azimuth_deg": 30.0}},
+        "objects": {"kerbs": False, "poles": 0, "cars": 0},
+        "puddles": {
+            "count": {"min": 4, "max": 8},
+            "spots": [
+                {"distance_m": 7.0, "lateral_m": 0.6, "diameter_m": 2.5},
+                {"distance_m": 13.0, "lateral_m": -1.2, "diameter_m": 3.0},
+            ],
+        },
+    },
+}
+
+
+def test_summary_errors_over_worlds_and_replicates():
+    rng = np.random.default_rng(0)
+    world_effect = rng.normal(0, 0.1, 20)
+    matrix = [list(0.5 + world_effect + rng.normal(0, 0.01, 20)) for _ in range(4)]
+    s = gen.summarize(matrix)
+    assert s["worlds"] == 20 and s["replicates"] == 4
+    # the world-to-world scatter dominates and is what the error reports
+    assert s["se_worlds"] == pytest.approx(np.std(np.mean(matrix, axis=0), ddof=1) / np.sqrt(20))
+    assert s["se_worlds"] > 5 * s["se_replicates"]
+    assert s["se"] == pytest.approx(np.hypot(s["se_worlds"], s["se_replicates"]))
+    holes = gen.summarize([[0.5, None], [None, None]])
+    assert holes["mean"] == 0.5 and holes["se"] is None and holes["worlds"] == 1
+
+
+def test_rounding_follows_the_error():
+    assert gen.fmt({"mean": 0.8123, "se": 0.0041}) == "0.812 +- 0.004"
+    assert gen.fmt({"mean": 0.8123, "se": 0.16}) == "0.81 +- 0.16"
+    assert gen.fmt({"mean": 0.8123, "se": 0.3}) == "0.8 +- 0.3"
+
+
+def test_training_draws_vary_with_the_replicate_and_stay_in_the_pool():
+    pool = [f"w_{c}" for c in "abcdefghij"]
+    draws = [gen.training_draw(pool, 4, r) for r in range(5)]
+    assert all(len(set(d)) == 4 and set(d) <= set(pool) for d in draws)
+    assert len({tuple(d) for d in draws}) > 1 and draws[0] == gen.training_draw(pool, 4, 0)
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory, variant):
+    folder = tmp_path_factory.mktemp("generalization")
+    scenario = folder / "plain.yaml"
+    scenario.write_text(yaml.safe_dump(PLAIN))
+    result = gen.run_generalization(
+        folder / "out", variant, size="quick", scenario=str(scenario), progress=False
+    )
+    return folder / "out", result
+
+
+def test_held_out_worlds_share_nothing_with_training_and_the_check_sees_the_interleaved_leak(study):
+    _, result = study
+    assert result["splits"]["held_out"]["worlds"] == 0 and result["splits"]["held_out"]["puddles"] == 0
+    assert result["splits"]["interleaved"]["worlds"] == len(result["test_worlds"]) == 2
+    assert result["splits"]["interleaved"]["puddles"] > 0
+    tests = set(result["test_worlds"])
+    for draw in result["rows"]["held_out"]["with_azimuth"]["training_worlds"]:
+        assert set(draw) <= set(result["train_worlds"]) and not set(draw) & tests
+    assert result["stretch"]["leaks"]["puddles"] == 0 and result["stretch"]["gap_m"] > 200.0
+
+
+def test_every_cell_carries_its_errors_and_beats_no_water(study):
+    _, result = study
+    for protocol in ("interleaved", "held_out"):
+        for features in gen.FEATURE_SETS:
+            single = result["rows"][protocol][features]["single"]
+            assert single["f1"]["worlds"] == 2 and single["f1"]["replicates"] == 2
+            # "no water anywhere" has recall 0; the detector finds some of the held-out water
+            assert single["recall"]["mean"] > 0.05
+            assert len(single["per_distance"]) == 6
+    assert result["dataset_card"]["worlds"] == 4 and result["dataset_card"]["puddles_in_view"] > 0
+
+
+def test_the_report_shows_the_study(study):
+    from polarwater_experiments.report import sections
+
+    out, result = study
+    target = out.parent / "results" / "generalization"
+    target.mkdir(parents=True)
+    (target / "generalization.json").write_text(json.dumps(result))
+    (target / "dataset_card.png").write_bytes((out / "dataset_card.png").read_bytes())
+    section = next(s for s in sections(target.parent) if s.title.startswith("Generalization"))
+    assert len(section.tables) == 3 and all(f.path.is_file() for f in section.figures)
+    assert "held-out" in section.text and "+-" in gen.format_generalization(result)
