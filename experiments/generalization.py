@@ -123,6 +123,54 @@ def render_worlds(out: Path, variant: str, scenario: Any, worlds: list[Any], pro
     return out
 
 
+def render_rate(folder: Path) -> dict[str, Any] | None:
+    """Frames rendered per hour, from the folder's ``timings.json`` (every frame's total, set-up included)."""
+    import json
+
+    path = folder / "timings.json"
+    if not path.is_file():
+        return None
+    frames = json.loads(path.read_text()).get("frames", {})
+    totals = [float(t.get("total_s", 0.0)) for t in frames.values()]
+    if not totals or sum(totals) <= 0:
+        return None
+    return {
+        "frames": len(totals),
+        "seconds": sum(totals),
+        "frames_per_hour": 3600.0 * len(totals) / sum(totals),
+    }
+
+
+def complete_worlds(folder: Path, worlds: list[Any]) -> list[Any]:
+    """The leading worlds whose every frame is on disk (its metadata, written last), as drawn.
+
+    A benchmark set rendered in part is scored on the worlds finished so far.
+
+    Raises
+    ------
+    DataError
+        Fewer than two training or two test worlds are complete, or a world on disk is another
+        scene than the one drawn (another scenario or seed).
+    """
+    from polarwater_detector.errors import DataError
+    from polarwater_detector.fileio import read_json
+    from polarwater_detector.layout import meta_path, scene_path
+
+    done = []
+    for world in worlds:
+        seq = world.config.sequence
+        if not all((folder / meta_path(world.name, f)).is_file() for f in seq.rendered_frames):
+            break
+        if read_json(folder / scene_path(world.name), "scene record") != world.config.model_dump(mode="json"):
+            raise DataError(f"{folder / scene_path(world.name)}: not the world this scenario and seed draw")
+        done.append(world)
+    roles = [w.role for w in done]
+    if roles.count("train") < 2 or roles.count("test") < 2:
+        raise DataError(f"{folder}: {len(done)} complete world(s); the study needs two of each role")
+    logger.info("%s: scoring the %d complete worlds of %d", folder, len(done), len(worlds))
+    return done
+
+
 def stretch_scene(scenario: Any, size: WorldSet) -> Any:
     """World 0 of the scenario as one long drive split by stretch (its own sequence ``<name>_stretch``)."""
     from polarwater_simulator.scenario import draw_world
@@ -499,6 +547,8 @@ def run_generalization(
     start = time.perf_counter()
     if data is None:
         render_worlds(folder, variant, scenario_obj, drawn, progress)
+    else:
+        drawn = complete_worlds(folder, drawn)
     rendered = time.perf_counter()
     pool = [w.name for w in drawn if w.role == "train"]
     tests = [w.name for w in drawn if w.role == "test"]
@@ -538,6 +588,7 @@ def run_generalization(
         "stress": stress_axes(cells_of["with_azimuth"]["held_out"], tests, values),
         "world_values": values,
         "seconds": {"render": rendered - start, "detector": scored - rendered},
+        "render_rate": render_rate(folder),
     }
     card = dataset_card(folder)
     result["dataset_card"] = card_summary(card)
@@ -621,6 +672,13 @@ def format_generalization(result: dict[str, Any]) -> str:
         lines.append(
             f"| {axis['axis']} | {axis['a']} ({f1['n_a']}) | {axis['b']} ({f1['n_b']}) | "
             f"{_num(f1['mean_a'])} | {_num(f1['mean_b'])} | {move} |"
+        )
+    rate, seconds = result.get("render_rate"), result["seconds"]
+    lines += ["", f"Detector (training and scoring every cell): {seconds['detector'] / 60:.1f} min."]
+    if rate:
+        lines.append(
+            f"Rendering: {rate['frames']} frames in {rate['seconds'] / 3600:.2f} h of frame time, "
+            f"{rate['frames_per_hour']:.0f} frames per hour (local backend, each world's set-up included)."
         )
     return "\n".join(lines)
 

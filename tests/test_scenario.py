@@ -340,3 +340,16 @@ def test_another_seed_draws_other_worlds_and_cannot_join_the_folder(rendered, tm
         ["-q", "render", "--scenario", str(path), "--worlds", "1", "--seed", "9", "--out", str(out)]
     )
     assert code == 2  # world tiny_aaa of seed 9 is another scene than the folder's tiny_aaa
+
+
+def test_ray_renders_the_worlds_as_the_local_backend_does(rendered, tmp_path):
+    pytest.importorskip("ray")
+    _, path, out = rendered
+    code = render_cli(
+        ["-q", "render", "--scenario", str(path), "--worlds", "3", "--backend", "ray", "--out", str(tmp_path)]
+    )
+    import ray
+
+    ray.shutdown()
+    assert code == 0
+    assert files_of(tmp_path) == files_of(out)
