@@ -215,7 +215,7 @@ def test_a_shipped_scenarios_ranges_cover_its_shipped_scene(name):
         value = scene
         for key in path.split("."):
             value = getattr(value, key, None)
-        if value is None or path.startswith("drive.frames"):
+        if value is None or path.startswith(("drive.frames", "render.")):  # size and storage, not the world
             continue
         candidates = draw.candidates()
         if isinstance(draw, sc.SolarTime):
