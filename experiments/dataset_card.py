@@ -75,8 +75,10 @@ def _sample(values: np.ndarray, rng: np.random.Generator) -> list[float]:
     return values.astype(float).tolist()
 
 
-def dataset_card(data: str | Path) -> dict[str, Any]:
-    """Gather the card's distributions from a scenario dataset folder.
+def dataset_card(data: str | Path, worlds: list[str] | None = None) -> dict[str, Any]:
+    """Gather the card's distributions from a scenario dataset folder (``worlds`` only, when given).
+
+    A set rendered in part names its complete worlds in ``worlds``.
 
     Raises
     ------
@@ -106,7 +108,7 @@ def dataset_card(data: str | Path) -> dict[str, Any]:
     }
     for scenario in scenarios.values():
         for world in scenario["worlds"]:
-            if world not in record["sequences"]:
+            if world not in record["sequences"] or (worlds is not None and world not in worlds):
                 continue
             _add_world(card, data, world, rng)
     return card

@@ -590,7 +590,7 @@ def run_generalization(
         "seconds": {"render": rendered - start, "detector": scored - rendered},
         "render_rate": render_rate(folder),
     }
-    card = dataset_card(folder)
+    card = dataset_card(folder, [w.name for w in drawn])
     result["dataset_card"] = card_summary(card)
     plot_dataset_card(card, out / "dataset_card.png")
     if stretch:
@@ -713,6 +713,14 @@ def findings(result: dict[str, Any]) -> list[str]:
             f"{axis['axis']} ({axis['a']} - {axis['b']}): F1 moves by {move} over worlds; "
             f"it {verdict} world-to-world variation"
         )
+        rates = [r for r in axis["rates"] if r["difference"] is not None]
+        if rates:
+            top = max(rates, key=lambda r: abs(r["difference"]))
+            verdict = "survives" if abs(top["difference"]) > 2 * top["se"] else "does not survive"
+            out.append(
+                f"{axis['axis']}: its largest detection-rate move is at {top['min_m']:g}-{top['max_m']:g} m, "
+                f"{fmt({'mean': top['difference'], 'se': top['se']})}; it {verdict} world-to-world variation"
+            )
     return out
 
 
