@@ -26,7 +26,7 @@ import numpy as np
 from polarwater_detector import layout
 from polarwater_detector.dataset import load_split
 from polarwater_detector.errors import DataError
-from polarwater_detector.fileio import read_json, write_figure
+from polarwater_detector.fileio import read_json
 
 PIXELS_PER_FRAME = 2000
 """Water and road pixels sampled per frame for the DoLP histograms."""
@@ -183,10 +183,8 @@ def summary(card: dict[str, Any]) -> dict[str, Any]:
 
 def plot_dataset_card(card: dict[str, Any], path: str | Path) -> Path:
     """Histograms of the card: puddles, sun, sky, water fraction and DoLP; written atomically."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from polarwater_experiments.figures import save_figure
 
     panels = [
         ("puddle_distance_m", "puddle distance in view [m]"),
@@ -224,8 +222,4 @@ def plot_dataset_card(card: dict[str, Any], path: str | Path) -> Path:
         ax.set_title(f"{title} (worlds)", fontsize=10)
     names = ", ".join(card["scenarios"])
     figure.suptitle(f"dataset card: {names}; {card['worlds']} worlds, {card['frames']} listed frames")
-    figure.tight_layout()
-    out = Path(path)
-    write_figure(out, figure, dpi=110)
-    plt.close(figure)
-    return out
+    return save_figure(figure, path)

@@ -21,6 +21,15 @@ TITLES = {
 }
 
 
+def save_figure(figure: Any, path: str | Path, dpi: int = 110) -> Path:
+    """Lay out ``figure``, write it atomically to ``path`` and close it; returns the path."""
+    figure.tight_layout()
+    out = Path(path)
+    write_figure(out, figure, dpi=dpi)
+    plt.close(figure)
+    return out
+
+
 def plot_validation(report: dict[str, Any], path: Path) -> Path:
     """Model (lines), refined model (dashed) and render (points, 3 SE bars) per case."""
     angles = np.asarray(report["angles_deg"])

@@ -809,11 +809,8 @@ def generalization_tables(result: dict[str, Any]) -> tuple[Any, ...]:
 
 def plot_generalization_range(result: dict[str, Any], path: str | Path) -> Path:
     """Detection rate against distance, held-out worlds and interleaved, with error bars."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from polarwater_detector.fileio import write_figure
+    from polarwater_experiments.figures import save_figure
 
     figure, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     for ax, kind in zip(axes, ("single", "temporal"), strict=True):
@@ -840,8 +837,4 @@ def plot_generalization_range(result: dict[str, Any], path: str | Path) -> Path:
     axes[0].set_ylabel("detection rate")
     axes[0].legend()
     figure.suptitle(f"{result['scenario']}: {len(result['test_worlds'])} test worlds")
-    figure.tight_layout()
-    out = Path(path)
-    write_figure(out, figure, dpi=110)
-    plt.close(figure)
-    return out
+    return save_figure(figure, path)
