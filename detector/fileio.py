@@ -9,6 +9,13 @@ new one, never a fragment, and a failure raises
 returns the SHA-256 of the bytes that reached the disk, so that a manifest
 can list exactly the files a run has just written.
 
+The output policy (:func:`check_target`): polarwater writes only to a new path
+or over a regular file. A target that is a symbolic link (to a file elsewhere,
+or dangling), a folder or a device (``/dev/null`` is a character device) is
+refused with one line naming the path and what it is; the target is looked at
+with ``lstat`` before the work and again just before the rename, and temporary
+files are opened with ``O_NOFOLLOW | O_EXCL``.
+
 The typed writers (:func:`write_json`, :func:`write_image` which checks
 OpenCV's encoder instead of ignoring ``cv2.imwrite``'s result,
 :func:`write_npy`, :func:`write_npz`, :func:`write_figure`, ...) are thin
@@ -20,7 +27,8 @@ one-line :class:`~polarwater_detector.errors.DataError` that names the file.
 
 :func:`folder_lock` holds an exclusive lock file on an output folder; a second
 process gets :class:`~polarwater_detector.errors.FolderBusyError` saying who
-holds it (or waits, if asked to).
+holds it (or waits, if asked to). The lock file is opened with
+``O_NOFOLLOW | O_CREAT``: a lock path that is a link is refused, never followed.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ import json
 import os
 import secrets
 import socket
+import stat
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -90,6 +99,8 @@ def ensure_folder(path: str | Path) -> Path:
     Path
         ``path`` as a :class:`~pathlib.Path`.
     """
+    if not str(path):  # Path("") is "." (the current folder): refused before it becomes one
+        raise OutputError("the output folder is empty ('')")
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise OutputError(f"{path}: exists and is not a folder")
@@ -104,19 +115,78 @@ def ensure_folder(path: str | Path) -> Path:
     return path
 
 
+_KINDS: tuple[tuple[Callable[[int], bool], str], ...] = (
+    (stat.S_ISLNK, "a symbolic link"),
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISFIFO, "a named pipe"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def file_kind(mode: int) -> str:
+    """Name what an ``lstat`` mode is, in words: ``"a regular file"``, ``"a symbolic link"``, ...
+
+    >>> file_kind(stat.S_IFCHR | 0o666)
+    'a character device'
+    """
+    for test, name in _KINDS:
+        if test(mode):
+            return name
+    return "a regular file" if stat.S_ISREG(mode) else "not a regular file"
+
+
+def check_target(path: str | Path) -> None:
+    """The output policy: ``path`` must be a new path or a regular file, never a link or a device.
+
+    The path itself is looked at with ``lstat``: a symbolic link (even one to a regular file,
+    even a dangling one) is refused, so that no write goes through a link to a file elsewhere.
+    Its folders may be links.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file about to be written.
+
+    Raises
+    ------
+    OutputError
+        ``"<path>: is a folder, expected a file"``, or ``"<path>: is <kind>, not a regular file;
+        polarwater writes only regular files or new paths"``.
+    """
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    except OSError as exc:
+        if exc.errno == errno.ENOTDIR:
+            return  # a parent is a file: the writer names that
+        raise output_error(path, exc, "cannot inspect") from None
+    if stat.S_ISREG(mode):
+        return
+    if stat.S_ISDIR(mode):
+        raise OutputError(f"{path}: is a folder, expected a file")
+    raise OutputError(
+        f"{path}: is {file_kind(mode)}, not a regular file; polarwater writes only regular files or new paths"
+    )
+
+
 def check_output_file(path: str | Path) -> Path:
-    """Check, before long work, that ``path`` can become a file: not a folder, no file among its parents.
+    """Check, before long work, that ``path`` can become a file: a new path or a regular file.
 
     Creates nothing; a full disk or a read-only file system is only found when writing.
 
     Raises
     ------
     OutputError
-        ``path`` is a folder, or a parent of it is a file.
+        ``path`` is a folder, a link, a device (see :func:`check_target`), or a parent of it is
+        a file.
     """
+    if not str(path):  # Path("") is "." (the current folder): refused before it becomes one
+        raise OutputError("the output path is empty ('')")
     path = Path(path)
-    if path.is_dir():
-        raise OutputError(f"{path}: is a folder, expected a file")
+    check_target(path)
     for parent in path.parents:
         if parent.exists():
             if not parent.is_dir():
@@ -209,13 +279,12 @@ def write_atomic(path: str | Path, write: Writer) -> str:
     b'hi'
     """
     path = Path(path)
-    if path.is_dir():
-        raise OutputError(f"{path}: is a folder, expected a file")
+    check_target(path)
     ensure_folder(path.parent)
     remove_stale_temp_files(path)
     tmp = temp_name(path)
     try:
-        with open(tmp, "xb") as handle:
+        with open(tmp, "xb", opener=_open_new) as handle:
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
@@ -224,6 +293,7 @@ def write_atomic(path: str | Path, write: Writer) -> str:
         if size != written:
             raise OutputError(f"{path}: only {size} of {written} bytes reached the disk")
         digest = sha256_file(tmp)
+        check_target(path)  # again, just before the rename: what is there now
         os.replace(tmp, path)
     except OSError as exc:
         with contextlib.suppress(OSError):
@@ -237,6 +307,11 @@ def write_atomic(path: str | Path, write: Writer) -> str:
         raise
     _fsync_folder(path.parent)
     return digest
+
+
+def _open_new(path: str, flags: int) -> int:
+    """Opener for a temporary file: a new file only, never through a link."""
+    return os.open(path, flags | os.O_EXCL | os.O_NOFOLLOW, 0o644)
 
 
 def write_bytes(path: str | Path, data: bytes) -> str:
@@ -369,9 +444,9 @@ def read_json(path: str | Path, what: str = "JSON file", expect: type | None = d
     return data
 
 
-def _lock_holder(lock: Path) -> str:
-    with contextlib.suppress(OSError, ValueError):
-        info = json.loads(lock.read_text())
+def _lock_holder(fd: int) -> str:
+    with contextlib.suppress(OSError, ValueError, KeyError, TypeError, OverflowError):
+        info = json.loads(os.pread(fd, 4096, 0))
         started = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(float(info["since"])))
         return f"process {info['pid']} on {info['host']} since {started}"
     return "another process"
@@ -400,7 +475,9 @@ def folder_lock(folder: str | Path, wait_s: float = 0.0, poll_s: float = 0.2) ->
     FolderBusyError
         The folder is still locked after ``wait_s``; the message names the holder.
     OutputError
-        The lock file cannot be created (read-only file system, say).
+        The lock file cannot be created (read-only file system, say), or the lock path is a
+        symbolic link (a dangling one too), a folder, a device or a hard link: nothing is
+        written through it.
     """
     folder = ensure_folder(folder)
     lock = folder / LOCK_NAME
@@ -418,20 +495,44 @@ def folder_lock(folder: str | Path, wait_s: float = 0.0, poll_s: float = 0.2) ->
         os.close(fd)
 
 
+def _refuse_lock(lock: Path, kind: str) -> OutputError:
+    return OutputError(f"{lock}: lock file is {kind}, not a plain file of its own; remove it and run again")
+
+
+def _open_lock(lock: Path) -> int:
+    """Open (or create) the lock file, never through a link, and only a plain regular file.
+
+    ``O_NOFOLLOW`` refuses a link (a dangling one too) at the moment of opening; the checks on
+    the open file refuse a device, a pipe or a hard link to a file elsewhere, which
+    ``ftruncate`` would otherwise empty.
+    """
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise _refuse_lock(lock, "a symbolic link") from None
+        if exc.errno == errno.EISDIR:
+            raise _refuse_lock(lock, "a folder") from None
+        raise output_error(lock, exc, "cannot create lock file") from None
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode) or info.st_nlink > 1:
+        os.close(fd)
+        kind = file_kind(info.st_mode) if not stat.S_ISREG(info.st_mode) else "a hard link to another file"
+        raise _refuse_lock(lock, kind)
+    return fd
+
+
 def _acquire(lock: Path, folder: Path, deadline: float, poll_s: float) -> int:
     """Open and ``flock`` the lock file; retry when the file was replaced while waiting."""
     while True:
-        try:
-            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise output_error(lock, exc, "cannot create lock file") from None
+        fd = _open_lock(lock)
         while True:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
                 break
             except BlockingIOError:
                 if time.monotonic() >= deadline:
-                    holder = _lock_holder(lock)
+                    holder = _lock_holder(fd)
                     os.close(fd)
                     raise FolderBusyError(
                         f"{folder}: in use by {holder} (lock file {lock}); "
@@ -439,7 +540,7 @@ def _acquire(lock: Path, folder: Path, deadline: float, poll_s: float) -> int:
                     ) from None
                 time.sleep(poll_s)
         try:
-            same = os.path.samestat(os.fstat(fd), os.stat(lock))
+            same = os.path.samestat(os.fstat(fd), os.lstat(lock))
         except FileNotFoundError:
             same = False
         if same:

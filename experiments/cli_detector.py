@@ -17,6 +17,13 @@ from polarwater_detector.predict import predict
 from polarwater_detector.training import train
 
 
+def output_path(text: str) -> Path:
+    """Argparse type of an output path: not empty (``Path("")`` would be the current folder)."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a path, got ''")
+    return Path(text)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the detector subcommands to the root parser's subparsers."""
     p = sub.add_parser("train", help="train the water / not-water GMMs on a dataset split")
@@ -32,13 +39,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="per-frame settings, stored in the model: exact (default) or fast (plane tracking)",
     )
     _remap_and_calib(p)
-    p.add_argument("--out", type=Path, required=True, help="model file (.npz)")
+    p.add_argument("--out", type=output_path, required=True, help="model file (.npz)")
     p.set_defaults(handler=_train)
 
     p = sub.add_parser("predict", help="write water masks and likelihood-ratio images")
     p.add_argument("model", type=Path)
     p.add_argument("input", type=Path, help="video, folder of side-by-side frames, or one frame")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_path, required=True, help="output folder")
     p.add_argument(
         "--calib", type=Path, default=None, help="calibration file or dataset folder (default: the model's)"
     )
@@ -59,7 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", default="test")
     _remap_and_calib(p)
     p.add_argument("--temporal", action="store_true", help="also score temporally filtered masks")
-    p.add_argument("--json", type=Path, default=None, help="write the report as JSON")
+    p.add_argument("--json", type=output_path, default=None, help="write the report as JSON")
     p.set_defaults(handler=_evaluate)
 
 
