@@ -187,25 +187,66 @@ def shifted_frame_path(path: str | Path, offset: int) -> Path | None:
     return path.with_name(path.name[: match.start(1)] + number + path.name[match.end(1) :])
 
 
+def folder_frames(folder: Path) -> list[tuple[str, Path]]:
+    """Name the frames of a folder: ``img_%09d`` from the file's number, else the running count.
+
+    Every name is checked to be given once, before any frame is read, so that no two inputs
+    write the same output (``left_cam_000000001.png`` and ``right_cam_000000001.png``, or
+    ``frame.png``, the first without a number, beside ``img_000000000.png``).
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        A folder of side-by-side frames.
+
+    Returns
+    -------
+    list of (str, pathlib.Path)
+        The frames' names and files, sorted by file name.
+
+    Raises
+    ------
+    DataError
+        No frames in the folder, or two files that would get the same name (both named).
+    """
+    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise DataError(f"no frames ({', '.join(IMAGE_SUFFIXES)}) in folder {folder}")
+    named: dict[str, Path] = {}
+    for count, path in enumerate(files):
+        index = frame_index(path)
+        name = f"img_{count if index is None else index:09d}"
+        if name in named:
+            raise DataError(
+                f"{folder}: {named[name].name} and {path.name} would both be written as frame {name}; "
+                "give each frame its own number, or predict them separately"
+            )
+        named[name] = path
+    return list(named.items())
+
+
 def iter_frames(source: str | Path) -> Iterator[tuple[str, str, np.ndarray]]:
     """Yield ``(name, origin, side_by_side_frame)`` from a video file, a folder of frames or one image.
 
-    Names are ``img_%09d`` taken from the file name when it holds a number, else the running count;
-    ``origin`` names the file (and frame, for videos) for messages.
+    Names are ``img_%09d`` taken from the file name when it holds a number, else the running count,
+    each given once (:func:`folder_frames`); ``origin`` names the file (and frame, for videos) for
+    messages.
 
     Raises
     ------
     MissingFileError, DataError
+        For a folder, when called (no frames, or two files with one name); else while iterating.
     """
     source = Path(source)
     if source.is_dir():
-        files = sorted(p for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
-        if not files:
-            raise DataError(f"no frames ({', '.join(IMAGE_SUFFIXES)}) in folder {source}")
-        for count, path in enumerate(files):
-            index = frame_index(path)
-            yield f"img_{count if index is None else index:09d}", str(path), read_image(path)
-    elif source.suffix.lower() in VIDEO_SUFFIXES:
+        named = folder_frames(source)  # now, not at the first frame: before any output is written
+        return ((name, str(path), read_image(path)) for name, path in named)
+    return _iter_file(source)
+
+
+def _iter_file(source: Path) -> Iterator[tuple[str, str, np.ndarray]]:
+    """:func:`iter_frames` of a video or of one image."""
+    if source.suffix.lower() in VIDEO_SUFFIXES:
         if not source.is_file():
             raise MissingFileError(f"video not found: {source}")
         capture = cv2.VideoCapture(str(source))

@@ -87,13 +87,12 @@ def predict(
     provenance = calib.source if given else f"the model's ({calib.source})"
     if not given:
         _check_nearby_calibration(source, calib)
+    frames = iter_frames(source)  # a folder's output names are checked here, before anything is written
     out_dir = ensure_folder(out_dir)
     history = TemporalFilter(calib, TemporalConfig() if temporal_config is None else temporal_config, model)
     written, flagged = 0, []
     previous: GroundPlane | None = None  # with config.track_plane: the start of the next frame's plane
-    for name, origin, frame in tqdm(
-        iter_frames(source), total=count_frames(source), disable=not progress, unit="frame"
-    ):
+    for name, origin, frame in tqdm(frames, total=count_frames(source), disable=not progress, unit="frame"):
         if not given and (frame.shape[1], frame.shape[0]) != (2 * calib.width, calib.height):
             raise DataError(
                 f"{origin}: {frame.shape[1]}x{frame.shape[0]} frames, but the model's calibration "

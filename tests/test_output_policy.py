@@ -210,3 +210,44 @@ def test_an_empty_out_is_one_line_exit_2(detector_data, tmp_path, command, capsy
     lines = error_lines(capsys)
     assert len(lines) == 1 and "''" in lines[0] and lines[0].startswith("polarwater: error: ")
     assert not list(tmp_path.iterdir())
+
+
+# --- predict: one output per input -------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "names",
+    [
+        ("left_cam_000000001.png", "right_cam_000000001.png"),
+        ("frame.png", "img_000000000.png"),
+        ("img_000000003.png", "img_000000003.ppm"),
+    ],
+)
+def test_predict_inputs_that_map_to_one_output_are_refused_before_writing(
+    detector_data, tmp_path, names, capsys
+):
+    import shutil
+
+    data, model = detector_data
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    first = sorted((data / "video_synth").iterdir())[0]
+    for name in names:
+        shutil.copy(first, frames / name)
+    out = tmp_path / "pred"
+    assert run_cli(["predict", str(model), str(frames), "--out", str(out), "-q"]) == 2
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "would both be written as frame" in lines[0]
+    assert all(name in lines[0] for name in names) and str(frames) in lines[0]
+    assert "frames written" not in captured.out and not out.exists()
+
+
+def test_predict_names_distinct_frames_distinctly(detector_data, tmp_path):
+    from polarwater_detector.images import folder_frames
+
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for name in ("frame.png", "img_000000005.png", "other.png"):
+        (frames / name).write_bytes(b"")
+    assert [name for name, _ in folder_frames(frames)] == ["img_000000000", "img_000000005", "img_000000002"]
