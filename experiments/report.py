@@ -13,7 +13,11 @@ figure has a caption that says what to look at.
 from __future__ import annotations
 
 import base64
+import dataclasses
 import html
+import logging
+import os
+import stat
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +27,8 @@ from polarwater_detector.errors import DataError, MissingFileError, PolarwaterEr
 from polarwater_detector.fileio import read_json, write_text
 from polarwater_experiments.figures import plot_range
 from polarwater_experiments.tables import Column, Table, quantity
+
+logger = logging.getLogger(__name__)
 
 
 def _from_file(path: Path, what: str, build: Callable[[Any], Section | None]) -> Section | None:
@@ -610,12 +616,46 @@ def results_folder_from_docs(docs: str | Path, out: str | Path) -> Path:
     return out
 
 
+def embeddable(path: Path, root: Path) -> bool:
+    """Whether the report may embed ``path``: a regular file, not a link, inside the results folder.
+
+    A figure that is a symbolic link, or that lies outside ``root`` once its folders' links are
+    followed, is skipped with a warning naming it: a shared report must not carry a file from
+    elsewhere. An absent figure is skipped without a word (that part was not run).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The figure.
+    root : pathlib.Path
+        The results folder.
+    """
+    try:
+        mode = os.lstat(path).st_mode
+    except OSError:
+        return False
+    if not stat.S_ISREG(mode):
+        kind = "a symbolic link" if stat.S_ISLNK(mode) else "not a regular file"
+        logger.warning("%s: not embedded in the report, it is %s (only regular files are)", path, kind)
+        return False
+    if not path.resolve().is_relative_to(root.resolve()):
+        logger.warning("%s: not embedded in the report, it lies outside the results folder %s", path, root)
+        return False
+    return True
+
+
+def _own_figures(section: Section, root: Path) -> Section:
+    """``section`` with only the figures :func:`embeddable` allows."""
+    figures = tuple(figure for figure in section.figures if embeddable(figure.path, root))
+    return dataclasses.replace(section, figures=figures)
+
+
 def write_report(out: str | Path) -> tuple[Path, Path]:
     """Write ``report.html`` and ``report.md`` in ``out``; returns their paths."""
     out = Path(out)
     if not out.is_dir():
         raise MissingFileError(f"no such results folder: {out}")
-    parts = sections(out)
+    parts = [_own_figures(section, out) for section in sections(out)]
     if not parts:
         raise DataError(f"{out} holds no experiment results (validate/, table1/, range/, ablations/)")
     missing = [

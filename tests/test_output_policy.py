@@ -251,3 +251,42 @@ def test_predict_names_distinct_frames_distinctly(detector_data, tmp_path):
     for name in ("frame.png", "img_000000005.png", "other.png"):
         (frames / name).write_bytes(b"")
     assert [name for name, _ in folder_frames(frames)] == ["img_000000000", "img_000000005", "img_000000002"]
+
+
+# --- the report embeds only its own regular files ----------------------------------------
+
+
+def test_the_report_never_embeds_a_linked_figure(tmp_path, caplog):
+    import base64
+
+    from polarwater_experiments.report import write_report
+
+    secret = tmp_path / "elsewhere" / "id_rsa"
+    secret.parent.mkdir()
+    secret.write_bytes(b"-----BEGIN PRIVATE KEY----- do not share")
+    (tmp_path / "elsewhere" / "sky_polarization.png").write_bytes(b"sky from elsewhere")
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "examples.png").symlink_to(secret)
+    (out / "sky").symlink_to(tmp_path / "elsewhere", target_is_directory=True)
+    with caplog.at_level("WARNING"):
+        page, markdown = write_report(out)
+    text = page.read_text() + markdown.read_text()
+    for leaked in (secret.read_bytes(), b"sky from elsewhere"):
+        assert base64.b64encode(leaked).decode() not in text
+    assert f"{out / 'examples.png'}: not embedded in the report, it is a symbolic link" in caplog.text
+    assert (
+        "sky_polarization.png: not embedded in the report, it lies outside the results folder" in caplog.text
+    )
+
+
+def test_the_report_embeds_its_own_figure(tmp_path):
+    import base64
+
+    from polarwater_experiments.report import write_report
+
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "examples.png").write_bytes(b"our own figure")
+    page, _ = write_report(out)
+    assert base64.b64encode(b"our own figure").decode() in page.read_text()
