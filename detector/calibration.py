@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import configparser
 import functools
-import json
 import math
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -19,6 +18,7 @@ import cv2
 import numpy as np
 from polarwater_detector import layout
 from polarwater_detector.errors import CalibrationError, MissingFileError
+from polarwater_detector.fileio import parse_json
 from polarwater_detector.intrinsics import ZED_BASELINE_M, ZED_HEIGHT, ZED_WIDTH, Intrinsics
 
 POLARIZER_TOLERANCE_DEG = 1.0
@@ -286,24 +286,45 @@ def read_calibration_json(path: str | Path) -> StereoCalibration:
     if not path.is_file():
         raise MissingFileError(f"calibration file not found: {path}")
     try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise CalibrationError(
-            f"calibration {path}: not valid JSON ({exc.msg if hasattr(exc, 'msg') else exc})"
-        ) from exc
+        text = path.read_text()
+    except UnicodeDecodeError as exc:
+        raise CalibrationError(f"calibration {path}: not valid JSON ({exc})") from None
+    data = parse_json(text, path, "calibration", CalibrationError)
     if not isinstance(data, dict):
         raise CalibrationError(f"calibration {path}: expected a JSON object")
     missing = [k for k in layout.CALIBRATION_REQUIRED if k not in data]
     if missing:
         raise CalibrationError(f"calibration {path}: missing keys {', '.join(missing)}")
-    values: dict[str, Any] = {}
-    for key in layout.CALIBRATION_REQUIRED + layout.CALIBRATION_OPTIONAL:
-        if key in data and data[key] is not None:
-            if isinstance(data[key], bool) or not isinstance(data[key], int | float):
-                raise CalibrationError(f"calibration {path}: {key} must be a number, got {data[key]!r}")
-            values[key] = float(data[key])
-    values["width"], values["height"] = int(values["width"]), int(values["height"])
+    values: dict[str, Any] = {
+        key: _json_number(data[key], key, path)
+        for key in layout.CALIBRATION_REQUIRED + layout.CALIBRATION_OPTIONAL
+        if key in data and data[key] is not None
+    }
+    values["width"], values["height"] = (_view_pixels(values[key], key, path) for key in ("width", "height"))
     return StereoCalibration(**values, source=str(path))
+
+
+MAX_VIEW_PX = 1 << 16
+"""The largest view width or height a calibration may give [px]."""
+
+
+def _json_number(value: Any, key: str, path: Path) -> float:
+    """A calibration value as a float; a non-number or one beyond a float's range names the key."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise CalibrationError(f"calibration {path}: {key} must be a number, got {value!r}")
+    try:
+        return float(value)
+    except OverflowError:
+        raise CalibrationError(f"calibration {path}: {key} is too large for a number") from None
+
+
+def _view_pixels(value: float, key: str, path: Path) -> int:
+    """A view's width or height: a whole number of pixels, 1 to :data:`MAX_VIEW_PX`."""
+    if not (math.isfinite(value) and value == int(value) and 1 <= value <= MAX_VIEW_PX):
+        raise CalibrationError(
+            f"calibration {path}: {key} must be a whole number of pixels, 1 to {MAX_VIEW_PX}, got {value!r}"
+        )
+    return int(value)
 
 
 def zed_section(path: str | Path, size: tuple[int, int]) -> tuple[str, Intrinsics | None]:
@@ -363,18 +384,17 @@ def read_zed_conf(path: str | Path, size: tuple[int, int] = (ZED_WIDTH, ZED_HEIG
     name, scaled_to = zed_section(path, size)
     parser = layout.parse_zed_conf(path.read_text(errors="replace"), str(path))
     section_size = layout.ZED_RESOLUTIONS[name]
-    try:
-        left, right = (_zed_camera(parser, f"{side}_CAM_{name}", section_size) for side in ("LEFT", "RIGHT"))
-        stereo = parser["STEREO"]
-        baseline_mm = float(stereo["BaseLine"])
-        translation = (
-            -baseline_mm / 1000.0,
-            float(stereo.get(f"TY_{name}", stereo.get("TY", "0"))) / 1000.0,
-            float(stereo.get(f"TZ_{name}", stereo.get("TZ", "0"))) / 1000.0,
-        )
-        rotation = tuple(float(stereo.get(f"{k}_{name}", "0")) for k in ("RX", "CV", "RZ"))
-    except (KeyError, ValueError) as exc:
-        raise CalibrationError(f"calibration {path}: invalid ZED file (missing or bad {exc})") from None
+    left, right = (
+        _zed_camera(parser, f"{side}_CAM_{name}", section_size, path) for side in ("LEFT", "RIGHT")
+    )
+    stereo = _conf_section(parser, "STEREO", path)
+    baseline_mm = _conf_float(stereo, "BaseLine", path)
+    translation = (
+        -baseline_mm / 1000.0,
+        _conf_float(stereo, (f"TY_{name}", "TY"), path, 0.0) / 1000.0,
+        _conf_float(stereo, (f"TZ_{name}", "TZ"), path, 0.0) / 1000.0,
+    )
+    rotation = tuple(_conf_float(stereo, f"{k}_{name}", path, 0.0) for k in ("RX", "CV", "RZ"))
     if scaled_to is not None:
         left, right = left.scaled(*size), right.scaled(*size)
     raw = RawStereo(left=left, right=right, rotation=rotation, translation_m=translation)  # type: ignore[arg-type]
@@ -485,17 +505,57 @@ def frame_view_size(path: str | Path) -> tuple[int, int]:
     return ZED_WIDTH, ZED_HEIGHT
 
 
-def _zed_camera(parser: configparser.ConfigParser, section: str, size: tuple[int, int]) -> Intrinsics:
-    sec = parser[section]
+def _conf_section(
+    parser: configparser.RawConfigParser, section: str, path: Path
+) -> configparser.SectionProxy:
+    """A section of an ``SN*.conf``; a missing one names the file and the section."""
+    if not parser.has_section(section):
+        raise CalibrationError(f"calibration {path}: invalid ZED file (no section [{section}])")
+    return parser[section]
+
+
+def _conf_float(
+    section: configparser.SectionProxy, keys: str | tuple[str, ...], path: Path, default: float | None = None
+) -> float:
+    """The first of ``keys`` present in ``section`` as a finite float, else ``default``.
+
+    A missing key (without a default), a value that is not a number, NaN or an infinity is a
+    :class:`CalibrationError` naming the file, the section and the key: OpenCV's
+    ``stereoRectify`` would raise on it, or frames would come out as if it were 0.
+    """
+    names = (keys,) if isinstance(keys, str) else keys
+    key = next((k for k in names if k in section), None)
+    if key is None:
+        if default is None:
+            raise CalibrationError(
+                f"calibration {path}: invalid ZED file (no key [{section.name}] {names[0]})"
+            )
+        return default
+    text = section[key]
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise CalibrationError(
+            f"calibration {path}: [{section.name}] {key} must be a finite number, got {text!r}"
+        )
+    return value
+
+
+def _zed_camera(
+    parser: configparser.RawConfigParser, section: str, size: tuple[int, int], path: Path
+) -> Intrinsics:
+    sec = _conf_section(parser, section, path)
     return Intrinsics(
         width=size[0],
         height=size[1],
-        fx=float(sec["fx"]),
-        fy=float(sec["fy"]),
-        cx=float(sec["cx"]),
-        cy=float(sec["cy"]),
-        k1=float(sec.get("k1", "0")),
-        k2=float(sec.get("k2", "0")),
+        fx=_conf_float(sec, "fx", path),
+        fy=_conf_float(sec, "fy", path),
+        cx=_conf_float(sec, "cx", path),
+        cy=_conf_float(sec, "cy", path),
+        k1=_conf_float(sec, "k1", path, 0.0),
+        k2=_conf_float(sec, "k2", path, 0.0),
     )
 
 

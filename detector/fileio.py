@@ -49,7 +49,14 @@ from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
-from polarwater_detector.errors import DataError, FolderBusyError, MissingFileError, OutputError
+from polarwater_detector.errors import (
+    ConfigError,
+    DataError,
+    FolderBusyError,
+    MissingFileError,
+    OutputError,
+    PolarwaterError,
+)
 
 TEMP_MARK = ".tmp-"
 """Temporary files are ``.<name>.tmp-<host>-<pid>-<token>`` next to their target."""
@@ -433,15 +440,137 @@ def read_json(path: str | Path, what: str = "JSON file", expect: type | None = d
     expect : type or None
         The required type of the top-level value (``dict`` by default), or None for any.
     """
-    text = read_text(path, what)
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise DataError(f"{path}: {what} is not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    data = parse_json(read_text(path, what), path, what)
     if expect is not None and not isinstance(data, expect):
         wanted = _JSON_TYPES.get(expect, expect.__name__)
         raise DataError(f"{path}: {what} must be {wanted}, got {type(data).__name__}")
     return data
+
+
+LIMIT_ERRORS = (RecursionError, ValueError, OverflowError)
+"""What a parser raises at Python's limits: nesting deeper than the recursion limit, an
+integer of more digits than ``sys.get_int_max_str_digits()``, a number too large to convert."""
+
+
+def limit_message(exc: BaseException) -> str:
+    """Say, in a few words, which of Python's limits a value of a user's file reached.
+
+    >>> limit_message(RecursionError("maximum recursion depth exceeded"))
+    "nested deeper than Python's recursion limit"
+    """
+    if isinstance(exc, RecursionError):
+        return "nested deeper than Python's recursion limit"
+    first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+    return f"a value beyond Python's limits ({first})"
+
+
+def parse_json(
+    text: str, source: str | Path, what: str = "JSON file", error: type[DataError] = DataError
+) -> Any:
+    """Parse JSON text of the file ``source``; any parser error is one line naming the file.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    source : str or Path
+        The file, for messages.
+    what : str
+        What the file is, for messages.
+    error : type
+        The :class:`DataError` subclass to raise (``CalibrationError`` for a calibration).
+
+    Raises
+    ------
+    DataError
+        A syntax error, nesting deeper than the recursion limit, or an integer of more digits
+        than Python converts.
+
+    Examples
+    --------
+    >>> parse_json("[" * 100_000, "deep.json")
+    Traceback (most recent call last):
+    polarwater_detector.errors.DataError: deep.json: JSON file is nested deeper than Python's recursion limit
+    """
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise error(f"{source}: {what} is not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    except LIMIT_ERRORS as exc:
+        raise error(f"{source}: {what} is {limit_message(exc)}") from None
+
+
+def _duplicate_key_loader() -> type:
+    """A ``yaml.SafeLoader`` that refuses a key given twice in one mapping (PyYAML keeps the last)."""
+    import yaml
+
+    class UniqueKeyLoader(yaml.SafeLoader):
+        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+            if isinstance(node, yaml.MappingNode):
+                seen: dict[Any, Any] = {}
+                for key_node, _ in node.value:
+                    key = self.construct_object(key_node, deep=True)
+                    try:
+                        first = seen.setdefault(key, key_node.start_mark)
+                    except TypeError:
+                        continue  # an unhashable key: PyYAML's own error follows
+                    if first is not key_node.start_mark:
+                        raise yaml.constructor.ConstructorError(
+                            None,
+                            None,
+                            f"duplicate key {key!r} (line {key_node.start_mark.line + 1}; "
+                            f"first given on line {first.line + 1})",
+                            key_node.start_mark,
+                        )
+            return super().construct_mapping(node, deep=deep)
+
+    return UniqueKeyLoader
+
+
+def load_yaml_text(text: str, source: str | Path, what: str = "YAML file") -> Any:
+    r"""Parse YAML text of the file ``source`` safely; every problem is one line naming the file.
+
+    A key given twice in one mapping is an error naming the key and both lines (PyYAML would
+    silently keep the last one). Nesting deeper than the recursion limit and an integer of more
+    digits than Python converts are errors too, not tracebacks.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    source : str or Path
+        The file, for messages.
+    what : str
+        What the file is, for messages (``"scene file"``, ``"scenario file"``).
+
+    Returns
+    -------
+    object
+        The parsed data (None for an empty file).
+
+    Raises
+    ------
+    ConfigError
+        ``"<source>: not valid YAML (...)"``, a duplicate key, or a value beyond Python's limits.
+
+    Examples
+    --------
+    >>> load_yaml_text("camera: {width: 64}", "scene.yaml")
+    {'camera': {'width': 64}}
+    >>> load_yaml_text("camera: {}\ncamera: {width: 64}", "scene.yaml")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    polarwater_detector.errors.ConfigError: scene.yaml: ...duplicate key 'camera' (line 2; ...
+    """
+    import yaml
+
+    try:
+        return yaml.load(text, Loader=_duplicate_key_loader())  # a SafeLoader
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{source}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    except LIMIT_ERRORS as exc:
+        if isinstance(exc, PolarwaterError):
+            raise
+        raise ConfigError(f"{source}: {what} is {limit_message(exc)}") from None
 
 
 def _lock_holder(fd: int) -> str:

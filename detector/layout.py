@@ -381,9 +381,14 @@ def zed_conf_text(intrinsics: Intrinsics, baseline_m: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-def parse_zed_conf(text: str, source: str) -> configparser.ConfigParser:
-    """Parse a ZED ``SN*.conf`` (INI) with its keys' case kept; one-line error naming ``source``."""
-    parser = configparser.ConfigParser()
+def parse_zed_conf(text: str, source: str) -> configparser.RawConfigParser:
+    """Parse a ZED ``SN*.conf`` (INI) with its keys' case kept; one-line error naming ``source``.
+
+    Values are taken as written: no ``%`` interpolation (``RawConfigParser``), so a ``%`` in a
+    value is that character, never a lookup that raises. A section or key given twice is an
+    error.
+    """
+    parser = configparser.RawConfigParser(strict=True)
     parser.optionxform = str  # type: ignore[assignment,method-assign]
     try:
         parser.read_string(text, source=source)

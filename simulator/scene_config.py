@@ -21,9 +21,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
 
-import yaml
 from polarwater_detector.errors import ConfigError
-from polarwater_detector.fileio import read_text
+from polarwater_detector.fileio import load_yaml_text, read_text
 from polarwater_detector.intrinsics import ZED_BASELINE_M, ZED_FOCAL_PX, ZED_HEIGHT, ZED_HEIGHT_M, ZED_WIDTH
 from polarwater_detector.layout import (
     DEFAULT_IMAGE_FORMAT,
@@ -478,11 +477,7 @@ def load_scene(
         It is not YAML, not a mapping, or a key is unknown or out of range.
     """
     path = Path(path)
-    text = read_text(path, "scene file")
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    data = load_yaml_text(read_text(path, "scene file"), path, "scene file")
     data = {} if data is None else data
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: a scene must be a YAML mapping of keys, got a {_yaml_kind(data)}")

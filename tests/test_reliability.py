@@ -12,6 +12,7 @@ import contextlib
 import errno
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -946,3 +947,115 @@ def test_no_corrupted_byte_of_a_model_changes_it_silently(detector_data, tmp_pat
             assert set(data.files) == set(reference), position
             assert all(np.array_equal(data[key], reference[key]) for key in reference), position
     assert refused > 0.8 * (len(raw) // 23)
+
+
+# --- issue 23: readers of user files at Python's and the libraries' limits ---------------
+
+DEEP = "[" * 20_000 + "]" * 20_000
+HUGE_INT = "9" * 5000
+
+
+@pytest.mark.parametrize(
+    "text,needle",
+    [
+        ("camera: {width: 64}\ndrive: {frames: 2}\ncamera: {width: 32}\n", "duplicate key 'camera' (line 3"),
+        ("camera:\n  width: 64\n  width: 32\n", "duplicate key 'width' (line 3; first given on line 2)"),
+        (DEEP, "nested deeper than Python's recursion limit"),
+        (f"seed: {HUGE_INT}\n", "a value beyond Python's limits (Exceeds the limit"),
+    ],
+)
+def test_scene_yaml_duplicates_and_limits_are_one_line(tmp_path, text, needle):
+    from polarwater_simulator.scene_config import load_scene
+
+    path = tmp_path / "scene.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=re.escape(needle)) as info:
+        load_scene(path)
+    assert str(info.value).startswith(f"{path}: ") and "\n" not in str(info.value)
+
+
+def test_load_yaml_text_is_a_safe_loader_that_keeps_the_data():
+    assert fileio.load_yaml_text("a: [1, {b: 2}]\nc: 3\n", "x.yaml") == {"a": [1, {"b": 2}], "c": 3}
+    assert fileio.load_yaml_text("", "x.yaml") is None
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        fileio.load_yaml_text("!!python/object:os.system {}", "x.yaml")
+    with pytest.raises(ConfigError, match="duplicate key 'k'"):
+        fileio.load_yaml_text("- {k: 1, k: 2}", "x.yaml")
+
+
+@pytest.mark.parametrize(
+    "content,needle",
+    [
+        (DEEP, "nested deeper than Python's recursion limit"),
+        ('{"format_version": ' + HUGE_INT + "}", "a value beyond Python's limits"),
+    ],
+)
+def test_json_at_python_limits_names_the_file(tmp_path, content, needle, capsys):
+    path = tmp_path / "manifest.json"
+    path.write_text(content)
+    with pytest.raises(DataError, match=re.escape(needle)) as info:
+        fileio.read_json(path, "manifest", None)
+    assert str(info.value).startswith(f"{path}: manifest is ")
+    assert run_cli(["verify", str(tmp_path)]) == 2
+    lines = error_lines(capsys)
+    assert len(lines) == 1 and str(path) in lines[0]
+
+
+@pytest.mark.parametrize(
+    "key,raw,needle",
+    [
+        ("width", "NaN", "width must be a whole number of pixels"),
+        ("height", "Infinity", "height must be a whole number of pixels"),
+        ("width", "1e400", "width must be a whole number of pixels"),
+        ("width", "640.5", "width must be a whole number of pixels"),
+        ("fx", "1" + "0" * 400, "fx is too large for a number"),
+        ("cx", HUGE_INT, "beyond Python's limits"),
+        ("fy", "[" * 20_000 + "]" * 20_000, "nested deeper"),
+    ],
+)
+def test_calibration_json_non_finite_or_huge_is_refused(tmp_path, key, raw, needle):
+    from polarwater_detector.calibration import load_calibration
+    from polarwater_detector.errors import CalibrationError
+
+    record = {
+        "fx": 360.0,
+        "fy": 360.0,
+        "cx": 319.5,
+        "cy": 179.5,
+        "baseline_m": 0.12,
+        "width": 640,
+        "height": 360,
+    }
+    path = tmp_path / "calibration.json"
+    path.write_text(json.dumps({**record, key: "RAW"}).replace('"RAW"', raw))
+    with pytest.raises(CalibrationError, match=re.escape(needle)) as info:
+        load_calibration(tmp_path, (640, 360))
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "line,replace,needle",
+    [
+        ("RX_HD=0", "RX_HD=nan", "[STEREO] RX_HD must be a finite number, got 'nan'"),
+        ("TY_HD=0", "TY_HD=nan", "[STEREO] TY_HD must be a finite number, got 'nan'"),
+        ("TZ_HD=0", "TZ_HD=inf", "[STEREO] TZ_HD must be a finite number, got 'inf'"),
+        ("RZ_HD=0", "RZ_HD=0%", "[STEREO] RZ_HD must be a finite number, got '0%'"),
+        ("RZ_HD=0", "RZ_HD=%(BaseLine)s", "[STEREO] RZ_HD must be a finite number, got '%(BaseLine)s'"),
+        ("BaseLine=120", "BaseLine=1e999", "[STEREO] BaseLine must be a finite number"),
+        ("[STEREO]", "[STEREO_GONE]", "no section [STEREO]"),
+        ("RZ_HD=0", "RZ_HD=0\nRZ_HD=1", "invalid ZED file (While reading from"),
+    ],
+)
+def test_zed_conf_values_that_reach_opencv_are_checked(tmp_path, line, replace, needle):
+    from polarwater_detector import layout
+    from polarwater_detector.calibration import load_calibration
+    from polarwater_detector.errors import CalibrationError
+    from polarwater_detector.intrinsics import Intrinsics
+
+    text = layout.zed_conf_text(Intrinsics.zed(), 0.12)
+    assert line in text
+    path = tmp_path / "SN1234.conf"
+    path.write_text(text.replace(line, replace, 1))
+    with pytest.raises(CalibrationError, match=re.escape(needle)) as info:
+        load_calibration(path, (1280, 720))
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
