@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from polarwater_detector.calibration import StereoCalibration, load_calibration
 from polarwater_detector.config import DEFAULT_PIPELINE, PipelineConfig
-from polarwater_detector.errors import TrainingDataError
+from polarwater_detector.errors import ConfigError, TrainingDataError
 from polarwater_detector.features import DEFAULT_FEATURES, parse_features
 from polarwater_detector.frames import GeometryCache, split_frames
 from polarwater_detector.model import WaterModel, fit_water_model
@@ -32,6 +32,24 @@ def sample_pixels(
         rows.append(features.reshape(-1, features.shape[-1])[index])
         labels.append(np.full(index.size, label))
     return np.concatenate(rows), np.concatenate(labels)
+
+
+SEED_LIMIT = 2**32
+"""Training seeds are validated to ``0 <= seed < 2**32``: scikit-learn's ``random_state`` width."""
+
+
+def check_seed(seed: int, name: str = "seed") -> int:
+    """Return ``seed`` if it is a training seed (``0 <= seed < 2**32``), else :class:`ConfigError`.
+
+    >>> check_seed(7)
+    7
+    >>> check_seed(-1, "--seed")
+    Traceback (most recent call last):
+    polarwater_detector.errors.ConfigError: --seed must be an integer from 0 to 4294967295, got -1
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < SEED_LIMIT:
+        raise ConfigError(f"{name} must be an integer from 0 to {SEED_LIMIT - 1}, got {seed!r}")
+    return int(seed)
 
 
 def train(
@@ -77,9 +95,12 @@ def train(
 
     Raises
     ------
+    ConfigError
+        If ``seed`` is not in ``[0, 2**32)`` (:func:`check_seed`).
     TrainingDataError
         If the split has no water or no not-water pixels below the horizon, or every frame was flagged.
     """
+    seed = check_seed(seed)
     names = parse_features(features)
     if cache is None:
         cache = GeometryCache(load_calibration(data_dir) if calib is None else calib, config)

@@ -14,7 +14,7 @@ from polarwater_detector.features import DEFAULT_FEATURES
 from polarwater_detector.fileio import check_output_file, write_json
 from polarwater_detector.model import load_model
 from polarwater_detector.predict import predict
-from polarwater_detector.training import train
+from polarwater_detector.training import SEED_LIMIT, check_seed, train
 
 
 def output_path(text: str) -> Path:
@@ -24,6 +24,15 @@ def output_path(text: str) -> Path:
     return Path(text)
 
 
+def seed_arg(text: str) -> int:
+    """Argparse type of a training seed: an integer in ``[0, 2**32)`` (:func:`check_seed`)."""
+    try:
+        return check_seed(int(text), "")
+    except ValueError as exc:  # not an integer, or out of range (a ConfigError)
+        message = f"expected an integer from 0 to {SEED_LIMIT - 1}, got {text[:20]!r}"
+        raise argparse.ArgumentTypeError(message) from exc
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the detector subcommands to the root parser's subparsers."""
     p = sub.add_parser("train", help="train the water / not-water GMMs on a dataset split")
@@ -31,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seq", required=True, help="sequence name, e.g. on_road")
     p.add_argument("--split", default="train")
     p.add_argument("--features", default=",".join(DEFAULT_FEATURES), help="comma-separated feature names")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed_arg, default=0, help=f"0 to {SEED_LIMIT - 1}")
     p.add_argument(
         "--pipeline",
         choices=sorted(PIPELINES),

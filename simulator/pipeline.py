@@ -37,9 +37,26 @@ def illumination(world: World) -> Illumination:
     return Illumination.of(world.sun_direction, sky.tau_550, sky.spectrum, sky.diffuse_fraction, sky.model)
 
 
+SAMPLER_SEEDS = 2**32
+"""Mitsuba's sampler seed is an unsigned 32-bit integer."""
+
+
 def view_seeds(seed: int, frame: int) -> tuple[int, int]:
-    """Sampler seeds of the left and right view of ``frame``: distinct for every view of a sequence."""
-    return seed * 100003 + frame * 2, seed * 100003 + frame * 2 + 1
+    """Sampler seeds of the left and right view of ``frame``: distinct for every view of a sequence.
+
+    ``seed * 100003 + 2 frame (+ 1)``, taken modulo 2**32 (the sampler's width): unchanged for
+    the seeds that fit (scene seeds below 42949 with their frames), and for every scene seed
+    (``0 <= seed < 2**32``, the schema's range) a 32-bit seed. As 100003 is odd, distinct scene
+    seeds start at distinct sampler seeds, and the views of one sequence stay distinct for up to
+    2**31 frames.
+
+    >>> view_seeds(1, 2)
+    (100007, 100008)
+    >>> view_seeds(2**32 - 1, 0)
+    (4294867293, 4294867294)
+    """
+    first = (seed * 100003 + frame * 2) % SAMPLER_SEEDS
+    return first, (first + 1) % SAMPLER_SEEDS
 
 
 @dataclass

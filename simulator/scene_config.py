@@ -325,7 +325,7 @@ class SceneConfig(Strict):
     """A whole scene file."""
 
     name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")]
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Annotated[int, Field(ge=0, lt=2**32)] = 0  # Mitsuba's sampler seed width (view_seeds)
     camera: CameraConfig = CameraConfig()
     sky: SkyConfig = SkyConfig()
     ground: GroundConfig = GroundConfig()

@@ -1059,3 +1059,47 @@ def test_zed_conf_values_that_reach_opencv_are_checked(tmp_path, line, replace, 
     with pytest.raises(CalibrationError, match=re.escape(needle)) as info:
         load_calibration(path, (1280, 720))
     assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+# --- issue 23: seeds validated to their real width ----------------------------------------
+
+
+def test_view_seeds_fit_the_sampler_and_stay_distinct():
+    from polarwater_simulator.pipeline import view_seeds
+
+    assert view_seeds(3, 5) == (3 * 100003 + 10, 3 * 100003 + 11)  # what earlier versions rendered
+    for seed in (0, 42948, 42949, 10**6, 2**31, 2**32 - 1):
+        seeds = [s for frame in range(300) for s in view_seeds(seed, frame)]
+        assert len(set(seeds)) == len(seeds) and all(0 <= s < 2**32 for s in seeds), seed
+    starts = {view_seeds(seed, 0)[0] for seed in range(0, 2**32, 2**32 // 5000 + 7)}
+    assert len(starts) == len(range(0, 2**32, 2**32 // 5000 + 7))  # distinct scene seeds, distinct starts
+
+
+def test_scene_seed_wider_than_the_sampler_is_refused():
+    with pytest.raises(ConfigError, match="seed"):
+        tiny_config(seed=2**32)
+    assert tiny_config(seed=2**32 - 1).seed == 2**32 - 1
+
+
+@pytest.mark.parametrize("seed", ["-1", str(2**32), "9" * 5000, "x"])
+def test_train_seed_outside_32_bits_is_one_line(detector_data, tmp_path, seed, capsys):
+    data, _ = detector_data
+    model = tmp_path / "m.npz"
+    assert run_cli(["train", str(data), "--seq", "synth", "--seed", seed, "--out", str(model)]) == 2
+    lines = error_lines(capsys)
+    assert len(lines) == 1 and "argument --seed: expected an integer from 0 to 4294967295" in lines[0]
+    assert not model.exists()
+
+
+def test_train_library_refuses_a_negative_seed(detector_data):
+    from polarwater_detector.training import train
+
+    with pytest.raises(ConfigError, match="seed must be an integer from 0 to 4294967295, got -1"):
+        train(detector_data[0], "synth", seed=-1)
+
+
+def test_render_with_a_seed_whose_sampler_seeds_pass_2_32(mi, tmp_path):
+    from polarwater_simulator.generate import generate
+
+    summary = generate(tiny_config(seed=2**32 - 1), tmp_path / "data", mi.variant(), progress=False)
+    assert summary.rendered == [0, 1, 2]
