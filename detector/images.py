@@ -148,6 +148,9 @@ def read_stereo_frame(
 def read_mask(path: str | Path, shape: tuple[int, int]) -> np.ndarray:
     """Read a ground-truth mask (0 = not water, 255 = water) of the left view.
 
+    A mask stored as 0 / 1, or with other grey levels, is read with a warning
+    (:func:`mask_threshold`).
+
     Parameters
     ----------
     path : str or pathlib.Path
@@ -168,7 +171,52 @@ def read_mask(path: str | Path, shape: tuple[int, int]) -> np.ndarray:
     mask = _imread(path, cv2.IMREAD_GRAYSCALE, "mask")
     if mask.shape != tuple(shape):
         raise DataError(f"mask {path} is {mask.shape[1]}x{mask.shape[0]}, left view is {shape[1]}x{shape[0]}")
-    return mask > 127
+    return mask >= mask_threshold(mask, Path(path))
+
+
+_WARNED_MASK_FOLDERS: set[tuple[Path, str]] = set()
+
+
+def mask_threshold(mask: np.ndarray, path: Path) -> int:
+    """The grey level from which a mask's pixel is water, saying so when the mask is not 0 / 255.
+
+    A mask of 0 and 255 (the layout's) is read silently, water from 128. A mask of 0 and 1 only
+    (a common way to store labels) is read with 1 as water, and a mask with other grey levels
+    from 128, each with one warning per folder: neither is scored as if it were a 0 / 255 mask
+    without a word (a 0 / 1 mask read from 128 would hold no water at all).
+
+    Parameters
+    ----------
+    mask : numpy.ndarray
+        The mask's grey levels (uint8).
+    path : pathlib.Path
+        Its file, for the warning.
+
+    Returns
+    -------
+    int
+        1 for a 0 / 1 mask, else 128.
+    """
+    levels = np.unique(mask)
+    if np.isin(levels, (0, 255)).all():
+        return 128
+    binary = bool(np.isin(levels, (0, 1)).all())
+    key = (path.parent, "binary" if binary else "grey")
+    if key not in _WARNED_MASK_FOLDERS:
+        _WARNED_MASK_FOLDERS.add(key)
+        if binary:
+            logger.warning(
+                "%s: mask stored as 0 / 1, not 0 / 255; 1 is read as water (and in this folder)", path
+            )
+        else:
+            shown = ", ".join(str(int(v)) for v in levels[:6]) + (", ..." if levels.size > 6 else "")
+            logger.warning(
+                "%s: mask has grey levels other than 0 and 255 (%s); 128 and above are read as water "
+                "(and in this folder)",
+                path,
+                shown,
+            )
+    return 1 if binary else 128
 
 
 def frame_index(path: str | Path) -> int | None:

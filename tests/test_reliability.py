@@ -1103,3 +1103,60 @@ def test_render_with_a_seed_whose_sampler_seeds_pass_2_32(mi, tmp_path):
 
     summary = generate(tiny_config(seed=2**32 - 1), tmp_path / "data", mi.variant(), progress=False)
     assert summary.rendered == [0, 1, 2]
+
+
+# --- issue 23: masks stored as 0 / 1 -----------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "levels,warning",
+    [
+        ((0, 1), "mask stored as 0 / 1, not 0 / 255; 1 is read as water"),
+        ((0, 200, 255), "mask has grey levels other than 0 and 255 (0, 200, 255)"),
+        ((0, 255), ""),
+    ],
+)
+def test_a_mask_not_stored_as_0_255_is_read_and_said(tmp_path, levels, warning, caplog):
+    import cv2
+    from polarwater_detector import images
+    from polarwater_detector.images import read_mask
+
+    truth = np.zeros((18, 32), bool)
+    truth[10:, 5:20] = True
+    stored = np.where(truth, levels[-1], levels[0]).astype(np.uint8)
+    stored[0, 0] = levels[len(levels) // 2] if len(levels) == 3 else stored[0, 0]
+    path = tmp_path / "masks" / "left_mask_000000000.png"
+    path.parent.mkdir()
+    cv2.imwrite(str(path), stored)
+    images._WARNED_MASK_FOLDERS.clear()
+    with caplog.at_level("WARNING"):
+        read = read_mask(path, truth.shape)
+        read_mask(path, truth.shape)  # warned once per folder
+    expected = truth.copy()
+    expected[0, 0] = len(levels) == 3  # 200 is water
+    assert np.array_equal(read, expected)
+    if warning:
+        assert caplog.text.count(warning) == 1 and str(path) in caplog.text
+    else:
+        assert not caplog.text
+
+
+def test_masks_stored_as_0_1_are_scored_as_water(detector_data, tmp_path, caplog):
+    import shutil
+
+    import cv2
+    from polarwater_detector.evaluate import evaluate
+    from polarwater_detector.model import load_model
+
+    data, model = detector_data
+    copy = tmp_path / "data"
+    shutil.copytree(data, copy)
+    for mask in (copy / "masks").rglob("*.png"):
+        cv2.imwrite(str(mask), (cv2.imread(str(mask), cv2.IMREAD_GRAYSCALE) > 127).astype(np.uint8))
+    with caplog.at_level("WARNING"):
+        report = evaluate(load_model(model), copy, "synth", "test")
+    reference = evaluate(load_model(model), data, "synth", "test")
+    assert "mask stored as 0 / 1" in caplog.text
+    assert reference["precision"] > 0 and reference["frames"] > 0
+    for key in ("accuracy", "precision", "recall", "frames"):
+        assert report[key] == reference[key], key
