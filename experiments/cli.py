@@ -92,6 +92,27 @@ def _one_line(exc: BaseException) -> str:
     return lines[0] if lines else type(exc).__name__
 
 
+def is_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` is a Ctrl-C, also when a library wrapped it in another exception.
+
+    Dr.Jit and Mitsuba re-raise a ``KeyboardInterrupt`` raised in Python code they called (a
+    Python emitter, say) as a ``RuntimeError`` whose cause, context or message is the interrupt.
+
+    >>> is_interrupt(RuntimeError("drjit.loop(): KeyboardInterrupt: "))
+    True
+    >>> is_interrupt(ValueError("bad value"))
+    False
+    """
+    seen: set[int] = set()
+    current: BaseException | None = exc
+    while current is not None and id(current) not in seen:
+        seen.add(id(current))
+        if isinstance(current, KeyboardInterrupt) or "KeyboardInterrupt" in str(current):
+            return True
+        current = current.__cause__ or current.__context__
+    return False
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; returns the exit code (0, 1 for a bug, 2 for a user error, 130 on Ctrl-C)."""
     parser = build_parser()
@@ -112,7 +133,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         with contextlib.suppress(OSError, ValueError):  # as the Python docs advise: no second error at exit
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
-    except Exception:
+    except Exception as exc:
+        if is_interrupt(exc):
+            print("polarwater: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         traceback.print_exc()
         print(
             "polarwater: internal error (a bug in polarwater, not in your input); "

@@ -1160,3 +1160,28 @@ def test_masks_stored_as_0_1_are_scored_as_water(detector_data, tmp_path, caplog
     assert reference["precision"] > 0 and reference["frames"] > 0
     for key in ("accuracy", "precision", "recall", "frames"):
         assert report[key] == reference[key], key
+
+
+# --- issue 23: Ctrl-C, whatever library raised it ----------------------------------------
+
+
+def _wrapped_by_a_library() -> None:
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt as exc:
+        raise RuntimeError("callback failed") from exc
+
+
+@pytest.mark.parametrize(
+    "raise_it",
+    [
+        lambda: (_ for _ in ()).throw(KeyboardInterrupt()),
+        _wrapped_by_a_library,
+        lambda: (_ for _ in ()).throw(RuntimeError("drjit.eval(): KeyboardInterrupt: ")),
+    ],
+    ids=["plain", "cause", "message"],
+)
+def test_ctrl_c_is_exit_130_with_one_line(monkeypatch, capsys, raise_it):
+    monkeypatch.setattr(cli.cli_simulator, "cmd_verify", lambda args: raise_it())
+    assert run_cli(["verify", "anything"]) == 130
+    assert error_lines(capsys) == ["polarwater: interrupted"]
