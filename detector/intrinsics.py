@@ -121,16 +121,27 @@ class Intrinsics:
         >>> Intrinsics.zed().scaled(2208, 1242).fx
         1242.0
         """
-        s = height / self.height
-        offset = (width - self.width * s) / 2.0
+        return self.resampled(height / self.height, width, height)
+
+    def resampled(self, zoom: float, width: int, height: int) -> Intrinsics:
+        """Return the same camera with its image zoomed by ``zoom``, then centred in ``width x height``.
+
+        Focal lengths scale by ``zoom``; the zoomed image is cropped or padded symmetrically, so
+        that pixel centres map as ``u' = (u + 0.5) zoom - 0.5 + (width - zoom W) / 2`` (and so for
+        ``v``). This is how a ZED's resolutions relate: 2K and FHD are HD at twice the focal length,
+        VGA at half (:data:`polarwater_detector.layout.ZED_SECTION_ZOOM`).
+
+        >>> Intrinsics.zed().resampled(2.0, 2208, 1242).fx, Intrinsics.zed().resampled(2.0, 2208, 1242).cx
+        (1440.0, 1103.5)
+        """
         return replace(
             self,
             width=int(width),
             height=int(height),
-            fx=self.fx * s,
-            fy=self.fy * s,
-            cx=(self.cx + 0.5) * s - 0.5 + offset,
-            cy=(self.cy + 0.5) * s - 0.5,
+            fx=self.fx * zoom,
+            fy=self.fy * zoom,
+            cx=(self.cx + 0.5) * zoom - 0.5 + (width - self.width * zoom) / 2.0,
+            cy=(self.cy + 0.5) * zoom - 0.5 + (height - self.height * zoom) / 2.0,
         )
 
     def close_to(self, other: Intrinsics, px: float = 1e-3) -> bool:

@@ -58,6 +58,8 @@ CALIBRATION_FILE = "calibration.json"
 DATASET_FILE = "dataset.json"
 ZED_SERIAL = 0  # SN0.conf: no real ZED has serial 0
 ZED_RESOLUTIONS = {"2K": (2208, 1242), "FHD": (1920, 1080), "HD": (ZED_WIDTH, ZED_HEIGHT), "VGA": (672, 376)}
+ZED_SECTION_ZOOM = {"2K": 2.0, "FHD": 2.0, "HD": 1.0, "VGA": 0.5}
+"""Each ``SN*.conf`` section's focal length over HD's, as in the real ZED files (their images centred)."""
 GT_FILES = {
     "stokes_left": "npy",  # float32 (H, W, 3, 3): S0, S1, S2 x RGB
     "stokes_right": "npy",
@@ -355,22 +357,46 @@ def zed_resolution(size: tuple[int, int]) -> str | None:
     return None
 
 
+def zed_sections(intrinsics: Intrinsics) -> dict[str, Intrinsics]:
+    """The camera of each ``SN*.conf`` resolution section, for views rendered with ``intrinsics``.
+
+    The real ZED pattern: 2K and FHD are HD at twice its focal length, VGA at half
+    (:data:`ZED_SECTION_ZOOM`, images centred: :meth:`Intrinsics.resampled`). HD is the
+    rendered camera brought to 1280x720: from a ZED resolution by that pattern (so that the
+    rendered resolution's section is the rendered camera itself), from any other size scaled
+    by the height ratio, as the detector scales HD to such a size (:meth:`Intrinsics.scaled`).
+
+    >>> sections = zed_sections(Intrinsics.zed())
+    >>> [sections[name].fx for name in ("2K", "FHD", "HD", "VGA")]
+    [1440.0, 1440.0, 720.0, 360.0]
+    """
+    hd_size = ZED_RESOLUTIONS["HD"]
+    rendered = zed_resolution(intrinsics.size)
+    if rendered is None:
+        hd = intrinsics.scaled(*hd_size)
+    else:
+        hd = intrinsics.resampled(1.0 / ZED_SECTION_ZOOM[rendered], *hd_size)
+    return {name: hd.resampled(ZED_SECTION_ZOOM[name], *size) for name, size in ZED_RESOLUTIONS.items()}
+
+
 def zed_conf_text(intrinsics: Intrinsics, baseline_m: float) -> str:
     r"""Write a ZED ``SN*.conf`` of an ideal rectified rig, in the real file's format.
 
     Both cameras share ``intrinsics`` (distortion 0), the rotations are 0 and ``BaseLine`` is in
-    mm. Each resolution section is ``intrinsics`` scaled to that resolution
-    (:meth:`Intrinsics.scaled`: by the height ratio, centred horizontally). Lines are
-    ``key=value`` without spaces, as the authors' parser needs.
+    mm. The resolution sections follow the real file's pattern (:func:`zed_sections`: 2K and FHD
+    at twice HD's focal length, VGA at half). Lines are ``key=value`` without spaces, as the
+    authors' parser needs.
 
     >>> text = zed_conf_text(Intrinsics.zed(), 0.12)
     >>> "[LEFT_CAM_HD]\ncx=639.5\ncy=359.5\nfx=720\nfy=720\nk1=0\nk2=0" in text
     True
+    >>> "[LEFT_CAM_VGA]\ncx=335.5\ncy=187.5\nfx=360\nfy=360" in text
+    True
     """
+    sections = zed_sections(intrinsics)
     lines: list[str] = []
     for side in ("LEFT", "RIGHT"):
-        for name, size in ZED_RESOLUTIONS.items():
-            cam = intrinsics.scaled(*size)
+        for name, cam in sections.items():
             lines.append(f"[{side}_CAM_{name}]")
             lines += [f"{key}={_g(getattr(cam, key))}" for key in ("cx", "cy", "fx", "fy", "k1", "k2")]
             lines.append("")

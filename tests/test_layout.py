@@ -130,13 +130,15 @@ def test_sn_conf_agrees_with_calibration_json(written):
     text = (written / "SN0.conf").read_text()
     sections = _parse_conf_by_the_rules(text)
     sizes = {"2K": (2208, 1242), "FHD": (1920, 1080), "HD": (1280, 720), "VGA": (672, 376)}
+    zoom = {"2K": 2.0, "FHD": 2.0, "HD": 1.0, "VGA": 0.5}  # the real ZED file: focal 2x, 2x, 1x, 0.5x HD's
+    hd = 720 / H  # HD is the rendered (16:9) view scaled by the height ratio
     for res, (width, height) in sizes.items():
-        s = height / H  # each section is the rendered view scaled by the height ratio, centred
+        s = hd * zoom[res]  # each other section is HD zoomed, its image centred
         for side in ("LEFT", "RIGHT"):
             sec = sections[f"{side}_CAM_{res}"]
             assert sec["fx"] == pytest.approx(F * s, rel=1e-9) and sec["fy"] == sec["fx"]
             assert sec["cx"] == pytest.approx((161.25 + 0.5) * s - 0.5 + (width - W * s) / 2, abs=1e-6)
-            assert sec["cy"] == pytest.approx((88.0 + 0.5) * s - 0.5, abs=1e-6)
+            assert sec["cy"] == pytest.approx((88.0 + 0.5) * s - 0.5 + (height - H * s) / 2, abs=1e-6)
             assert sec["k1"] == 0 and sec["k2"] == 0
         for key in ("RX", "CV", "RZ", "TY", "TZ"):
             assert sections["STEREO"][f"{key}_{res}"] == 0
@@ -189,6 +191,27 @@ def test_sections_by_frame_size_and_ty_hd_first(tmp_path):
     assert vga.raw is None and vga.source.endswith("[VGA]")
     with pytest.raises(DataError, match="no resolution section for 640x480"):
         read_zed_conf(tmp_path / "SN5.conf", (640, 480))
+
+
+@pytest.mark.parametrize("res,zoom", [("2K", 2.0), ("FHD", 2.0), ("HD", 1.0), ("VGA", 0.5)])
+def test_each_section_is_picked_for_its_size_with_the_real_zed_pattern(tmp_path, res, zoom):
+    """The real ZED file: 2K and FHD at twice HD's focal length, VGA at half, images centred."""
+    path = tmp_path / "SN0.conf"
+    path.write_text(layout.zed_conf_text(Intrinsics.zed(), 0.12))
+    size = layout.ZED_RESOLUTIONS[res]
+    calib = read_zed_conf(path, size)
+    assert calib.source.endswith(f"SN0.conf [{res}]") and calib.view_size == size
+    assert calib.fx == pytest.approx(720.0 * zoom) and calib.fy == calib.fx
+    assert calib.cx == pytest.approx((639.5 + 0.5) * zoom - 0.5 + (size[0] - 1280 * zoom) / 2)
+    assert calib.cy == pytest.approx((359.5 + 0.5) * zoom - 0.5 + (size[1] - 720 * zoom) / 2)
+
+
+@pytest.mark.parametrize("res", ["2K", "FHD", "HD", "VGA"])
+def test_a_render_at_a_zed_resolution_agrees_with_its_own_section(res):
+    """calibration.json (the rendered camera) and SN0.conf's section of that size agree."""
+    size = layout.ZED_RESOLUTIONS[res]
+    rendered = Intrinsics.centred(*size, focal_px=0.6 * size[0], cx=size[0] / 2 - 3.0, cy=size[1] / 2 + 2.0)
+    assert layout.zed_sections(rendered)[res].close_to(rendered, px=1e-9)
 
 
 def test_missing_earlier_frames_fall_back_to_frames_on_disk(tmp_path, caplog):
