@@ -2,7 +2,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install demo test test-fast lint bench clean
+.PHONY: install demo test test-fast lint bench reliability clean
 
 install: $(STAMP)
 
@@ -30,6 +30,9 @@ lint: install
 
 bench: install
 	$(PY) -m polarwater_experiments.bench
+
+reliability: install
+	$(PY) tools/reliability_sweep.py
 
 clean:
 	rm -rf $(VENV) out

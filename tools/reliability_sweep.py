@@ -6,19 +6,25 @@ process and is judged by what a user sees: a user error must end in exactly one 
 repair must exit 0 and leave a dataset that ``verify`` accepts, byte-identical to a clean
 render. The result is a table of cases by class and a list of failures.
 
-Usage (as root for the tmpfs cases; renders are 32x18 at 1 spp)::
+Issue 23's classes: ``link`` (no write through a link, nothing but a regular file replaced),
+``names`` (predict's outputs unique), ``report link`` (only the folder's own files embedded),
+``limits`` (values at Python's and the libraries' limits), ``seed`` and ``mask``.
 
-    .venv/bin/python tools/reliability_sweep.py [--out /tmp/sweep] [--only CLASS]
+Usage (as root for the tmpfs cases; renders are 32x18 at 1 spp), or ``make reliability``::
+
+    .venv/bin/python tools/reliability_sweep.py [--out /tmp/sweep] [--only CLASS[,CLASS...]]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
 import shutil
 import socket
+import stat
 import subprocess
 import sys
 import time
@@ -120,7 +126,7 @@ def main() -> int:
     """Run every case and print the table; exit 1 if any case failed."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("/tmp/polarwater-sweep"))
-    parser.add_argument("--only", default=None, help="run one class only")
+    parser.add_argument("--only", default=None, help="run these classes only (comma-separated)")
     args = parser.parse_args()
     root = args.out
     unmount_below(root)
@@ -146,8 +152,10 @@ def main() -> int:
     cases += output_cases(root, scene, data, model)
     cases += detector_cases(root, data, model)
     cases += misc_cases(root)
+    cases += policy_cases(root, scene, data, model)
+    cases += limit_cases(root, data, model)
     if args.only:
-        cases = [c for c in cases if c.kind == args.only]
+        cases = [c for c in cases if c.kind in args.only.split(",")]
     failures: dict[str, list[str]] = {}
     counts: dict[str, list[int]] = {}
     for case in cases:
@@ -782,6 +790,234 @@ def misc_cases(root: Path) -> list[Case]:
         ("bad variant", ["--variant", "gpu", "sky"], "variant"),
     ):
         cases.append(Case("cli", name, argv, "user", needle))
+    return cases
+
+
+def _unchanged(
+    victim: Path, text: str, links: tuple[Path, ...] = (), absent: tuple[Path, ...] = ()
+) -> Callable[[], str | None]:
+    """A check: ``victim`` still holds ``text``, each of ``links`` is still a link, ``absent`` not created."""
+
+    def check() -> str | None:
+        if victim.read_text() != text:
+            return f"{victim} was written through a link"
+        if any(not link.is_symlink() for link in links):
+            return "a link was replaced"
+        created = [path for path in absent if path.exists()]
+        return f"created outside the folder: {created}" if created else None
+
+    return check
+
+
+def policy_cases(root: Path, scene: Path, data: Path, model: Path) -> list[Case]:
+    """Outputs that are links, devices or pipes; predict names that collide; a report's linked figure."""
+    cases = []
+    base = root / "policy"
+    base.mkdir()
+    victim = base / "precious.txt"
+    victim.write_text("precious")
+    dangling = base / "created_outside.txt"
+
+    def linked_lock(folder: Path, target: Path) -> Callable[[], None]:
+        def setup() -> None:
+            folder.mkdir(exist_ok=True)
+            lock = folder / ".polarwater.lock"
+            lock.unlink(missing_ok=True)
+            lock.symlink_to(target)
+
+        return setup
+
+    for name, target in (("to a file elsewhere", victim), ("dangling", dangling)):
+        folder = base / f"lock_{name.split()[0]}"
+        cases.append(
+            Case(
+                "link",
+                f"render: lock file is a link {name}",
+                ["render", str(scene), "--out", str(folder), "-q"],
+                "user",
+                "lock file is a symbolic link",
+                setup=linked_lock(folder, target),
+                check=_unchanged(victim, "precious", absent=(dangling,)),
+            )
+        )
+    model_link, json_link, null_link = base / "model.npz", base / "report.json", base / "null.json"
+    model_link.symlink_to(victim)
+    json_link.symlink_to(dangling)
+    null_link.symlink_to(os.devnull)
+    pipe = base / "pipe.json"
+    os.mkfifo(pipe)
+    evaluate = ["evaluate", str(model), str(data), "--seq", "synth", "--json"]
+    for name, argv, needle in (
+        (
+            "train --out link to a file",
+            ["train", str(data), "--seq", "synth", "--out", str(model_link)],
+            "symbolic link",
+        ),
+        ("evaluate --json dangling link", [*evaluate, str(json_link)], "symbolic link"),
+        ("evaluate --json link to /dev/null", [*evaluate, str(null_link)], "symbolic link"),
+        ("evaluate --json named pipe", [*evaluate, str(pipe)], "named pipe"),
+    ):
+        check = _unchanged(victim, "precious", (model_link, json_link, null_link), (dangling,))
+        cases.append(Case("link", name, argv, "user", needle, check=check))
+    device = base / "null_device"  # a character device of our own, never /dev/null itself
+    with contextlib.suppress(OSError):  # root (CAP_MKNOD) only
+        os.mknod(device, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+    if device.exists():
+        cases.append(
+            Case(
+                "link",
+                "evaluate --json a character device",
+                [*evaluate, str(device)],
+                "user",
+                "character device",
+                check=lambda: None if stat.S_ISCHR(device.lstat().st_mode) else "the device was replaced",
+            )
+        )
+    first = sorted((data / "video_synth").iterdir())[0]
+    for name, files in (
+        ("left_ and right_ of one number", ("left_cam_000000001.png", "right_cam_000000001.png")),
+        ("frame.png beside img_000000000.png", ("frame.png", "img_000000000.png")),
+    ):
+        folder = base / name.split()[0].replace(".", "_")
+        folder.mkdir()
+        for file in files:
+            shutil.copy(first, folder / file)
+        out = base / f"pred_{folder.name}"
+        cases.append(
+            Case(
+                "names",
+                f"predict: {name}",
+                ["predict", str(model), str(folder), "--out", str(out)],
+                "user",
+                "would both be written as frame",
+                check=lambda out=out: f"{out} was created" if out.exists() else None,
+            )
+        )
+    for command, argv in (
+        ("predict", ["predict", str(model), str(first), "--out", ""]),
+        ("train", ["train", str(data), "--seq", "synth", "--out", ""]),
+        ("render", ["render", str(scene), "--out", ""]),
+    ):
+        cases.append(Case("names", f"{command} --out ''", argv, "user", "''"))
+    results = base / "results"
+    results.mkdir()
+    secret = base / "id_rsa"
+    secret.write_text("PRIVATE KEY")
+    (results / "examples.png").symlink_to(secret)
+
+    def not_embedded() -> str | None:
+        page = (results / "report.html").read_text()
+        return "the linked file was embedded" if "UFJJVkFURSBLRVk" in page else None  # base64 of it
+
+    cases.append(
+        Case(
+            "report link",
+            "figure is a link to a file elsewhere",
+            ["report", str(results)],
+            "ok",
+            warning="not embedded in the report, it is a symbolic link",
+            check=not_embedded,
+        )
+    )
+    return cases
+
+
+def limit_cases(root: Path, data: Path, model: Path) -> list[Case]:
+    """Values at Python's and the libraries' limits, seeds wider than their use, masks stored 0 / 1."""
+    import cv2
+    from polarwater_detector import layout
+    from polarwater_detector.intrinsics import Intrinsics
+
+    cases = []
+    base = root / "limits"
+    base.mkdir()
+    deep, huge = "[" * 20_000 + "]" * 20_000, "9" * 5000
+    out = str(root / "never")
+    for name, text, needle in (
+        (
+            "duplicate section",
+            "name: t\ncamera: {width: 64}\ncamera: {width: 32}\n",
+            "duplicate key 'camera'",
+        ),
+        ("duplicate key", "name: t\ncamera:\n  width: 64\n  width: 32\n", "duplicate key 'width'"),
+        ("deep nesting", deep, "recursion limit"),
+        ("5000-digit integer", f"name: t\nseed: {huge}\n", "Python's limits"),
+        ("seed 2**32", f"name: t\nseed: {2**32}\n", "seed"),
+    ):
+        path = base / f"{name.replace(' ', '_')}.yaml"
+        path.write_text(text)
+        cases.append(Case("limits", f"scene: {name}", ["render", str(path), "--out", out], "user", needle))
+
+    def folder_with(name: str, change: Callable[[Path], None]) -> Path:
+        folder = base / name
+        shutil.copytree(data, folder)
+        change(folder)
+        return folder
+
+    def manifest(content: str) -> Callable[[Path], None]:
+        return lambda folder: (folder / "manifest.json").write_text(content)
+
+    for name, content in (("deep", deep), ("5000-digit integer", '{"format_version": ' + huge + "}")):
+        folder = folder_with(f"manifest_{name.split()[0]}", manifest(content))
+        cases.append(
+            Case("limits", f"verify: manifest {name}", ["verify", str(folder)], "user", "manifest.json")
+        )
+    record = json.loads((data / "calibration.json").read_text())
+    view = Intrinsics.centred(int(record["width"]), int(record["height"]), float(record["fx"]))
+
+    def calibration(text: str) -> Callable[[Path], None]:
+        return lambda folder: (folder / "calibration.json").write_text(text)
+
+    def zed(old: str, new: str) -> Callable[[Path], None]:
+        def change(folder: Path) -> None:
+            (folder / "calibration.json").unlink()
+            (folder / "SN1.conf").write_text(layout.zed_conf_text(view, 0.12).replace(old, new, 1))
+
+        return change
+
+    for name, change, needle in (
+        ("calibration width NaN", calibration(json.dumps({**record, "width": float("nan")})), "width"),
+        (
+            "calibration height Infinity",
+            calibration(json.dumps({**record, "height": float("inf")})),
+            "height",
+        ),
+        (
+            "calibration fx of 401 digits",
+            calibration(json.dumps({**record, "fx": "RAW"}).replace('"RAW"', "1" + "0" * 400)),
+            "fx",
+        ),
+        ("calibration deep", calibration(deep), "calibration.json"),
+        ("SN1.conf RX_HD=nan", zed("RX_HD=0", "RX_HD=nan"), "RX_HD"),
+        ("SN1.conf TY_HD=nan", zed("TY_HD=0", "TY_HD=nan"), "TY_HD"),
+        ("SN1.conf % in a value", zed("RZ_HD=0", "RZ_HD=5%"), "RZ_HD"),
+    ):
+        folder = folder_with(name.replace(" ", "_").replace("%", "pct"), change)
+        argv = ["train", str(folder), "--seq", "synth", "--out", str(base / "m.npz")]
+        cases.append(Case("limits", f"train: {name}", argv, "user", needle))
+    for seed in ("-1", str(2**32)):
+        argv = ["train", str(data), "--seq", "synth", "--seed", seed, "--out", str(base / "m.npz")]
+        cases.append(Case("seed", f"train --seed {seed}", argv, "user", "--seed"))
+    scene = base / "tiny_seed.yaml"
+    scene.write_text(json.dumps({**TINY, "seed": 2**32 - 1}))
+    cases.append(
+        Case("seed", "render seed 2**32-1", ["render", str(scene), "--out", str(base / "seeded"), "-q"], "ok")
+    )
+
+    def zero_one(folder: Path) -> None:
+        for path in (folder / "masks").rglob("*.png"):
+            cv2.imwrite(str(path), (cv2.imread(str(path), cv2.IMREAD_GRAYSCALE) > 127).astype(np.uint8))
+
+    folder = folder_with("masks_0_1", zero_one)
+    cases.append(
+        Case(
+            "mask",
+            "evaluate: masks stored as 0 / 1",
+            ["evaluate", str(model), str(folder), "--seq", "synth"],
+            "ok",
+            warning="mask stored as 0 / 1",
+        )
+    )
     return cases
 
 
