@@ -30,7 +30,7 @@ from polarwater_detector.calibration import StereoCalibration, calibration_from_
 from polarwater_detector.config import DEFAULT_PIPELINE, PipelineConfig, pipeline_config_from_dict
 from polarwater_detector.errors import MissingFileError, ModelFormatError, TrainingDataError
 from polarwater_detector.features import parse_features
-from polarwater_detector.fileio import write_npz
+from polarwater_detector.fileio import limit_message, write_npz
 
 if TYPE_CHECKING:  # scikit-learn is imported when a model is trained, not with the package
     from sklearn.mixture import GaussianMixture
@@ -336,8 +336,14 @@ def load_model(path: str | Path) -> WaterModel:
             config=config,
             water_fraction=float(fraction),
         )
-    except (ValueError, TypeError) as exc:
-        raise ModelFormatError(f"{path}: {exc}") from exc
+    except RecursionError as exc:
+        raise ModelFormatError(f"{path}: model settings are {limit_message(exc)}") from None
+    except (ValueError, TypeError, OverflowError) as exc:
+        raise ModelFormatError(f"{path}: {_one_line(exc)}") from exc
+
+
+def _one_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
 
 
 def fit_water_model(

@@ -165,3 +165,20 @@ def test_bad_pipeline_settings_in_a_model_are_refused(tmp_path):
     )
     with pytest.raises(ModelFormatError, match="stereo: expected a JSON object"):
         load_model(_rewrite(good, tmp_path / "badcfg.npz", pipeline=np.array('{"stereo": 3}')))
+
+
+@pytest.mark.parametrize(
+    "settings,needle",
+    [
+        ("[" * 20_000 + "]" * 20_000, "model settings are nested deeper than Python's recursion limit"),
+        ('{"stereo": {"scale": ' + "9" * 5000 + "}}", "Exceeds the limit"),
+    ],
+)
+def test_model_settings_at_python_limits_are_one_line(tmp_path, settings, needle):
+    x, y = _data()
+    good = fit_water_model(x, y, DEFAULT_FEATURES, nominal_calibration(), n_components=2).save(
+        tmp_path / "g.npz"
+    )
+    with pytest.raises(ModelFormatError, match=needle) as info:
+        load_model(_rewrite(good, tmp_path / "deep.npz", pipeline=np.array(settings)))
+    assert str(info.value).startswith(str(tmp_path / "deep.npz")) and "\n" not in str(info.value)
