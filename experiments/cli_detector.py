@@ -14,7 +14,23 @@ from polarwater_detector.features import DEFAULT_FEATURES
 from polarwater_detector.fileio import check_output_file, write_json
 from polarwater_detector.model import load_model
 from polarwater_detector.predict import predict
-from polarwater_detector.training import train
+from polarwater_detector.training import SEED_LIMIT, check_seed, train
+
+
+def output_path(text: str) -> Path:
+    """Argparse type of an output path: not empty (``Path("")`` would be the current folder)."""
+    if not text:
+        raise argparse.ArgumentTypeError("expected a path, got ''")
+    return Path(text)
+
+
+def seed_arg(text: str) -> int:
+    """Argparse type of a training seed: an integer in ``[0, 2**32)`` (:func:`check_seed`)."""
+    try:
+        return check_seed(int(text), "")
+    except ValueError as exc:  # not an integer, or out of range (a ConfigError)
+        message = f"expected an integer from 0 to {SEED_LIMIT - 1}, got {text[:20]!r}"
+        raise argparse.ArgumentTypeError(message) from exc
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seq", required=True, help="sequence name, e.g. on_road")
     p.add_argument("--split", default="train")
     p.add_argument("--features", default=",".join(DEFAULT_FEATURES), help="comma-separated feature names")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed_arg, default=0, help=f"0 to {SEED_LIMIT - 1}")
     p.add_argument(
         "--pipeline",
         choices=sorted(PIPELINES),
@@ -32,13 +48,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="per-frame settings, stored in the model: exact (default) or fast (plane tracking)",
     )
     _remap_and_calib(p)
-    p.add_argument("--out", type=Path, required=True, help="model file (.npz)")
+    p.add_argument("--out", type=output_path, required=True, help="model file (.npz)")
     p.set_defaults(handler=_train)
 
     p = sub.add_parser("predict", help="write water masks and likelihood-ratio images")
     p.add_argument("model", type=Path)
     p.add_argument("input", type=Path, help="video, folder of side-by-side frames, or one frame")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_path, required=True, help="output folder")
     p.add_argument(
         "--calib", type=Path, default=None, help="calibration file or dataset folder (default: the model's)"
     )
@@ -59,7 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--split", default="test")
     _remap_and_calib(p)
     p.add_argument("--temporal", action="store_true", help="also score temporally filtered masks")
-    p.add_argument("--json", type=Path, default=None, help="write the report as JSON")
+    p.add_argument("--json", type=output_path, default=None, help="write the report as JSON")
     p.set_defaults(handler=_evaluate)
 
 

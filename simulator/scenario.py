@@ -40,9 +40,8 @@ from pathlib import Path
 from typing import Annotated, Any, ClassVar, get_args
 
 import numpy as np
-import yaml
 from polarwater_detector.errors import ConfigError
-from polarwater_detector.fileio import read_text
+from polarwater_detector.fileio import load_yaml_text, read_text
 from polarwater_simulator.scene_config import SceneConfig, _sun_kind, merge, parse_scene
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
@@ -608,13 +607,7 @@ def parse_scenario(data: object, source: str, base_dir: Path | None = None) -> S
 
 
 def _yaml_mapping(path: Path) -> dict[str, Any]:
-    text = read_text(path, "YAML file")
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    except (RecursionError, ValueError, OverflowError) as exc:
-        raise ConfigError(f"{path}: cannot be read ({type(exc).__name__})") from None
+    data = load_yaml_text(read_text(path, "YAML file"), path, "YAML file")  # duplicate keys are errors
     data = {} if data is None else data
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a YAML mapping of keys")

@@ -12,6 +12,7 @@ import contextlib
 import errno
 import json
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -946,3 +947,241 @@ def test_no_corrupted_byte_of_a_model_changes_it_silently(detector_data, tmp_pat
             assert set(data.files) == set(reference), position
             assert all(np.array_equal(data[key], reference[key]) for key in reference), position
     assert refused > 0.8 * (len(raw) // 23)
+
+
+# --- issue 23: readers of user files at Python's and the libraries' limits ---------------
+
+DEEP = "[" * 20_000 + "]" * 20_000
+HUGE_INT = "9" * 5000
+
+
+@pytest.mark.parametrize(
+    "text,needle",
+    [
+        ("camera: {width: 64}\ndrive: {frames: 2}\ncamera: {width: 32}\n", "duplicate key 'camera' (line 3"),
+        ("camera:\n  width: 64\n  width: 32\n", "duplicate key 'width' (line 3; first given on line 2)"),
+        (DEEP, "nested deeper than Python's recursion limit"),
+        (f"seed: {HUGE_INT}\n", "a value beyond Python's limits (Exceeds the limit"),
+    ],
+)
+def test_scene_yaml_duplicates_and_limits_are_one_line(tmp_path, text, needle):
+    from polarwater_simulator.scene_config import load_scene
+
+    path = tmp_path / "scene.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=re.escape(needle)) as info:
+        load_scene(path)
+    assert str(info.value).startswith(f"{path}: ") and "\n" not in str(info.value)
+
+
+def test_load_yaml_text_is_a_safe_loader_that_keeps_the_data():
+    assert fileio.load_yaml_text("a: [1, {b: 2}]\nc: 3\n", "x.yaml") == {"a": [1, {"b": 2}], "c": 3}
+    assert fileio.load_yaml_text("", "x.yaml") is None
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        fileio.load_yaml_text("!!python/object:os.system {}", "x.yaml")
+    with pytest.raises(ConfigError, match="duplicate key 'k'"):
+        fileio.load_yaml_text("- {k: 1, k: 2}", "x.yaml")
+
+
+@pytest.mark.parametrize(
+    "content,needle",
+    [
+        (DEEP, "nested deeper than Python's recursion limit"),
+        ('{"format_version": ' + HUGE_INT + "}", "a value beyond Python's limits"),
+    ],
+)
+def test_json_at_python_limits_names_the_file(tmp_path, content, needle, capsys):
+    path = tmp_path / "manifest.json"
+    path.write_text(content)
+    with pytest.raises(DataError, match=re.escape(needle)) as info:
+        fileio.read_json(path, "manifest", None)
+    assert str(info.value).startswith(f"{path}: manifest is ")
+    assert run_cli(["verify", str(tmp_path)]) == 2
+    lines = error_lines(capsys)
+    assert len(lines) == 1 and str(path) in lines[0]
+
+
+@pytest.mark.parametrize(
+    "key,raw,needle",
+    [
+        ("width", "NaN", "width must be a whole number of pixels"),
+        ("height", "Infinity", "height must be a whole number of pixels"),
+        ("width", "1e400", "width must be a whole number of pixels"),
+        ("width", "640.5", "width must be a whole number of pixels"),
+        ("fx", "1" + "0" * 400, "fx is too large for a number"),
+        ("cx", HUGE_INT, "beyond Python's limits"),
+        ("fy", "[" * 20_000 + "]" * 20_000, "nested deeper"),
+    ],
+)
+def test_calibration_json_non_finite_or_huge_is_refused(tmp_path, key, raw, needle):
+    from polarwater_detector.calibration import load_calibration
+    from polarwater_detector.errors import CalibrationError
+
+    record = {
+        "fx": 360.0,
+        "fy": 360.0,
+        "cx": 319.5,
+        "cy": 179.5,
+        "baseline_m": 0.12,
+        "width": 640,
+        "height": 360,
+    }
+    path = tmp_path / "calibration.json"
+    path.write_text(json.dumps({**record, key: "RAW"}).replace('"RAW"', raw))
+    with pytest.raises(CalibrationError, match=re.escape(needle)) as info:
+        load_calibration(tmp_path, (640, 360))
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "line,replace,needle",
+    [
+        ("RX_HD=0", "RX_HD=nan", "[STEREO] RX_HD must be a finite number, got 'nan'"),
+        ("TY_HD=0", "TY_HD=nan", "[STEREO] TY_HD must be a finite number, got 'nan'"),
+        ("TZ_HD=0", "TZ_HD=inf", "[STEREO] TZ_HD must be a finite number, got 'inf'"),
+        ("RZ_HD=0", "RZ_HD=0%", "[STEREO] RZ_HD must be a finite number, got '0%'"),
+        ("RZ_HD=0", "RZ_HD=%(BaseLine)s", "[STEREO] RZ_HD must be a finite number, got '%(BaseLine)s'"),
+        ("BaseLine=120", "BaseLine=1e999", "[STEREO] BaseLine must be a finite number"),
+        ("[STEREO]", "[STEREO_GONE]", "no section [STEREO]"),
+        ("RZ_HD=0", "RZ_HD=0\nRZ_HD=1", "invalid ZED file (While reading from"),
+    ],
+)
+def test_zed_conf_values_that_reach_opencv_are_checked(tmp_path, line, replace, needle):
+    from polarwater_detector import layout
+    from polarwater_detector.calibration import load_calibration
+    from polarwater_detector.errors import CalibrationError
+    from polarwater_detector.intrinsics import Intrinsics
+
+    text = layout.zed_conf_text(Intrinsics.zed(), 0.12)
+    assert line in text
+    path = tmp_path / "SN1234.conf"
+    path.write_text(text.replace(line, replace, 1))
+    with pytest.raises(CalibrationError, match=re.escape(needle)) as info:
+        load_calibration(path, (1280, 720))
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+# --- issue 23: seeds validated to their real width ----------------------------------------
+
+
+def test_view_seeds_fit_the_sampler_and_stay_distinct():
+    from polarwater_simulator.pipeline import view_seeds
+
+    assert view_seeds(3, 5) == (3 * 100003 + 10, 3 * 100003 + 11)  # what earlier versions rendered
+    for seed in (0, 42948, 42949, 10**6, 2**31, 2**32 - 1):
+        seeds = [s for frame in range(300) for s in view_seeds(seed, frame)]
+        assert len(set(seeds)) == len(seeds) and all(0 <= s < 2**32 for s in seeds), seed
+    starts = {view_seeds(seed, 0)[0] for seed in range(0, 2**32, 2**32 // 5000 + 7)}
+    assert len(starts) == len(range(0, 2**32, 2**32 // 5000 + 7))  # distinct scene seeds, distinct starts
+
+
+def test_scene_seed_wider_than_the_sampler_is_refused():
+    with pytest.raises(ConfigError, match="seed"):
+        tiny_config(seed=2**32)
+    assert tiny_config(seed=2**32 - 1).seed == 2**32 - 1
+
+
+@pytest.mark.parametrize("seed", ["-1", str(2**32), "9" * 5000, "x"])
+def test_train_seed_outside_32_bits_is_one_line(detector_data, tmp_path, seed, capsys):
+    data, _ = detector_data
+    model = tmp_path / "m.npz"
+    assert run_cli(["train", str(data), "--seq", "synth", "--seed", seed, "--out", str(model)]) == 2
+    lines = error_lines(capsys)
+    assert len(lines) == 1 and "argument --seed: expected an integer from 0 to 4294967295" in lines[0]
+    assert not model.exists()
+
+
+def test_train_library_refuses_a_negative_seed(detector_data):
+    from polarwater_detector.training import train
+
+    with pytest.raises(ConfigError, match="seed must be an integer from 0 to 4294967295, got -1"):
+        train(detector_data[0], "synth", seed=-1)
+
+
+def test_render_with_a_seed_whose_sampler_seeds_pass_2_32(mi, tmp_path):
+    from polarwater_simulator.generate import generate
+
+    summary = generate(tiny_config(seed=2**32 - 1), tmp_path / "data", mi.variant(), progress=False)
+    assert summary.rendered == [0, 1, 2]
+
+
+# --- issue 23: masks stored as 0 / 1 -----------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "levels,warning",
+    [
+        ((0, 1), "mask stored as 0 / 1, not 0 / 255; 1 is read as water"),
+        ((0, 200, 255), "mask has grey levels other than 0 and 255 (0, 200, 255)"),
+        ((0, 255), ""),
+    ],
+)
+def test_a_mask_not_stored_as_0_255_is_read_and_said(tmp_path, levels, warning, caplog):
+    import cv2
+    from polarwater_detector import images
+    from polarwater_detector.images import read_mask
+
+    truth = np.zeros((18, 32), bool)
+    truth[10:, 5:20] = True
+    stored = np.where(truth, levels[-1], levels[0]).astype(np.uint8)
+    stored[0, 0] = levels[len(levels) // 2] if len(levels) == 3 else stored[0, 0]
+    path = tmp_path / "masks" / "left_mask_000000000.png"
+    path.parent.mkdir()
+    cv2.imwrite(str(path), stored)
+    images._WARNED_MASK_FOLDERS.clear()
+    with caplog.at_level("WARNING"):
+        read = read_mask(path, truth.shape)
+        read_mask(path, truth.shape)  # warned once per folder
+    expected = truth.copy()
+    expected[0, 0] = len(levels) == 3  # 200 is water
+    assert np.array_equal(read, expected)
+    if warning:
+        assert caplog.text.count(warning) == 1 and str(path) in caplog.text
+    else:
+        assert not caplog.text
+
+
+def test_masks_stored_as_0_1_are_scored_as_water(detector_data, tmp_path, caplog):
+    import shutil
+
+    import cv2
+    from polarwater_detector.evaluate import evaluate
+    from polarwater_detector.model import load_model
+
+    data, model = detector_data
+    copy = tmp_path / "data"
+    shutil.copytree(data, copy)
+    for mask in (copy / "masks").rglob("*.png"):
+        cv2.imwrite(str(mask), (cv2.imread(str(mask), cv2.IMREAD_GRAYSCALE) > 127).astype(np.uint8))
+    with caplog.at_level("WARNING"):
+        report = evaluate(load_model(model), copy, "synth", "test")
+    reference = evaluate(load_model(model), data, "synth", "test")
+    assert "mask stored as 0 / 1" in caplog.text
+    assert reference["precision"] > 0 and reference["frames"] > 0
+    for key in ("accuracy", "precision", "recall", "frames"):
+        assert report[key] == reference[key], key
+
+
+# --- issue 23: Ctrl-C, whatever library raised it ----------------------------------------
+
+
+def _wrapped_by_a_library() -> None:
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt as exc:
+        raise RuntimeError("callback failed") from exc
+
+
+@pytest.mark.parametrize(
+    "raise_it",
+    [
+        lambda: (_ for _ in ()).throw(KeyboardInterrupt()),
+        _wrapped_by_a_library,
+        lambda: (_ for _ in ()).throw(RuntimeError("drjit.eval(): KeyboardInterrupt: ")),
+    ],
+    ids=["plain", "cause", "message"],
+)
+def test_ctrl_c_is_exit_130_with_one_line(monkeypatch, capsys, raise_it):
+    monkeypatch.setattr(cli.cli_simulator, "cmd_verify", lambda args: raise_it())
+    assert run_cli(["verify", "anything"]) == 130
+    assert error_lines(capsys) == ["polarwater: interrupted"]

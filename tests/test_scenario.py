@@ -353,3 +353,11 @@ def test_ray_renders_the_worlds_as_the_local_backend_does(rendered, tmp_path):
     ray.shutdown()
     assert code == 0
     assert files_of(tmp_path) == files_of(out)
+
+
+def test_a_duplicate_key_in_a_scenario_is_one_line(tmp_path, capsys):
+    path = tmp_path / "dup.yaml"
+    path.write_text("name: t\nscene: {sky: {eta_max: 0.5}}\nscene: {}\n")
+    assert render_cli(["render", "--scenario", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "duplicate key 'scene'" in err and str(path) in err
