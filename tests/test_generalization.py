@@ -100,3 +100,24 @@ def test_the_report_shows_the_study(study):
     section = next(s for s in sections(target.parent) if s.title.startswith("Generalization"))
     assert len(section.tables) == 3 and all(f.path.is_file() for f in section.figures)
     assert "held-out" in section.text and "+-" in gen.format_generalization(result)
+
+
+def test_a_partly_rendered_set_is_scored_on_its_complete_worlds(study, tmp_path):
+    import shutil
+
+    from polarwater_detector.errors import DataError
+    from polarwater_simulator.scenario import draw_worlds, load_scenario
+
+    out, result = study
+    scenario = load_scenario(out.parent / "plain.yaml")
+    _, drawn = gen.draw(str(out.parent / "plain.yaml"), gen.SIZES["quick"])
+    folder = out / "worlds" / scenario.name
+    assert [w.name for w in gen.complete_worlds(folder, drawn)] == [w.name for w in drawn]
+    partial = tmp_path / "partial"
+    shutil.copytree(folder, partial)
+    (partial / "meta" / drawn[3].name / "img_000000002.json").unlink()  # world 3 not finished
+    with pytest.raises(DataError, match="3 complete world"):
+        gen.complete_worlds(partial, drawn)
+    other = draw_worlds(scenario, 4, seed=99, overrides=gen.SIZES["quick"].overrides())
+    with pytest.raises(DataError, match="not the world this scenario and seed draw"):
+        gen.complete_worlds(folder, other)
