@@ -112,12 +112,10 @@ def test_textures_draw_from_their_own_stream_and_follow_the_seed(mi, monkeypatch
     def stone_seeds(config):  # the seeds the builder makes the scene's asphalt stones with
         world = build_world(config)
         used = []
-        real = materials.aggregate
-        monkeypatch.setattr(
-            materials, "aggregate", lambda seed, *a, **k: used.append(seed) or real(seed, *a, **k)
-        )
+        real = materials._asphalt_albedo  # cached per seed: spy on the calls, not on the work
+        monkeypatch.setattr(materials, "_asphalt_albedo", lambda seed: used.append(seed) or real(seed))
         builder.scene_dict(mi, world, world.cameras(0)[0], illumination(world))
-        monkeypatch.setattr(materials, "aggregate", real)
+        monkeypatch.setattr(materials, "_asphalt_albedo", real)
         return set(used), world.textures
 
     small = {"puddles": {"count": 1}, "objects": {"poles": 0, "cars": 0, "kerbs": False}}
