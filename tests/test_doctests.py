@@ -16,6 +16,7 @@ DOCTEST_MODULES = [
     "capture",
     "confusers",
     "dataset",
+    "dofp",
     "groundtruth",
     "illumination",
     "physics",
