@@ -32,14 +32,17 @@ from polarwater_detector.layout import (
     STOKES_LAYERS,
     SequenceLayout,
 )
+from polarwater_simulator.dofp import ANGLES_DEG, DEFAULT_EXTINCTION_RATIO, IMX250_PATTERN, DofpSensor
 from pydantic import (
     BaseModel,
     ConfigDict,
     Discriminator,
     Field,
+    SerializerFunctionWrapHandler,
     Tag,
     ValidationError,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -164,11 +167,122 @@ class SkyConfig(Strict):
     heading_deg: Annotated[float, Field(ge=-360.0, le=360.0)] = 0.0
 
 
-class PolarizerConfig(Strict):
-    """The dichroic film in front of each lens."""
+class DofpConfig(Strict):
+    """A division-of-focal-plane polarization sensor in each view (:mod:`polarwater_simulator.dofp`).
 
+    ``pattern`` is the 2x2 order of the micro-polarizer angles [deg] (row 0, then row 1; the
+    four of 0, 45, 90, 135 in some order; Sony IMX250's as polanalyser documents it by
+    default); ``extinction_ratio`` [-] is one value or, for the colour sensor, one per R, G, B
+    band; ``angle_sigma_deg`` the per-pixel angle defects [deg]; ``crosstalk`` the fraction of
+    a pixel's signal from its 4-neighbours [-]; ``colour`` the IMX250MYR-like colour sensor
+    (RGGB over 2x2 super-pixels) instead of the mono IMX250MZR; ``transmittance`` the sum of
+    the principal transmittances [-]; ``full_well_e`` and ``read_noise_e`` [e-], ``adc_bits``
+    [bit]; ``noise`` shot and read noise on; ``pixel_pitch_um`` the pixel pitch [um] (recorded;
+    the intrinsics are in pixels). :data:`DOFP_PRESETS` holds IMX250-like cameras.
+    """
+
+    pattern: tuple[tuple[float, float], tuple[float, float]] = IMX250_PATTERN
+    extinction_ratio: (
+        Annotated[float, Field(ge=1.0, le=1e6)]
+        | tuple[
+            Annotated[float, Field(ge=1.0, le=1e6)],
+            Annotated[float, Field(ge=1.0, le=1e6)],
+            Annotated[float, Field(ge=1.0, le=1e6)],
+        ]
+    ) = DEFAULT_EXTINCTION_RATIO
+    angle_sigma_deg: Annotated[float, Field(ge=0.0, le=10.0)] = 0.0
+    crosstalk: Annotated[float, Field(ge=0.0, le=0.5)] = 0.0
+    colour: bool = False
+    transmittance: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0
+    full_well_e: Annotated[float, Field(ge=100.0, le=1e7)] = 10000.0
+    read_noise_e: Annotated[float, Field(ge=0.0, le=1000.0)] = 2.5
+    adc_bits: Annotated[int, Field(ge=8, le=16)] = 12
+    noise: bool = True
+    pixel_pitch_um: Annotated[float, Field(gt=0.0, le=100.0)] = 3.45
+
+    @model_validator(mode="after")
+    def _sensor(self) -> DofpConfig:
+        if sorted(a for row in self.pattern for a in row) != list(ANGLES_DEG):
+            raise ValueError(
+                f"pattern must hold the angles {list(ANGLES_DEG)} in some order, got {self.pattern}"
+            )
+        if isinstance(self.extinction_ratio, tuple) and not self.colour:
+            raise ValueError("extinction_ratio: one value per R, G, B band needs colour: true")
+        return self
+
+    def sensor(self) -> DofpSensor:
+        """The sensor model's parameters (:class:`polarwater_simulator.dofp.DofpSensor`)."""
+        return DofpSensor(
+            pattern=self.pattern,
+            extinction_ratio=self.extinction_ratio,
+            transmittance=self.transmittance,
+            angle_sigma_deg=self.angle_sigma_deg,
+            crosstalk=self.crosstalk,
+            colour=self.colour,
+            full_well_e=self.full_well_e,
+            read_noise_e=self.read_noise_e,
+            adc_bits=self.adc_bits,
+            noise=self.noise,
+        )
+
+
+class PolarizerConfig(Strict):
+    """The rig's polarizers: ``films`` (default) or ``dofp``.
+
+    ``films`` is the paper's ZED with a dichroic film in front of each lens (left horizontal,
+    right vertical), ``max_transmittance`` and ``efficiency`` its film. ``dofp`` is a stereo
+    pair of division-of-focal-plane cameras on the same baseline and mount, each with the
+    sensor of the ``dofp`` block (:class:`DofpConfig`). A films rig's record leaves out
+    ``rig`` and ``dofp``, so its ``meta/<seq>/scene.json`` keeps its bytes.
+    """
+
+    rig: Literal["films", "dofp"] = "films"
     max_transmittance: Annotated[float, Field(gt=0.0, le=1.0)] = 0.42
     efficiency: Fraction = 0.999
+    dofp: DofpConfig = DofpConfig()
+
+    @model_validator(mode="after")
+    def _rig(self) -> PolarizerConfig:
+        if self.rig == "films" and "dofp" in self.model_fields_set:
+            raise ValueError("a dofp block needs rig: dofp (the films rig has no DoFP sensor)")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _films_record(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        record = handler(self)
+        if self.rig == "films":
+            record.pop("rig", None)
+            record.pop("dofp", None)
+        return record
+
+
+DOFP_PRESETS: dict[str, dict[str, Any]] = {
+    # IMX250MZR-like: 2448x2048 at 3.45 um; a 4.75 mm lens (1377 px) gives the ZED's 83 deg field of view
+    "imx250": {"width": 2448, "height": 2048, "focal_px": 1377.0, "pixel_pitch_um": 3.45},
+    # the ZED's 1280x720 view and focal length, for side-by-side studies with the films rig
+    "imx250_zed": {
+        "width": ZED_WIDTH,
+        "height": ZED_HEIGHT,
+        "focal_px": ZED_FOCAL_PX,
+        "pixel_pitch_um": 3.45,
+    },
+}
+"""DoFP camera presets: view size [px], focal length [px] and pixel pitch [um] (see :func:`dofp_camera`)."""
+
+
+def dofp_camera(preset: str, colour: bool = False) -> dict[str, Any]:
+    """The ``camera`` overrides of a DoFP preset, for :func:`load_scene`'s ``overrides``.
+
+    >>> dofp_camera("imx250")["polarizer"]["rig"], dofp_camera("imx250")["width"]
+    ('dofp', 2448)
+    >>> CameraConfig.model_validate(dofp_camera("imx250_zed", colour=True)).polarizer.dofp.colour
+    True
+    """
+    if preset not in DOFP_PRESETS:
+        raise ConfigError(f"DoFP preset must be one of {', '.join(DOFP_PRESETS)}, got {preset!r}")
+    values = dict(DOFP_PRESETS[preset])
+    sensor = {"pixel_pitch_um": values.pop("pixel_pitch_um"), "colour": colour}
+    return {**values, "polarizer": {"rig": "dofp", "dofp": sensor}}
 
 
 class NoiseConfig(Strict):
@@ -203,6 +317,11 @@ class CameraConfig(Strict):
         for key, value, size in (("cx", self.cx, self.width), ("cy", self.cy, self.height)):
             if value is not None and not 0.0 <= value <= size - 1:
                 raise ValueError(f"{key} = {value} must lie inside the image, [0, {size - 1}] px")
+        side = 4 if self.polarizer.dofp.colour else 2  # whole 2x2 super-pixels (colour: whole Bayer cells)
+        if self.polarizer.rig == "dofp" and (self.width % side or self.height % side):
+            raise ValueError(
+                f"a DoFP view's width and height must be multiples of {side}, got {self.width}x{self.height}"
+            )
         fov = math.degrees(2.0 * math.atan(self.width / (2.0 * self.focal_px)))
         if not MIN_FOV_DEG <= fov <= MAX_FOV_DEG:
             low = self.width / (2.0 * math.tan(math.radians(MAX_FOV_DEG / 2)))

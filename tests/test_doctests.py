@@ -22,6 +22,7 @@ DOCTEST_MODULES = [
     "physics",
     "ray_cache",
     "render",
+    "scene_config",
     "sensor_model",
     "shapes",
     "sky",
