@@ -17,6 +17,8 @@ lists of ``Cow911/SingleImageWaterHazardDetectionWithRAU``)::
 and, for synthetic data only::
 
     gt/<seq>/stokes_left_%09d.npy  ...     exact ground truth (see :data:`GT_FILES`)
+    gt/<seq>/dofp_raw_left_%09d.png ...    a DoFP rig's raw mosaics, angle images, Stokes from
+                                           the raw and noise-free Stokes (:data:`DOFP_LAYERS`)
     meta/<seq>/img_%09d.json               per-frame metadata, written last
     meta/<seq>/scene.json                  the validated scene of the sequence
 
@@ -69,6 +71,17 @@ GT_FILES = {
     "disparity": "png",  # uint16, KITTI: d * 256, 0 = invalid
     "instance": "png",  # uint16 puddle ids, 0 = not water
     "angles": "npy",  # float32 (2, H, W): theta, psi [rad]
+    # a DoFP rig only (camera.polarizer.rig: dofp); camera frame: x image-right, y image-down
+    "dofp_raw_left": "png",  # uint16 (H, W): the raw mosaic in DN (0 .. 2^adc_bits - 1)
+    "dofp_raw_right": "png",
+    "dofp_angles_left": "npy",  # float32 (4, H, W[, 3]): demosaiced 0, 45, 90, 135 deg images [DN]
+    "dofp_angles_right": "npy",
+    "dofp_stokes_left": "npy",  # float32 (H, W, 3, C): S0, S1, S2 from the raw [full wells]
+    "dofp_stokes_right": "npy",
+    "dofp_polarization_left": "npy",  # float32 (2, H, W, C): DoLP [-], AoLP [rad, 0..pi) from the raw
+    "dofp_polarization_right": "npy",
+    "dofp_truth_left": "npy",  # float32 (H, W, 3, 3): noise-free exposed S0, S1, S2 x RGB [full wells]
+    "dofp_truth_right": "npy",
 }
 CALIBRATION_REQUIRED = ("fx", "fy", "cx", "cy", "baseline_m", "width", "height")
 CALIBRATION_OPTIONAL = (
@@ -116,7 +129,9 @@ def meta_path(seq: str, frame: int) -> str:
 
 STOKES_LAYERS = ("stokes_left", "stokes_right")
 GUIDE_LAYERS = ("guides_left", "guides_right")
-OPTIONAL_LAYERS = STOKES_LAYERS + GUIDE_LAYERS
+DOFP_LAYERS = tuple(kind for kind in GT_FILES if kind.startswith("dofp_"))
+"""The layers of a DoFP rig's frame (``camera.polarizer.rig: dofp``), none for the films rig."""
+OPTIONAL_LAYERS = STOKES_LAYERS + GUIDE_LAYERS + DOFP_LAYERS
 
 
 def frame_paths(
@@ -124,8 +139,8 @@ def frame_paths(
 ) -> dict[str, str]:
     """Relative paths of every file of one synthetic frame, keyed by layer.
 
-    ``optional`` names the optional layers (:data:`STOKES_LAYERS`, :data:`GUIDE_LAYERS`) the frame
-    has; ``None`` means all of them.
+    ``optional`` names the optional layers (:data:`STOKES_LAYERS`, :data:`GUIDE_LAYERS`,
+    :data:`DOFP_LAYERS`) the frame has; ``None`` means all of them.
 
     >>> sorted(frame_paths("s", 3, "png", optional=()))
     ['angles', 'depth', 'disparity', 'image', 'instance', 'mask', 'meta']
@@ -190,7 +205,7 @@ class SequenceLayout:
         Fraction of the listed frames in the test split [-].
     optional_layers : tuple of str
         The optional layers each frame has (of :data:`OPTIONAL_LAYERS`): the Stokes images, and
-        with them, in a denoised dataset, the denoiser's guides.
+        with them, in a denoised dataset, the denoiser's guides; a DoFP rig's layers.
     split : {"interleaved", "stretch"}
         ``interleaved``: test frames spread evenly over the drive, between training frames.
         ``stretch``: the first ``1 - test_fraction`` of the listed frames train, and the test

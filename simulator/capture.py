@@ -4,20 +4,27 @@ It applies, in order, the polarizer film, the optional Monte-Carlo denoiser,
 the camera response and exposure, optional sensor noise and the 8-bit
 encoding (the physics lives in :mod:`polarwater_simulator.sensor_model`). It
 takes a :class:`CaptureSettings` value, not the scene configuration.
+
+A DoFP rig (``camera.polarizer.rig: dofp``) instead records each view with the
+division-of-focal-plane sensor of :mod:`polarwater_simulator.dofp`
+(:func:`capture_dofp`): the raw mosaic, its demosaiced angle images and Stokes
+images, and the noise-free Stokes images in the camera frame.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
-from polarwater_simulator import sensor_model
+from polarwater_simulator import dofp, sensor_model
 from polarwater_simulator.camera import PinholeCamera
+from polarwater_simulator.dofp import DofpSensor
 from polarwater_simulator.illumination import Illumination
 from polarwater_simulator.ray_cache import film_angles
 from polarwater_simulator.render import Guides, StereoStokes
 from polarwater_simulator.scene_config import CameraConfig, NoiseConfig
+from polarwater_simulator.world import stream
 
 
 def exposure_scale(
@@ -31,10 +38,22 @@ def exposure_scale(
     >>> round(exposure_scale(1.0, 1.0, 0.0, np.pi), 6)
     1.0
     """
+    k1, k2 = sensor_model.polarizer_transmittances(max_transmittance, efficiency)
+    return diffuser_exposure(exposure, (k1 + k2) / 2, global_horizontal)
+
+
+def diffuser_exposure(exposure: float, mean_transmittance: float, global_horizontal: float) -> float:
+    """Factor that maps a white diffuser under ``global_horizontal`` to ``exposure`` through a polarizer.
+
+    ``mean_transmittance`` is the polarizer's for unpolarized light [-]: ``(k1 + k2) / 2`` for
+    a film, ``t / 2`` for a DoFP pixel (:mod:`polarwater_simulator.dofp`).
+
+    >>> round(diffuser_exposure(1.0, 0.5, np.pi), 6)
+    2.0
+    """
     if not global_horizontal > 0:
         raise ValueError(f"global_horizontal must be > 0, got {global_horizontal}")
-    k1, k2 = sensor_model.polarizer_transmittances(max_transmittance, efficiency)
-    return exposure * np.pi / (global_horizontal * (k1 + k2) / 2)
+    return exposure * np.pi / (global_horizontal * mean_transmittance)
 
 
 @dataclass(frozen=True)
@@ -47,11 +66,18 @@ class CaptureSettings:
     exposure: float  # the scale applied to linear radiance, see :func:`exposure_scale`
     denoise: bool
     noise: NoiseConfig
+    dofp: DofpSensor | None = None  # a DoFP rig's sensor (its own noise and ADC); None: the films rig
 
     @classmethod
     def of(cls, camera: CameraConfig, denoise: bool, light: Illumination) -> CaptureSettings:
         """Collect the settings from the camera configuration, the denoise switch and the light levels."""
         pol = camera.polarizer
+        if pol.rig == "dofp":
+            sensor = pol.dofp.sensor()
+            scale = diffuser_exposure(camera.exposure, sensor.transmittance / 2, light.global_horizontal)
+            return cls(
+                pol.max_transmittance, pol.efficiency, camera.response, scale, denoise, camera.noise, sensor
+            )
         scale = exposure_scale(
             camera.exposure, pol.max_transmittance, pol.efficiency, light.global_horizontal
         )
@@ -98,12 +124,62 @@ def capture(
     return record(polarizer_image(stokes, angle_deg, settings, guides), settings, rng)
 
 
+def dofp_angle_maps(sensor: DofpSensor, shape: tuple[int, int], seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The micro-polarizer angles (H, W) [deg] of the left and right DoFP camera, defects included.
+
+    The defects are the cameras' own: drawn from the scene seed's ``dofp_defects`` stream, view
+    0 (left) and 1 (right), the same for every frame.
+    """
+    left, right = (
+        dofp.pixel_angles(shape, sensor.pattern, sensor.angle_sigma_deg, stream(seed, "dofp_defects", view))
+        for view in (0, 1)
+    )
+    return left, right
+
+
+def capture_dofp(
+    stokes: np.ndarray, angles_deg: np.ndarray, settings: CaptureSettings, rng: np.random.Generator | None
+) -> dict[str, np.ndarray]:
+    """One DoFP view: rendered Stokes (H, W, 3 or 4, 3), stored frame, to the raw and what it gives back.
+
+    The Stokes images pass the camera response and exposure (linear, so each Stokes
+    component alike) and turn to the camera frame; that is the noise-free ``truth``. The
+    sensor model (:func:`polarwater_simulator.dofp.raw_mosaic`) gives the ``raw`` mosaic;
+    polanalyser demosaics it into the four ``angles`` images, the ``stokes`` and
+    ``polarization`` (DoLP, AoLP) from the raw. ``image`` is the mean of the angle images
+    (``t/2 S0``), 8-bit sRGB (mono: grey). The Monte-Carlo denoiser is not applied.
+    """
+    sensor = settings.dofp
+    if sensor is None:
+        raise ValueError("capture_dofp needs settings of a DoFP rig")
+    exposed = sensor_model.camera_response(np.asarray(stokes)[:, :, :3], settings.response, settings.exposure)
+    truth = dofp.stokes_to_camera_frame(exposed)
+    raw = dofp.raw_mosaic(truth, sensor, angles_deg, rng)
+    images = dofp.demosaic(raw, sensor.pattern, sensor.colour)
+    from_raw = dofp.stokes_from_angle_images(images, sensor)
+    intensity = images.mean(axis=0) / sensor.full_scale
+    grey = intensity if sensor.colour else np.repeat(intensity[..., None], 3, axis=-1)
+    return {
+        "image": sensor_model.encode_8bit(grey),
+        "raw": raw,
+        "angles": images,
+        "stokes": from_raw,
+        "polarization": np.stack(dofp.polarization_products(from_raw)),
+        "truth": truth,
+    }
+
+
 @dataclass(frozen=True)
 class StereoFrame:
-    """The recorded side-by-side frame (H, 2W, 3) RGB uint8, left | right, and the stage's time [s]."""
+    """The recorded side-by-side frame (H, 2W, 3) RGB uint8, left | right, and the stage's time [s].
+
+    ``layers`` are a DoFP rig's per-view layers (``dofp_<kind>_<side>``,
+    :data:`polarwater_detector.layout.DOFP_LAYERS`); none for the films rig.
+    """
 
     image: np.ndarray
     seconds: float
+    layers: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def capture_stereo(
@@ -111,9 +187,28 @@ def capture_stereo(
     cameras: tuple[PinholeCamera, PinholeCamera],
     settings: CaptureSettings,
     rng: np.random.Generator,
+    dofp_angles: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> StereoFrame:
-    """Both views through their films in the lens plane (left horizontal, right vertical), side by side."""
+    """Both views through their films in the lens plane (left horizontal, right vertical), side by side.
+
+    A DoFP rig (``settings.dofp``) records both views with its sensor instead, at the
+    micro-polarizer angles ``dofp_angles`` (:func:`dofp_angle_maps`).
+    """
     start = time.perf_counter()
+    if settings.dofp is not None:
+        if dofp_angles is None:
+            raise ValueError("a DoFP rig needs its cameras' angle maps (dofp_angle_maps)")
+        views = {
+            side: capture_dofp(view, angles, settings, rng)
+            for side, view, angles in zip(
+                ("left", "right"), (stokes.left, stokes.right), dofp_angles, strict=True
+            )
+        }
+        image = np.concatenate([views["left"].pop("image"), views["right"].pop("image")], axis=1)
+        layers = {
+            f"dofp_{kind}_{side}": array for side, view in views.items() for kind, array in view.items()
+        }
+        return StereoFrame(image, time.perf_counter() - start, layers)
     guides = stokes.guides or (None, None)
     left_angles = film_angles(cameras[0], sensor_model.LEFT_POLARIZER_DEG)
     right_angles = film_angles(cameras[1], sensor_model.RIGHT_POLARIZER_DEG)

@@ -357,13 +357,24 @@ def demosaic(raw: np.ndarray, pattern: Pattern = IMX250_PATTERN, colour: bool = 
 def stokes_from_raw(raw: np.ndarray, sensor: DofpSensor) -> np.ndarray:
     """Stokes images (H, W, 3, C) in the camera frame from a raw mosaic, in full wells.
 
-    Demosaiced by :func:`demosaic`, solved by polanalyser's ``calcStokes`` and corrected for
-    the sensor's nominal ``t`` and ``e`` (not for its angle defects or crosstalk, which a
-    real pipeline does not know either). C is 3 (colour) or 1 (mono).
+    Demosaiced by :func:`demosaic`, then :func:`stokes_from_angle_images`.
+    """
+    return stokes_from_angle_images(demosaic(raw, sensor.pattern, sensor.colour), sensor)
+
+
+def stokes_from_angle_images(images: np.ndarray, sensor: DofpSensor) -> np.ndarray:
+    """Stokes images (H, W, 3, C) in full wells from the four angle images of :func:`demosaic` [DN].
+
+    Solved by polanalyser's ``calcStokes`` and corrected for the sensor's nominal ``t`` and
+    ``e`` (not for its angle defects or crosstalk, which a real pipeline does not know
+    either). C is 3 (colour) or 1 (mono).
     """
     import polanalyser as pa
 
-    images = demosaic(raw, sensor.pattern, sensor.colour) / sensor.full_scale
+    images = np.asarray(images, dtype=float)
+    if images.shape[0] != len(ANGLES_DEG) or images.ndim != (4 if sensor.colour else 3):
+        raise ValueError(f"expected the four angle images (4, H, W[, 3]), got shape {images.shape}")
+    images = images / sensor.full_scale
     if not sensor.colour:
         images = images[..., None]
     stokes = pa.calcStokes(images, np.radians(ANGLES_DEG))  # (H, W, C, 3)
@@ -373,7 +384,10 @@ def stokes_from_raw(raw: np.ndarray, sensor: DofpSensor) -> np.ndarray:
 
 
 def polarization_products(stokes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """DoLP [-] and AoLP [rad, 0..pi) (H, W, C) of Stokes images (H, W, 3, C), by polanalyser."""
+    """DoLP [-] and AoLP [rad, 0..pi) (H, W, C) of Stokes images (H, W, 3, C), by polanalyser.
+
+    DoLP is NaN where S0 is 0; from a noisy raw it may exceed 1.
+    """
     import polanalyser as pa
 
     stokes = _check_stokes(stokes)

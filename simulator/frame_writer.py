@@ -9,14 +9,14 @@ written last; :mod:`polarwater_simulator.manifest` then records the frame's dige
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 from polarwater_detector import fileio
-from polarwater_detector.layout import ImageFormat
+from polarwater_detector.layout import DOFP_LAYERS, ImageFormat
 from polarwater_simulator.dataset import frame_paths, write_json, write_npy, write_png
 from polarwater_simulator.groundtruth import GroundTruth, kitti_disparity
 from polarwater_simulator.render import StereoStokes
@@ -49,14 +49,22 @@ LAYER_WRITERS: dict[str, Callable[[Path, np.ndarray], object]] = {
     "disparity": _kitti_png,
     "instance": write_png,
     "angles": write_npy,
+    **{f"dofp_raw_{side}": write_png for side in ("left", "right")},  # uint16 PNG
+    **{kind: write_npy for kind in DOFP_LAYERS if not kind.startswith("dofp_raw_")},
 }
 
 
-def frame_layers(image: np.ndarray, stokes: StereoStokes | None, gt: GroundTruth) -> dict[str, np.ndarray]:
+def frame_layers(
+    image: np.ndarray,
+    stokes: StereoStokes | None,
+    gt: GroundTruth,
+    dofp: Mapping[str, np.ndarray] | None = None,
+) -> dict[str, np.ndarray]:
     """Collect the arrays of one frame, by layer name.
 
     Without the Stokes layers if ``stokes`` is None; with the denoiser's guides (albedo and normal,
-    (H, W, 6)) when ``stokes`` holds them.
+    (H, W, 6)) when ``stokes`` holds them; with a DoFP rig's layers ``dofp``
+    (:attr:`polarwater_simulator.capture.StereoFrame.layers`) when given.
     """
     views = {} if stokes is None else {"stokes_left": stokes.left, "stokes_right": stokes.right}
     if stokes is not None and stokes.guides is not None:
@@ -70,6 +78,7 @@ def frame_layers(image: np.ndarray, stokes: StereoStokes | None, gt: GroundTruth
         "disparity": gt.disparity,
         "instance": gt.instance,
         "angles": gt.angles,
+        **(dofp or {}),
     }
 
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 from polarwater_simulator import builder
-from polarwater_simulator.capture import CaptureSettings, capture_stereo
+from polarwater_simulator.capture import CaptureSettings, capture_stereo, dofp_angle_maps
 from polarwater_simulator.dataset import FORMAT_VERSION, calibration, software_versions
 from polarwater_simulator.frame_writer import frame_layers, write_frame
 from polarwater_simulator.groundtruth import ground_truth, shape_ids
@@ -69,6 +69,7 @@ class SequenceRenderer:
     light: Illumination
     capture: CaptureSettings
     water_ids: dict[int, int]
+    dofp_angles: tuple[np.ndarray, np.ndarray] | None = None  # a DoFP rig's micro-polarizer angles [deg]
 
     @classmethod
     def create(cls, config: SceneConfig, mi: Any) -> SequenceRenderer:
@@ -79,7 +80,10 @@ class SequenceRenderer:
         ids = shape_ids(scene)
         water = {ids[f"water_{p.instance}"]: p.instance for p in world.puddles}
         settings = CaptureSettings.of(config.camera, config.render.denoise, light)
-        return cls(config, world, SensorPose(scene), light, settings, water)
+        angles = None
+        if settings.dofp is not None:
+            angles = dofp_angle_maps(settings.dofp, (config.camera.height, config.camera.width), config.seed)
+        return cls(config, world, SensorPose(scene), light, settings, water, angles)
 
     @property
     def scene(self) -> Any:
@@ -93,7 +97,8 @@ class SequenceRenderer:
         cameras = self.world.cameras(frame)
         seeds = view_seeds(cfg.seed, frame)
         stokes = render_stereo(self.pose, cameras, cfg.render.spp, seeds, guides=cfg.render.denoise)
-        recorded = capture_stereo(stokes, cameras, self.capture, stream(cfg.seed, "noise", frame))
+        noise = stream(cfg.seed, "noise", frame)
+        recorded = capture_stereo(stokes, cameras, self.capture, noise, self.dofp_angles)
         truth_start = time.perf_counter()
         gt = ground_truth(self.scene, cameras[0], cfg.camera.baseline_m, self.water_ids)
         truth_s = time.perf_counter() - truth_start
@@ -102,7 +107,7 @@ class SequenceRenderer:
             out,
             cfg.name,
             frame,
-            frame_layers(recorded.image, stokes if cfg.render.stokes_layers else None, gt),
+            frame_layers(recorded.image, stokes if cfg.render.stokes_layers else None, gt, recorded.layers),
             meta,
             cfg.sequence.image_format,
         )
@@ -169,4 +174,11 @@ def frame_meta(
         "variant": variant,
         "exposure": exposure,
         "software": software_versions(),
+        **({"dofp": dofp_record(config)} if config.camera.polarizer.rig == "dofp" else {}),
     }
+
+
+def dofp_record(config: SceneConfig) -> dict[str, Any]:
+    """A DoFP rig's sensor for a frame's metadata: pattern order, extinction, defects, noise, ADC, pitch."""
+    block = config.camera.polarizer.dofp
+    return block.sensor().metadata() | {"pixel_pitch_um": block.pixel_pitch_um}

@@ -26,6 +26,7 @@ from polarwater_detector.fileio import load_yaml_text, read_text
 from polarwater_detector.intrinsics import ZED_BASELINE_M, ZED_FOCAL_PX, ZED_HEIGHT, ZED_HEIGHT_M, ZED_WIDTH
 from polarwater_detector.layout import (
     DEFAULT_IMAGE_FORMAT,
+    DOFP_LAYERS,
     DRIVE_FPS,
     GUIDE_LAYERS,
     LOADER_HISTORY,
@@ -474,7 +475,8 @@ class SceneConfig(Strict):
             frames=drive.frames,
             fps=drive.fps,
             test_fraction=drive.test_fraction,
-            optional_layers=self.render.optional_layers,
+            optional_layers=self.render.optional_layers
+            + (DOFP_LAYERS if self.camera.polarizer.rig == "dofp" else ()),
             split=drive.split,
             spacing_m=drive.speed_mps / drive.fps,
             split_gap_m=drive.split_gap_m,

@@ -36,7 +36,7 @@ TREE_TRUNK = (0.2, 3.5)
 TREE_CANOPY_M = (2.0, 3.2)
 PUDDLE_CLEARANCE_M = 0.25  # [m] kept free around each puddle's outline when placing them
 # one child seed per family, by position: append new families, never reorder
-STREAMS = ("puddles", "poles", "cars", "trees", "ripples", "textures", "noise", "confusers")
+STREAMS = ("puddles", "poles", "cars", "trees", "ripples", "textures", "noise", "confusers", "dofp_defects")
 
 
 def stream(seed: int, family: str, *sub: int) -> np.random.Generator:
