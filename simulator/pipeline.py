@@ -6,7 +6,8 @@ from stage to stage:
 
 1. :mod:`~polarwater_simulator.world`: cameras of the frame (poses);
 2. :mod:`~polarwater_simulator.render`: Stokes images of both views;
-3. :mod:`~polarwater_simulator.capture`: the 8-bit frame behind the polarizers;
+3. :mod:`~polarwater_simulator.capture`: the 8-bit frame behind the polarizers (a DoFP
+   rig: its raw mosaics and what they give back, :mod:`~polarwater_simulator.dofp`);
 4. :mod:`~polarwater_simulator.groundtruth`: masks, depth, disparity, angles
    (one ray per pixel on the loaded scene);
 5. :mod:`~polarwater_simulator.frame_writer`: every file, metadata last.
