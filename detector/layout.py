@@ -80,7 +80,7 @@ GT_FILES = {
     "dofp_stokes_right": "npy",
     "dofp_polarization_left": "npy",  # float32 (2, H, W, C): DoLP [-], AoLP [rad, 0..pi) from the raw
     "dofp_polarization_right": "npy",
-    "dofp_truth_left": "npy",  # float32 (H, W, 3, 3): noise-free exposed S0, S1, S2 x RGB [full wells]
+    "dofp_truth_left": "npy",  # float32 (H, W, 3, 3): noise-free S0, S1, S2 x RGB, sensor axes [full wells]
     "dofp_truth_right": "npy",
 }
 CALIBRATION_REQUIRED = ("fx", "fy", "cx", "cy", "baseline_m", "width", "height")

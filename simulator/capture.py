@@ -137,24 +137,46 @@ def dofp_angle_maps(sensor: DofpSensor, shape: tuple[int, int], seed: int) -> tu
     return left, right
 
 
+def dofp_ray_angles(camera: PinholeCamera) -> np.ndarray:
+    """The nominal 0, 45, 90, 135 deg micro-polarizers' angles (4, H, W) [deg] in the per-ray frame.
+
+    Camera sign (towards image-down); each is a dichroic sheet in the sensor plane, so its
+    angle is a film's (:func:`polarwater_simulator.sensor_model.film_angle_deg`) with the
+    sign of y turned.
+    """
+    return np.stack([np.mod(-film_angles(camera, -angle), 180.0) for angle in dofp.ANGLES_DEG])
+
+
 def capture_dofp(
-    stokes: np.ndarray, angles_deg: np.ndarray, settings: CaptureSettings, rng: np.random.Generator | None
+    stokes: np.ndarray,
+    angles_deg: np.ndarray,
+    settings: CaptureSettings,
+    rng: np.random.Generator | None,
+    ray_angles_deg: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """One DoFP view: rendered Stokes (H, W, 3 or 4, 3), stored frame, to the raw and what it gives back.
 
     The Stokes images pass the camera response and exposure (linear, so each Stokes
-    component alike) and turn to the camera frame; that is the noise-free ``truth``. The
-    sensor model (:func:`polarwater_simulator.dofp.raw_mosaic`) gives the ``raw`` mosaic;
-    polanalyser demosaics it into the four ``angles`` images, the ``stokes`` and
-    ``polarization`` (DoLP, AoLP) from the raw. ``image`` is the mean of the angle images
-    (``t/2 S0``), 8-bit sRGB (mono: grey). The Monte-Carlo denoiser is not applied.
+    component alike) and turn to the camera's sign of y. The sensor model
+    (:func:`polarwater_simulator.dofp.raw_mosaic`) records them at the pixels' angles
+    ``angles_deg`` (sensor axes, :func:`dofp_angle_maps`) taken to the per-ray frame by
+    ``ray_angles_deg`` (:func:`dofp_ray_angles`; None: the sensor's axes, paraxial) and gives
+    the ``raw`` mosaic; polanalyser demosaics it into the four ``angles`` images, the
+    ``stokes`` and ``polarization`` (DoLP, AoLP) from the raw. ``truth`` is the noise-free
+    Stokes in the sensor's axes (:func:`polarwater_simulator.dofp.sensor_frame_stokes`).
+    ``image`` is the mean of the angle images (``t/2 S0``), 8-bit sRGB (mono: grey). The
+    Monte-Carlo denoiser is not applied.
     """
     sensor = settings.dofp
     if sensor is None:
         raise ValueError("capture_dofp needs settings of a DoFP rig")
     exposed = sensor_model.camera_response(np.asarray(stokes)[:, :, :3], settings.response, settings.exposure)
-    truth = dofp.stokes_to_camera_frame(exposed)
-    raw = dofp.raw_mosaic(truth, sensor, angles_deg, rng)
+    per_ray = dofp.stokes_to_camera_frame(exposed)
+    if ray_angles_deg is None:
+        ray_angles_deg = np.broadcast_to(np.reshape(dofp.ANGLES_DEG, (4, 1, 1)), (4, *per_ray.shape[:2]))
+    analyzers = dofp.ray_frame_angles(angles_deg, ray_angles_deg, sensor.pattern)
+    truth = dofp.sensor_frame_stokes(per_ray, ray_angles_deg)
+    raw = dofp.raw_mosaic(per_ray, sensor, analyzers, rng)
     images = dofp.demosaic(raw, sensor.pattern, sensor.colour)
     from_raw = dofp.stokes_from_angle_images(images, sensor)
     intensity = images.mean(axis=0) / sensor.full_scale
@@ -199,9 +221,9 @@ def capture_stereo(
         if dofp_angles is None:
             raise ValueError("a DoFP rig needs its cameras' angle maps (dofp_angle_maps)")
         views = {
-            side: capture_dofp(view, angles, settings, rng)
-            for side, view, angles in zip(
-                ("left", "right"), (stokes.left, stokes.right), dofp_angles, strict=True
+            side: capture_dofp(view, angles, settings, rng, dofp_ray_angles(camera))
+            for side, view, angles, camera in zip(
+                ("left", "right"), (stokes.left, stokes.right), dofp_angles, cameras, strict=True
             )
         }
         image = np.concatenate([views["left"].pop("image"), views["right"].pop("image")], axis=1)

@@ -36,10 +36,16 @@ Intensities are exposed linear values with 1.0 = the full well ``N_fw``.
 y = image-down (row index increasing), angles counted from x towards y, that is
 clockwise on the displayed image; AoLP lies in [0, pi). polarwater's stored
 Stokes images (``gt/<seq>/stokes_*.npy``) use y = image-up: convert them with
-:func:`stokes_to_camera_frame` (S2 changes sign). The per-ray frame equals the
-image axes on the optical axis; off axis, a per-pixel angle map (as
-:func:`polarwater_simulator.sensor_model.film_angles_deg` gives for films) can be
-added to :func:`pixel_angles`' output.
+:func:`stokes_to_camera_frame` (S2 changes sign). That per-ray frame is the
+sensor's axes on the optical axis only: off axis a micro-polarizer, a dichroic
+sheet in the sensor plane like a film in the lens plane, passes a field at another
+angle in it (up to 17 deg at the ZED's corners, none for the 0 deg pixels;
+:func:`ray_frame_angles`). The Stokes images from the raw are in the sensor's axes;
+their noise-free ground truth is what an ideal DoFP reports (:func:`sensor_frame_stokes`)
+for the nominal analyzers' angles ``phi_k`` in the per-ray frame::
+
+    I_k = 1/2 [S0 + S1 cos 2 phi_k + S2 sin 2 phi_k],   k = 0, 45, 90, 135 deg
+    S0' = (I_0 + I_45 + I_90 + I_135) / 2,   S1' = I_0 - I_90,   S2' = I_45 - I_135   (dofp_sensor_frame)
 
 Demosaicing and Stokes from the raw use polanalyser (:func:`demosaic`,
 :func:`stokes_from_raw`), whose order ``((90, 45), (135, 0))`` is
@@ -133,6 +139,49 @@ def pixel_angles(
     if rng is None:
         raise ValueError("angle defects (sigma_deg > 0) need a seeded numpy Generator")
     return angles + rng.normal(0.0, sigma_deg, angles.shape)
+
+
+def ray_frame_angles(
+    sensor_angles_deg: np.ndarray, ray_angles_deg: np.ndarray, pattern: Pattern
+) -> np.ndarray:
+    """Each pixel's micro-polarizer angle (H, W) [deg] in the per-ray Stokes frame, defects included.
+
+    ``ray_angles_deg`` (4, H, W) are the nominal :data:`ANGLES_DEG` analyzers' angles in that
+    frame (off axis they leave the nominal ones, as a film's do); ``sensor_angles_deg`` (H, W)
+    are :func:`pixel_angles`' (sensor axes), whose defects are carried over.
+
+    >>> nominal = np.broadcast_to(np.reshape(ANGLES_DEG, (4, 1, 1)), (4, 2, 2))
+    >>> ray_frame_angles(pattern_angles((2, 2)) + 1.0, nominal, IMX250_PATTERN).tolist()
+    [[91.0, 46.0], [136.0, 1.0]]
+    """
+    sensor = np.asarray(sensor_angles_deg, dtype=float)
+    rays = np.asarray(ray_angles_deg, dtype=float)
+    if rays.shape != (len(ANGLES_DEG), *sensor.shape):
+        raise ValueError(f"expected ray-frame angles (4, {sensor.shape}), got {rays.shape}")
+    nominal = pattern_angles(sensor.shape, pattern)
+    index = np.searchsorted(ANGLES_DEG, nominal)
+    if not np.array_equal(np.asarray(ANGLES_DEG)[np.minimum(index, 3)], nominal):
+        raise ValueError(f"the pattern must hold the angles {ANGLES_DEG}, got {pattern}")
+    return np.take_along_axis(rays, index[None], axis=0)[0] + (sensor - nominal)
+
+
+def sensor_frame_stokes(stokes: np.ndarray, ray_angles_deg: np.ndarray) -> np.ndarray:
+    """Stokes images (H, W, 3, C) as an ideal DoFP with nominal angles reports them, eq ``dofp_sensor_frame``.
+
+    ``stokes`` are in the per-ray frame (camera sign) and ``ray_angles_deg`` (4, H, W) the
+    :data:`ANGLES_DEG` analyzers' angles in it. With ``I_k = 1/2 [S0 + S1 cos 2 phi_k + S2 sin
+    2 phi_k]`` (no extinction loss, defects, crosstalk or noise) the sensor reports
+    ``S0' = (I_0 + I_45 + I_90 + I_135) / 2``, ``S1' = I_0 - I_90``, ``S2' = I_45 - I_135``: the
+    Stokes images in the sensor's axes, the noise-free ground truth of :func:`stokes_from_raw`.
+    Where ``phi_k`` are the nominal angles (on the optical axis) it is the identity.
+    """
+    stokes = _check_stokes(stokes)
+    phi = np.radians(np.asarray(ray_angles_deg, dtype=float))
+    if phi.shape != (len(ANGLES_DEG), *stokes.shape[:2]):
+        raise ValueError(f"expected ray-frame angles (4, {stokes.shape[:2]}), got {phi.shape}")
+    c2, s2 = np.cos(2 * phi)[..., None], np.sin(2 * phi)[..., None]
+    i0, i45, i90, i135 = 0.5 * (stokes[:, :, 0] + stokes[:, :, 1] * c2 + stokes[:, :, 2] * s2)
+    return np.stack([(i0 + i45 + i90 + i135) / 2, i0 - i90, i45 - i135], axis=2)
 
 
 def colour_channels(shape: tuple[int, int]) -> np.ndarray:

@@ -200,3 +200,28 @@ def test_noisy_raw_recovers_stokes_on_average():
     raw = dofp.raw_mosaic(truth, sensor, dofp.pattern_angles((64, 64)), np.random.default_rng(7))
     stokes = dofp.stokes_from_raw(raw, sensor)
     np.testing.assert_allclose(stokes[4:-4, 4:-4].mean(axis=(0, 1)), truth[0, 0], atol=3e-3)
+
+
+def test_sensor_frame_stokes_is_the_identity_on_axis_and_a_rotation_for_rotated_analyzers():
+    truth = uniform_stokes((2, 3), 0.7, 0.5, 30.0, channels=2)
+    nominal = np.broadcast_to(np.reshape(dofp.ANGLES_DEG, (4, 1, 1)), (4, 2, 3))
+    np.testing.assert_allclose(dofp.sensor_frame_stokes(truth, nominal), truth, atol=1e-12)
+    # analyzers turned by psi in the ray frame: the sensor sees the field at AoLP - psi
+    np.testing.assert_allclose(
+        dofp.sensor_frame_stokes(truth, nominal + 10.0), uniform_stokes((2, 3), 0.7, 0.5, 20.0, 2), atol=1e-12
+    )
+    with pytest.raises(ValueError, match="ray-frame"):
+        dofp.sensor_frame_stokes(truth, nominal[:3])
+
+
+def test_ray_frame_angles_keep_the_defects():
+    shape = (4, 4)
+    nominal = np.broadcast_to(np.reshape(dofp.ANGLES_DEG, (4, 1, 1)), (4, *shape))
+    sensor = dofp.pixel_angles(shape, sigma_deg=1.0, rng=np.random.default_rng(0))
+    off_axis = nominal + np.reshape([0.0, -5.0, -8.0, -1.0], (4, 1, 1))
+    out = dofp.ray_frame_angles(sensor, off_axis, dofp.IMX250_PATTERN)
+    expected = {0.0: 0.0, 45.0: -5.0, 90.0: -8.0, 135.0: -1.0}
+    pattern = dofp.pattern_angles(shape)
+    np.testing.assert_allclose(out - sensor, np.vectorize(expected.get)(pattern))
+    with pytest.raises(ValueError, match="ray-frame"):
+        dofp.ray_frame_angles(sensor, off_axis[:, :2], dofp.IMX250_PATTERN)

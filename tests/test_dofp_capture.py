@@ -121,3 +121,29 @@ def test_tiny_dofp_render_writes_the_dofp_layers(mi, variant, tmp_path):
     meta = json.loads((tmp_path / paths["meta"]).read_text())
     assert meta["dofp"]["pattern"] == [[90.0, 45.0], [135.0, 0.0]] and meta["dofp"]["pixel_pitch_um"] == 3.45
     assert set(meta["files"]) == set(paths) - {"meta"}
+
+
+def test_off_axis_pixels_see_the_field_at_a_film_like_angle_and_the_truth_follows():
+    """Off axis the micro-polarizers leave the per-ray frame's angles; the truth is the sensor's view."""
+    camera = CameraConfig(
+        width=32,
+        height=32,
+        focal_px=16.0,
+        response="srgb",
+        polarizer={"rig": "dofp", "dofp": {"noise": False, "adc_bits": 16}},
+    )
+    settings = capture.CaptureSettings.of(camera, False, LIGHT)
+    cameras = StereoRig(Intrinsics.centred(32, 32, 16.0)).cameras()  # 90 deg field of view
+    rays = capture.dofp_ray_angles(cameras[0])
+    offset = (rays - np.reshape([0.0, 45.0, 90.0, 135.0], (4, 1, 1)) + 90.0) % 180.0 - 90.0  # [deg]
+    assert np.abs(offset[:, 16, 16]).max() < 0.2  # near the axis
+    assert np.abs(offset[0]).max() < 1e-9 and abs(offset[2, 0, 0]) > 10.0  # as the films: H exact, V off
+    s = stored_stokes((32, 32), 0.5, 0.6, 45.0)
+    maps = capture.dofp_angle_maps(settings.dofp, (32, 32), seed=0)
+    frame = capture.capture_stereo(StereoStokes(s, s, 0.0), cameras, settings, np.random.default_rng(0), maps)
+    truth, from_raw = frame.layers["dofp_truth_left"], frame.layers["dofp_stokes_left"]
+    inner = np.s_[2:-2, 2:-2]
+    np.testing.assert_allclose(from_raw[inner][..., 0], truth[inner].mean(axis=-1), atol=3e-3)
+    _, aolp = capture.dofp.polarization_products(truth)
+    assert np.degrees(aolp[16, 16, 0]) == pytest.approx(135.0, abs=0.1)  # +45 towards up, on axis
+    assert abs(np.degrees(aolp[0, 0, 0]) - 135.0) > 5.0
