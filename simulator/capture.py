@@ -8,7 +8,7 @@ takes a :class:`CaptureSettings` value, not the scene configuration.
 A DoFP rig (``camera.polarizer.rig: dofp``) instead records each view with the
 division-of-focal-plane sensor of :mod:`polarwater_simulator.dofp`
 (:func:`capture_dofp`): the raw mosaic, its demosaiced angle images and Stokes
-images, and the noise-free Stokes images in the camera frame.
+images, and the noise-free Stokes images in the sensor's axes (x right, y down).
 """
 
 from __future__ import annotations
