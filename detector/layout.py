@@ -261,9 +261,22 @@ class SequenceLayout:
                     )
 
     @property
-    def rendered_frames(self) -> range:
-        """Every frame number written to disk."""
-        return range(self.history_frames + self.frames)
+    def rendered_frames(self) -> Sequence[int]:
+        """Every frame number written to disk.
+
+        A stretch split renders neither the frames of its gap nor, in the compact layout, any
+        frame no list names; the real layout keeps the history of every listed frame.
+
+        >>> SequenceLayout("s", layout="compact", history_frames=0, frames=10, split="stretch",
+        ...                spacing_m=40.0).rendered_frames
+        [0, 1, 2, 3, 4, 7, 8, 9]
+        """
+        every = range(self.history_frames + self.frames)
+        if self.split != "stretch":
+            return every
+        needed = set(range(self.history_frames)) | set(self.train_frames()) | set(self.test_frames())
+        needed |= {e for f in self.test_frames() for e in self.earlier(f)}
+        return sorted(needed)
 
     @property
     def listed_frames(self) -> range:
