@@ -687,6 +687,23 @@ def _num(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.2f}"
 
 
+def paired_move(result: dict[str, Any], features: str, metric: str) -> dict[str, Any]:
+    """Held-out minus interleaved on the same test worlds: the mean of the per-world differences.
+
+    Both rows score each test world's own test frames, so the world's difficulty cancels; the
+    error is the standard error of the differences over worlds (each a mean over replicates).
+
+    >>> r = {"per_world": {"f": {"held_out": {"a": {"f1": 0.5}, "b": {"f1": 0.7}},
+    ...                          "interleaved": {"a": {"f1": 0.6}, "b": {"f1": 0.9}}}}}
+    >>> m = paired_move(r, "f", "f1"); round(m["mean"], 3), round(m["se"], 3), m["worlds"]
+    (-0.15, 0.05, 2)
+    """
+    held, inter = result["per_world"][features]["held_out"], result["per_world"][features]["interleaved"]
+    diffs = np.array([held[w][metric] - inter[w][metric] for w in held if w in inter], dtype=float)
+    diffs = diffs[np.isfinite(diffs)]
+    return {"mean": float(diffs.mean()) if diffs.size else None, "se": _se(diffs), "worlds": int(diffs.size)}
+
+
 def findings(result: dict[str, Any]) -> list[str]:
     """Sentences generated from the numbers: interleaved against held-out, and which moves survive."""
     out = []
@@ -695,22 +712,23 @@ def findings(result: dict[str, Any]) -> list[str]:
         held = result["rows"]["held_out"][name]["single"]
         for metric in ("precision", "f1"):
             a, b = inter[metric], held[metric]
-            if a["mean"] is None or b["mean"] is None or a["se"] is None or b["se"] is None:
+            move = paired_move(result, name, metric)
+            if a["mean"] is None or b["mean"] is None or move["se"] is None:
                 continue
-            diff, se = b["mean"] - a["mean"], math.hypot(a["se"], b["se"])
-            verdict = "beyond" if abs(diff) > 2 * se else "within"
+            verdict = "beyond" if abs(move["mean"]) > 2 * move["se"] else "within"
             out.append(
-                f"{name.replace('_', ' ')}: held-out {metric} {fmt(b)} against interleaved {fmt(a)}: "
-                f"a move of {fmt({'mean': diff, 'se': se})}, {verdict} two standard errors"
+                f"{name.replace('_', ' ')}: held-out {metric} {fmt(b)} against interleaved {fmt(a)} on the "
+                f"same test frames: a paired move of {fmt(move)} over {move['worlds']} worlds, {verdict} "
+                "two standard errors"
             )
     for axis in result["stress"]:
         f1 = axis["f1"]
         if f1["difference"] is None:
             continue
         verdict = "survives" if abs(f1["difference"]) > 2 * f1["se"] else "does not survive"
-        move = fmt({"mean": f1["difference"], "se": f1["se"]})
+        shift = fmt({"mean": f1["difference"], "se": f1["se"]})
         out.append(
-            f"{axis['axis']} ({axis['a']} - {axis['b']}): F1 moves by {move} over worlds; "
+            f"{axis['axis']} ({axis['a']} - {axis['b']}): F1 moves by {shift} over worlds; "
             f"it {verdict} world-to-world variation"
         )
         rates = [r for r in axis["rates"] if r["difference"] is not None]
