@@ -803,8 +803,8 @@ def generalization_tables(result: dict[str, Any]) -> tuple[Any, ...]:
             axis["axis"],
             f"{axis['a']} ({axis['f1']['n_a']})",
             f"{axis['b']} ({axis['f1']['n_b']})",
-            _num(axis["f1"]["mean_a"]),
-            _num(axis["f1"]["mean_b"]),
+            axis["f1"]["mean_a"],
+            axis["f1"]["mean_b"],
             fmt({"mean": axis["f1"]["difference"], "se": axis["f1"]["se"]}),
         )
         for axis in result["stress"]
@@ -816,8 +816,8 @@ def generalization_tables(result: dict[str, Any]) -> tuple[Any, ...]:
             Column("axis"),
             Column("group a (worlds)"),
             Column("group b (worlds)"),
-            Column("F1 a"),
-            Column("F1 b"),
+            Column("F1 a", fmt="{:.2f}"),
+            Column("F1 b", fmt="{:.2f}"),
             Column("F1 a - b"),
         ),
         stress_rows,

@@ -440,8 +440,8 @@ def run_tables(run: dict[str, Any]) -> tuple[Table, ...]:
 
 CARD_CAPTION = (
     "The dataset card: the distributions of the worlds the generalization study drew (puddles in view, "
-    "sun, sky, water per frame, and the DoLP of water and road). Check that the puddle distances reach "
-    "the far bins and that water and road DoLP overlap where the detector has to work."
+    "sun, sky, water per frame, and the DoLP of water and road). Look at whether the puddle distances "
+    "reach the far bins and where the water and road DoLP overlap: there the detector has to work."
 )
 
 
