@@ -828,7 +828,8 @@ def generalization_tables(result: dict[str, Any]) -> tuple[Any, ...]:
 def plot_generalization_range(result: dict[str, Any], path: str | Path) -> Path:
     """Detection rate against distance, held-out worlds and interleaved, with error bars."""
     import matplotlib.pyplot as plt
-    from polarwater_experiments.figures import save_figure
+    from matplotlib.ticker import NullFormatter
+    from polarwater_experiments.figures import DISTANCE_TICKS_M, save_figure
 
     figure, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
     for ax, kind in zip(axes, ("single", "temporal"), strict=True):
@@ -848,6 +849,8 @@ def plot_generalization_range(result: dict[str, Any], path: str | Path) -> Path:
                 label=protocol.replace("_", "-"),
             )
         ax.set_xscale("log")
+        ax.set_xticks(DISTANCE_TICKS_M, [f"{t:g}" for t in DISTANCE_TICKS_M])
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel("distance [m]")
         ax.set_title(f"{kind} frame" if kind == "single" else "temporal filter")
         ax.set_ylim(0, 1.05)
