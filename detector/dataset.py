@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from polarwater_detector import layout
 from polarwater_detector.errors import ConfigError, DataError, MissingFileError
-from polarwater_detector.fileio import read_json, read_text
+from polarwater_detector.fileio import npz_bytes, read_json, read_text, write_bytes, write_npy
 from polarwater_detector.images import frame_index, shifted_frame_path
 
 logger = logging.getLogger(__name__)
@@ -67,6 +67,12 @@ class FrameRecord:
             return None
         path = self.data_dir / layout.gt_path(self.seq, kind, self.index)
         return path if path.is_file() else None
+
+    def gt_stokes_path(self, view: str = "left") -> Path | None:
+        """Return the frame's Stokes file of ``view``: float32 when stored, else half-float, else None."""
+        if view not in VIEWS:
+            raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+        return self.gt_path(f"stokes_float_{view}") or self.gt_path(f"stokes_{view}")
 
 
 def parse_remap(text: str) -> tuple[str, str]:
@@ -207,14 +213,100 @@ def load_gt_angles(path: Path, shape: tuple[int, int]) -> tuple[np.ndarray, np.n
     return angles[0].astype(np.float32), angles[1].astype(np.float32)
 
 
-def _load_array(path: Path, shape: tuple[int, ...]) -> np.ndarray:
+VIEWS = ("left", "right")
+STOKES_PLANES = 3  # S0, S1, S2 (S3 is zero for everything in these scenes and is not stored)
+HALF_MAX = float(np.finfo(np.float16).max)
+
+
+def write_gt_stokes(path: Path, stokes: np.ndarray) -> str:
+    """Write one view's Stokes ground truth in its layer's format (by suffix); returns its SHA-256.
+
+    ``.npz`` (:data:`~polarwater_detector.layout.STOKES_LAYERS`): float16 in a compressed archive
+    holding the one array :data:`~polarwater_detector.layout.STOKES_ARRAY`, the same bytes for the
+    same Stokes (:func:`~polarwater_detector.fileio.npz_bytes`); float16 keeps 11 significant bits,
+    so DoLP and AoLP are within about 1e-3 of float32's. ``.npy``
+    (:data:`~polarwater_detector.layout.FLOAT_STOKES_LAYERS`): float32.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        ``gt/<seq>/stokes_<view>_%09d.npz`` or ``stokes_float_<view>_%09d.npy``.
+    stokes : numpy.ndarray
+        (H, W, 3 or 4, 3): S0, S1, S2 [, S3] x RGB [radiance]; only S0..S2 are written.
+
+    Raises
+    ------
+    ValueError
+        If the shape is not (H, W, 3 or 4, 3), a value is not finite, or a value exceeds float16's
+        range (65504) for the half-float layer (render with ``render.stokes_precision: float``).
+    """
+    stokes = np.asarray(stokes)
+    if stokes.ndim != 4 or stokes.shape[2] not in (3, 4) or stokes.shape[3] != 3:
+        raise ValueError(f"{path}: expected Stokes images of shape (H, W, 3 or 4, 3), got {stokes.shape}")
+    planes = stokes[:, :, :STOKES_PLANES, :]
+    if not np.all(np.isfinite(planes)):
+        raise ValueError(f"{path}: Stokes images with non-finite values")
+    if path.suffix == ".npz":
+        peak = float(np.abs(planes).max(initial=0.0))
+        if peak > HALF_MAX:
+            raise ValueError(
+                f"{path}: Stokes value {peak:.6g} beyond float16's {HALF_MAX:g}; "
+                "render with render.stokes_precision: float"
+            )
+        return write_bytes(path, npz_bytes({layout.STOKES_ARRAY: planes.astype(np.float16)}))
+    if path.suffix == ".npy":
+        return write_npy(path, planes, dtype=np.float32)
+    raise ValueError(f"{path}: a Stokes layer is .npz (half) or .npy (float)")
+
+
+def load_gt_stokes(path: Path, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """Load one view's Stokes ground truth: half-float ``.npz`` or float32 ``.npy`` (:func:`write_gt_stokes`).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A Stokes layer's file (:meth:`FrameRecord.gt_stokes_path`).
+    shape : tuple of int, optional
+        The expected (H, W) [px]; any when None.
+
+    Returns
+    -------
+    numpy.ndarray
+        float32 (H, W, 3, 3): S0, S1, S2 x RGB [radiance].
+
+    Raises
+    ------
+    DataError
+        If the file is unreadable, is not the layer's format, or has another shape.
+    """
+    path = Path(path)
+    if path.suffix == ".npz":
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                names = sorted(archive.files)
+                if names != [layout.STOKES_ARRAY]:
+                    raise DataError(f"{path}: expected one array {layout.STOKES_ARRAY!r}, got {names}")
+                array = archive[layout.STOKES_ARRAY]
+        except (OSError, ValueError, EOFError) as exc:
+            raise DataError(f"unreadable Stokes archive {path}: {exc}") from exc
+        if array.dtype != np.float16:
+            raise DataError(f"{path}: half-float Stokes layer holds {array.dtype}")
+    else:
+        array = _load_array(path, None)
+    expected = None if shape is None else (*shape, STOKES_PLANES, 3)
+    if array.ndim != 4 or array.shape[2:] != (STOKES_PLANES, 3) or (expected and array.shape != expected):
+        raise DataError(f"{path} has shape {array.shape}, expected {expected or '(H, W, 3, 3)'}")
+    return array.astype(np.float32)
+
+
+def _load_array(path: Path, shape: tuple[int, ...] | None) -> np.ndarray:
     try:
         array = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError) as exc:
         raise DataError(f"unreadable array {path}: {exc}") from exc
     if not isinstance(array, np.ndarray):
         raise DataError(f"{path}: expected one .npy array, got an archive of several")
-    if array.shape != tuple(shape):
+    if shape is not None and array.shape != tuple(shape):
         raise DataError(f"{path} has shape {array.shape}, expected {tuple(shape)}")
     return array
 

@@ -44,6 +44,7 @@ import secrets
 import socket
 import stat
 import time
+import zipfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -393,6 +394,34 @@ def write_npz(path: str | Path, arrays: dict[str, np.ndarray], compressed: bool 
     else:
         np.savez(buffer, allow_pickle=False, **arrays)
     return write_bytes(path, buffer.getvalue())
+
+
+def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """Serialise named arrays as a compressed ``.npz`` that depends on the arrays only.
+
+    ``numpy.savez_compressed`` stamps each member with the clock; here every member is dated
+    1980-01-01, so the same arrays always give the same bytes (``numpy.load`` reads either).
+
+    Parameters
+    ----------
+    arrays : dict of str to numpy.ndarray
+        Member names (without ``.npy``) and their arrays; no object arrays.
+
+    Returns
+    -------
+    bytes
+        The archive, deflate-compressed.
+    """
+    if not arrays:
+        raise ValueError("an .npz needs at least one array")
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name, array in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            with archive.open(info, "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.ascontiguousarray(array), allow_pickle=False)
+    return buffer.getvalue()
 
 
 def write_figure(path: str | Path, figure: Any, **savefig: Any) -> str:

@@ -16,7 +16,8 @@ lists of ``Cow911/SingleImageWaterHazardDetectionWithRAU``)::
 
 and, for synthetic data only::
 
-    gt/<seq>/stokes_left_%09d.npy  ...     exact ground truth (see :data:`GT_FILES`)
+    gt/<seq>/stokes_left_%09d.npz  ...     exact ground truth (see :data:`GT_FILES`; the Stokes
+                                           images as half floats, float32 on request)
     gt/<seq>/dofp_raw_left_%09d.png ...    a DoFP rig's raw mosaics, angle images, Stokes from
                                            the raw and noise-free Stokes (:data:`DOFP_LAYERS`)
     meta/<seq>/img_%09d.json               per-frame metadata, written last
@@ -44,7 +45,10 @@ import numpy as np
 from polarwater_detector.errors import CalibrationError, ConfigError, DataError
 from polarwater_detector.intrinsics import ZED_HEIGHT, ZED_WIDTH, Intrinsics
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
+"""Version of the layout. 3: the Stokes layers ``stokes_*`` are float16 ``.npz`` (were float32 ``.npy``,
+now ``stokes_float_*`` on request) and the guides are written on request only; a reader of version 2
+would find no Stokes file in a version-3 dataset, and the reverse, so neither reads the other."""
 Layout = Literal["real", "compact"]
 ImageFormat = Literal["ppm", "png"]
 LAYOUTS: tuple[Layout, ...] = ("real", "compact")
@@ -63,9 +67,11 @@ ZED_RESOLUTIONS = {"2K": (2208, 1242), "FHD": (1920, 1080), "HD": (ZED_WIDTH, ZE
 ZED_SECTION_ZOOM = {"2K": 2.0, "FHD": 2.0, "HD": 1.0, "VGA": 0.5}
 """Each ``SN*.conf`` section's focal length over HD's, as in the real ZED files (their images centred)."""
 GT_FILES = {
-    "stokes_left": "npy",  # float32 (H, W, 3, 3): S0, S1, S2 x RGB
-    "stokes_right": "npy",
-    "guides_left": "npy",  # float16 (H, W, 6): OIDN's albedo and normal guides (denoised, with Stokes)
+    "stokes_left": "npz",  # float16 (H, W, 3, 3): S0, S1, S2 x RGB, compressed .npz (STOKES_ARRAY)
+    "stokes_right": "npz",
+    "stokes_float_left": "npy",  # float32 (H, W, 3, 3), on request (render.stokes_precision: float)
+    "stokes_float_right": "npy",
+    "guides_left": "npy",  # float16 (H, W, 6): OIDN's albedo and normal guides (render.guides: true)
     "guides_right": "npy",
     "depth": "npy",  # float32 [m], inf where nothing is hit
     "disparity": "png",  # uint16, KITTI: d * 256, 0 = invalid
@@ -128,10 +134,17 @@ def meta_path(seq: str, frame: int) -> str:
 
 
 STOKES_LAYERS = ("stokes_left", "stokes_right")
+"""The default Stokes layers: float16, in a compressed ``.npz`` holding one array :data:`STOKES_ARRAY`."""
+FLOAT_STOKES_LAYERS = ("stokes_float_left", "stokes_float_right")
+"""The float32 Stokes layers (``.npy``), written instead of :data:`STOKES_LAYERS` on request."""
+STOKES_ARRAY = "stokes"
+"""The name of the array in a half-float Stokes ``.npz``."""
+STOKES_PRECISIONS = {"half": STOKES_LAYERS, "float": FLOAT_STOKES_LAYERS}
+"""The Stokes layers of each ``render.stokes_precision``."""
 GUIDE_LAYERS = ("guides_left", "guides_right")
 DOFP_LAYERS = tuple(kind for kind in GT_FILES if kind.startswith("dofp_"))
 """The layers of a DoFP rig's frame (``camera.polarizer.rig: dofp``), none for the films rig."""
-OPTIONAL_LAYERS = STOKES_LAYERS + GUIDE_LAYERS + DOFP_LAYERS
+OPTIONAL_LAYERS = STOKES_LAYERS + FLOAT_STOKES_LAYERS + GUIDE_LAYERS + DOFP_LAYERS
 
 
 def frame_paths(
@@ -139,8 +152,8 @@ def frame_paths(
 ) -> dict[str, str]:
     """Relative paths of every file of one synthetic frame, keyed by layer.
 
-    ``optional`` names the optional layers (:data:`STOKES_LAYERS`, :data:`GUIDE_LAYERS`,
-    :data:`DOFP_LAYERS`) the frame has; ``None`` means all of them.
+    ``optional`` names the optional layers (:data:`STOKES_LAYERS` or :data:`FLOAT_STOKES_LAYERS`,
+    :data:`GUIDE_LAYERS`, :data:`DOFP_LAYERS`) the frame has; ``None`` means all of them.
 
     >>> sorted(frame_paths("s", 3, "png", optional=()))
     ['angles', 'depth', 'disparity', 'image', 'instance', 'mask', 'meta']

@@ -24,7 +24,7 @@ from typing import Any
 import cv2
 import numpy as np
 from polarwater_detector import layout
-from polarwater_detector.dataset import load_split
+from polarwater_detector.dataset import load_gt_stokes, load_split
 from polarwater_detector.errors import DataError
 from polarwater_detector.fileio import read_json
 
@@ -62,7 +62,7 @@ def _dolp_from_films(frame_path: Path, disparity_path: Path) -> np.ndarray:
 
 
 def _dolp_from_stokes(path: Path) -> np.ndarray:
-    stokes = np.load(path, allow_pickle=False)  # (H, W, 3 Stokes, 3 RGB)
+    stokes = load_gt_stokes(path)  # (H, W, 3 Stokes, 3 RGB)
     s = stokes @ LUMINANCE
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.hypot(s[..., 1], s[..., 2]) / s[..., 0]
@@ -138,7 +138,7 @@ def _add_world(card: dict[str, Any], data: Path, world: str, rng: np.random.Gene
         mask = np.asarray(image > 0)
         card["water_fraction"].append(float(mask.mean()))
         stokes, disparity, angles = (
-            rec.gt_path("stokes_left"),
+            rec.gt_stokes_path("left"),
             rec.gt_path("disparity"),
             rec.gt_path("angles"),
         )

@@ -12,6 +12,7 @@ from polarwater_experiments.runs import WITH_AZIMUTH, geometry_cache
 
 def example_rows(data: Path, seq: str, count: int = 3) -> list[dict[str, Any]]:
     """Train on the train split, run on ``count`` test frames; panels for :func:`plot_examples`."""
+    from polarwater_detector.dataset import load_gt_stokes
     from polarwater_detector.frames import split_frames
     from polarwater_detector.images import read_mask, read_stereo_frame
     from polarwater_detector.pipeline import classify
@@ -25,8 +26,8 @@ def example_rows(data: Path, seq: str, count: int = 3) -> list[dict[str, Any]]:
     for item in items[:: max(1, len(items) // count)][:count]:
         geometry = item.frame.geometry
         shape = (calib.height, calib.width)
-        stokes_path = item.record.gt_path("stokes_left")
-        stokes = None if stokes_path is None else np.load(stokes_path).mean(-1)
+        stokes_path = item.record.gt_stokes_path("left")
+        stokes = None if stokes_path is None else load_gt_stokes(stokes_path).mean(-1)
         dolp = (
             np.zeros(shape)
             if stokes is None

@@ -108,10 +108,12 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
     Everything else (response, exposure, noise stream, and OIDN with the
     render's albedo and normal guides, ``gt/<seq>/guides_*.npy``) is the
     generator's, so the two differ only by the film, and ``lens_plane``
-    reproduces the generator's images byte for byte. A denoised dataset
-    written before the guides were stored is denoised without them (logged).
-    The copy leaves out the Stokes and guide layers (88 MB a frame at
-    1280x720): its images no longer come from them.
+    reproduces the generator's images byte for byte when the dataset keeps
+    float32 Stokes and the guides (:data:`RECAPTURE_RENDER`). From half-float
+    Stokes (the default) the images are recorded from those instead (logged),
+    and a denoised dataset without the guides is denoised without them (logged).
+    The copy leaves out the Stokes and guide layers: its images no longer come
+    from them.
     """
     import cv2
     from polarwater_simulator import capture, sensor_model
@@ -127,7 +129,7 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
         return out
     if out.exists():
         shutil.rmtree(out)
-    shutil.copytree(data, out, ignore=shutil.ignore_patterns("stokes_*.npy", "guides_*.npy"))
+    shutil.copytree(data, out, ignore=shutil.ignore_patterns("stokes_*", "guides_*"))
     (out / "manifest.json").unlink(missing_ok=True)  # the images change: the old manifest no longer holds
     config = SceneConfig.model_validate(json.loads((data / scene_path(seq)).read_text()))
     world = build_world(config)  # the generator's cameras, frame by frame
@@ -148,7 +150,7 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
         views = []
         films = (("left", sensor_model.LEFT_POLARIZER_DEG), ("right", sensor_model.RIGHT_POLARIZER_DEG))
         for (name, angle), camera in zip(films, world.cameras(frame), strict=True):
-            stokes3 = np.load(data / paths[f"stokes_{name}"])
+            stokes3 = _stored_stokes(data, paths, name)
             stokes = np.concatenate([stokes3, np.zeros_like(stokes3[:, :, :1])], axis=2)
             angles = sensor_model.film_angles_deg(camera, angle) if film == "lens_plane" else angle
             guides = _stored_guides(data, paths, name) if config.render.denoise else None
@@ -177,6 +179,16 @@ def _recaptured(out: Path, source: dict[str, str]) -> bool:
     )
 
 
+def _stored_stokes(data: Path, paths: dict[str, str], view: str) -> np.ndarray:
+    """One view's stored Stokes truth (H, W, 3, 3), float32 when kept, else half floats (logged)."""
+    from polarwater_detector.dataset import load_gt_stokes
+
+    exact = paths.get(f"stokes_float_{view}")
+    if exact is None:
+        logger.warning("%s: half-float Stokes; the images recorded again may differ by a level", data)
+    return load_gt_stokes(data / (exact or paths[f"stokes_{view}"]))
+
+
 def _stored_guides(data: Path, paths: dict[str, str], view: str) -> Any:
     """The render's OIDN guides of one view, or None (logged) when the dataset does not store them."""
     from polarwater_simulator.render import Guides
@@ -192,7 +204,7 @@ def _stored_guides(data: Path, paths: dict[str, str], view: str) -> Any:
 def _table1_config(sizes: Sizes, name: str) -> Any:
     if sizes.table1 is None:
         raise ValueError("this size runs no Table I")
-    return _with(table1.sequence_config("on_road", sizes.table1), VARIANTS[name])
+    return _with(table1.sequence_config("on_road", sizes.table1), _world(name))
 
 
 def _score_table1(data: Path, seeds: int) -> dict[str, Any]:
@@ -245,7 +257,7 @@ def run_realism(
     rows: dict[str, Any] = {}
     curves: dict[str, Any] = {}
     for model in tqdm(VARIANTS, desc="realism", unit="world", disable=not progress):
-        sky = VARIANTS[model]
+        sky = _world(model)
         data = (
             None
             if sizes.table1 is None
@@ -286,6 +298,15 @@ def run_realism(
     ensure_folder(out)
     write_json(out / "realism.json", result, sort_keys=False, allow_nan=True)
     return result
+
+
+RECAPTURE_RENDER = {"render": {"stokes_precision": "float", "guides": True}}
+"""What :func:`recapture` reads to reproduce the generator's images: float32 Stokes and OIDN's guides."""
+
+
+def _world(model: str) -> dict[str, Any]:
+    """A world's scene overrides; those recorded through both films keep what recapture reads."""
+    return merge(VARIANTS[model], RECAPTURE_RENDER) if model in SKY_MODELS else VARIANTS[model]
 
 
 def _with(config: Any, overrides: dict[str, Any]) -> Any:

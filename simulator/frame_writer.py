@@ -16,7 +16,14 @@ from typing import Any
 import cv2
 import numpy as np
 from polarwater_detector import fileio
-from polarwater_detector.layout import DOFP_LAYERS, ImageFormat
+from polarwater_detector.dataset import write_gt_stokes
+from polarwater_detector.layout import (
+    DOFP_LAYERS,
+    FLOAT_STOKES_LAYERS,
+    GUIDE_LAYERS,
+    STOKES_LAYERS,
+    ImageFormat,
+)
 from polarwater_simulator.dataset import frame_paths, write_json, write_npy, write_png
 from polarwater_simulator.groundtruth import GroundTruth, kitti_disparity
 from polarwater_simulator.render import StereoStokes
@@ -24,10 +31,6 @@ from polarwater_simulator.render import StereoStokes
 
 def _rgb_image(path: Path, rgb: np.ndarray) -> None:
     write_png(path, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-
-
-def _stokes_npy(path: Path, stokes: np.ndarray) -> None:
-    write_npy(path, stokes[:, :, :3, :])  # S0, S1, S2: S3 is zero for everything in these scenes
 
 
 def _guides_npy(path: Path, guides: np.ndarray) -> None:
@@ -39,10 +42,8 @@ def _kitti_png(path: Path, disparity: np.ndarray) -> None:
 
 
 LAYER_WRITERS: dict[str, Callable[[Path, np.ndarray], object]] = {
-    "stokes_left": _stokes_npy,
-    "stokes_right": _stokes_npy,
-    "guides_left": _guides_npy,
-    "guides_right": _guides_npy,
+    **{kind: write_gt_stokes for kind in STOKES_LAYERS + FLOAT_STOKES_LAYERS},  # S0, S1, S2 (S3 is zero)
+    **{kind: _guides_npy for kind in GUIDE_LAYERS},
     "image": _rgb_image,
     "mask": write_png,
     "depth": write_npy,
@@ -59,16 +60,22 @@ def frame_layers(
     stokes: StereoStokes | None,
     gt: GroundTruth,
     dofp: Mapping[str, np.ndarray] | None = None,
+    stokes_layers: tuple[str, ...] = STOKES_LAYERS,
+    guides: bool = True,
 ) -> dict[str, np.ndarray]:
     """Collect the arrays of one frame, by layer name.
 
-    Without the Stokes layers if ``stokes`` is None; with the denoiser's guides (albedo and normal,
-    (H, W, 6)) when ``stokes`` holds them; with a DoFP rig's layers ``dofp``
-    (:attr:`polarwater_simulator.capture.StereoFrame.layers`) when given.
+    Without the Stokes layers if ``stokes`` is None; else with them as ``stokes_layers`` (left,
+    right: :data:`~polarwater_detector.layout.STOKES_LAYERS` or ``FLOAT_STOKES_LAYERS``), and with
+    the denoiser's guides (albedo and normal, (H, W, 6)) when ``guides`` and ``stokes`` holds them;
+    with a DoFP rig's layers ``dofp`` (:attr:`polarwater_simulator.capture.StereoFrame.layers`)
+    when given.
     """
-    views = {} if stokes is None else {"stokes_left": stokes.left, "stokes_right": stokes.right}
-    if stokes is not None and stokes.guides is not None:
-        for name, guide in zip(("guides_left", "guides_right"), stokes.guides, strict=True):
+    if stokes_layers not in (STOKES_LAYERS, FLOAT_STOKES_LAYERS):
+        raise ValueError(f"Stokes layers {stokes_layers}: use {STOKES_LAYERS} or {FLOAT_STOKES_LAYERS}")
+    views = {} if stokes is None else dict(zip(stokes_layers, (stokes.left, stokes.right), strict=True))
+    if stokes is not None and stokes.guides is not None and guides:
+        for name, guide in zip(GUIDE_LAYERS, stokes.guides, strict=True):
             views[name] = np.concatenate([guide.albedo, guide.normal], axis=-1)
     return {
         **views,

@@ -210,3 +210,52 @@ def record_timings(out: str | Path, seq: str, frame: int, timings: dict[str, flo
             data = {"frames": {}}
     data["frames"][f"{seq}/{frame}"] = timings
     fileio.write_json(path, data)
+
+
+_LAYER_FILE = (
+    (re.compile(r"^video_[^/]+/img_\d{9}\.\w+$"), "image"),
+    (re.compile(r"^masks/[^/]+/left_mask_\d{9}\.png$"), "mask"),
+    (re.compile(r"^meta/[^/]+/img_\d{9}\.json$"), "meta"),
+    (re.compile(r"^gt/[^/]+/(?P<kind>[a-z_]+)_\d{9}\.\w+$"), None),
+)
+
+
+def layer_bytes(out: str | Path) -> dict[str, float]:
+    """Measure the bytes per frame of each layer of a dataset folder, and their ``total``.
+
+    A frame is a ``meta/<seq>/img_%09d.json`` (each frame has one, written last); a layer's
+    figure is its files' bytes over the frames. Sequence files (lists, calibration, scene,
+    ``dataset.json``, the manifest) belong to no frame and are not counted.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        A dataset folder, or one being rendered.
+
+    Returns
+    -------
+    dict of str to float
+        Bytes per frame [B] by layer (``image``, ``mask``, ``meta`` and the kinds of
+        :data:`polarwater_detector.layout.GT_FILES`), sorted by name, then ``total``.
+
+    Raises
+    ------
+    DataError
+        If the folder holds no frame.
+    """
+    out = Path(out)
+    sizes: dict[str, int] = {}
+    files: dict[str, int] = {}
+    for name in dataset_files(out):
+        for pattern, layer in _LAYER_FILE:
+            found = pattern.match(name)
+            if found is not None:
+                key = layer or found.group("kind")
+                sizes[key] = sizes.get(key, 0) + (out / name).stat().st_size
+                files[key] = files.get(key, 0) + 1
+                break
+    frames = files.get("meta", 0)
+    if frames == 0:
+        raise DataError(f"{out}: no frame (meta/<seq>/img_*.json) to measure")
+    per_frame = {key: sizes[key] / frames for key in sorted(sizes)}
+    return {**per_frame, "total": sum(per_frame.values())}

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from polarwater_detector.layout import STOKES_PRECISIONS
 from polarwater_simulator import builder
 from polarwater_simulator.capture import CaptureSettings, capture_stereo, dofp_angle_maps
 from polarwater_simulator.dataset import FORMAT_VERSION, calibration, software_versions
@@ -108,7 +109,14 @@ class SequenceRenderer:
             out,
             cfg.name,
             frame,
-            frame_layers(recorded.image, stokes if cfg.render.stokes_layers else None, gt, recorded.layers),
+            frame_layers(
+                recorded.image,
+                stokes if cfg.render.stokes_layers else None,
+                gt,
+                recorded.layers,
+                STOKES_PRECISIONS[cfg.render.stokes_precision],
+                cfg.render.guides,
+            ),
             meta,
             cfg.sequence.image_format,
         )

@@ -30,7 +30,7 @@ from polarwater_detector.layout import (
     DRIVE_FPS,
     GUIDE_LAYERS,
     LOADER_HISTORY,
-    STOKES_LAYERS,
+    STOKES_PRECISIONS,
     SequenceLayout,
 )
 from polarwater_simulator.dofp import ANGLES_DEG, DEFAULT_EXTINCTION_RATIO, IMX250_PATTERN, DofpSensor
@@ -431,9 +431,13 @@ class RenderConfig(Strict):
     # 8 bounces lose 0.01 % of the light on water and nothing on the road against 16 (same file)
     max_depth: Annotated[int, Field(ge=2, le=64)] = 8
     denoise: bool = True
-    # gt/<seq>/stokes_*.npy (66 MB a frame at 1280x720) and, when denoised, OIDN's guides
-    # gt/<seq>/guides_*.npy (22 MB): what `recapture` needs to record the frames again
+    # gt/<seq>/stokes_*: half floats, a compressed .npz (24.5 MB a frame at 1280x720, DoLP and AoLP
+    # within 1e-3 of float32's), or float32 .npy (66 MB); `recapture` reproduces the generator's
+    # images byte for byte from float32 Stokes and, when denoised, OIDN's guides
+    # gt/<seq>/guides_*.npy (22 MB, `guides: true`)
     stokes_layers: bool = True
+    stokes_precision: Literal["half", "float"] = "half"
+    guides: bool = False
     layout: Literal["real", "compact"] = "real"
     image_format: Literal["ppm", "png"] | None = None
 
@@ -442,7 +446,8 @@ class RenderConfig(Strict):
         """The optional layers of each frame (:data:`polarwater_detector.layout.OPTIONAL_LAYERS`)."""
         if not self.stokes_layers:
             return ()
-        return STOKES_LAYERS + (GUIDE_LAYERS if self.denoise else ())
+        guides = GUIDE_LAYERS if self.denoise and self.guides else ()
+        return STOKES_PRECISIONS[self.stokes_precision] + guides
 
 
 class SceneConfig(Strict):
