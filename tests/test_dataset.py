@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 import yaml
+from polarwater_detector.dataset import load_gt_stokes
 from polarwater_simulator import generate, manifest
 from polarwater_simulator.scene_config import parse_scene
 
@@ -50,7 +51,9 @@ def test_layout_matches_the_real_data(tiny):
         assert image.shape == (H, 2 * W, 3)
         mask = cv2.imread(str(out / paths["mask"]), cv2.IMREAD_UNCHANGED)
         assert mask.shape == (H, W) and mask.dtype == np.uint8 and set(np.unique(mask)) <= {0, 255}
-        stokes = np.load(out / paths["stokes_left"])
+        with np.load(out / paths["stokes_left"]) as stored:  # the default: float16, compressed .npz
+            assert stored.files == ["stokes"] and stored["stokes"].dtype == np.float16
+        stokes = load_gt_stokes(out / paths["stokes_left"], (H, W))
         assert stokes.shape == (H, W, 3, 3) and stokes.dtype == np.float32
         assert np.load(out / paths["angles"]).shape == (2, H, W)
         meta = json.loads((out / paths["meta"]).read_text())
@@ -78,7 +81,7 @@ def test_first_frame_sees_water_and_the_polarizers_differ_on_it(tiny):
     paths = PATHS(0)
     mask = cv2.imread(str(out / paths["mask"]), 0) > 0
     assert mask.mean() > 0.02
-    s = np.load(out / paths["stokes_left"]).mean(-1)
+    s = load_gt_stokes(out / paths["stokes_left"]).mean(-1)
     ground = ~mask & (np.arange(H)[:, None] > H * 0.6)
 
     def dolp(region):  # of the region's mean Stokes vector: per-pixel 4-spp noise averages out
@@ -241,9 +244,31 @@ def test_bad_backend_and_other_scene_in_the_same_folder(mi, tiny):
         generate.generate(other, out, mi.variant(), progress=False)
 
 
+def _polarization(stokes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """DoLP [-] and AoLP [rad] of (H, W, 3, C) Stokes images, per channel."""
+    s = stokes.astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):  # unlit pixels: NaN, left out by the callers
+        return np.hypot(s[:, :, 1], s[:, :, 2]) / s[:, :, 0], 0.5 * np.arctan2(s[:, :, 2], s[:, :, 1])
+
+
 def test_denoised_frames_store_the_guides_and_stokes_layers_can_be_left_out(tiny, mi, tmp_path):
     out, _ = tiny
-    guides = np.load(out / PATHS(0)["guides_left"])
+    assert not list(out.rglob("guides_*")) and not list(out.rglob("stokes_float_*"))  # on request only
+    kept = dict(SCENE, render=dict(SCENE["render"], stokes_precision="float", guides=True))  # same world
+    generate.generate(parse_scene(kept), tmp_path / "kept", mi.variant(), progress=False)
+    paths = parse_scene(kept).sequence.paths(0)
+    assert "stokes_left" not in paths
+    exact = np.load(tmp_path / "kept" / paths["stokes_float_left"])
+    assert exact.shape == (H, W, 3, 3) and exact.dtype == np.float32
+    half = load_gt_stokes(out / PATHS(0)["stokes_left"])
+    np.testing.assert_array_equal(
+        half, exact.astype(np.float16).astype(np.float32)
+    )  # the same render, rounded
+    lit = exact[:, :, 0] > 0
+    (dolp, aolp), (dolp_half, aolp_half) = _polarization(exact), _polarization(half)
+    assert np.abs(dolp_half - dolp)[lit].max() <= 1e-3
+    assert np.abs((aolp_half - aolp + np.pi / 2) % np.pi - np.pi / 2)[lit & (dolp > 0)].max() <= 1e-3
+    guides = np.load(tmp_path / "kept" / paths["guides_left"])
     assert guides.shape == (H, W, 6) and guides.dtype == np.float16  # albedo, normal
     assert np.all((guides[..., :3] >= 0) & (guides[..., :3] <= 1))
     norms = np.linalg.norm(guides[..., 3:].astype(float), axis=-1)  # averaged over the guide spp
@@ -252,10 +277,11 @@ def test_denoised_frames_store_the_guides_and_stokes_layers_can_be_left_out(tiny
         SCENE, drive=dict(SCENE["drive"], frames=2), render=dict(SCENE["render"], stokes_layers=False)
     )
     config = parse_scene(lean)
-    generate.generate(config, tmp_path, mi.variant(), progress=False)
-    assert not list(tmp_path.rglob("stokes_*")) and not list(tmp_path.rglob("guides_*"))
-    meta = json.loads((tmp_path / config.sequence.paths(0)["meta"]).read_text())
+    lean_out = tmp_path / "lean"
+    generate.generate(config, lean_out, mi.variant(), progress=False)
+    assert not list(lean_out.rglob("stokes_*")) and not list(lean_out.rglob("guides_*"))
+    meta = json.loads((lean_out / config.sequence.paths(0)["meta"]).read_text())
     assert not any(k.startswith(("stokes", "guides")) for k in meta["files"])
-    assert all(manifest.frame_done(tmp_path, config.sequence, f) for f in range(2))  # resumable as is
-    again = generate.generate(config, tmp_path, mi.variant(), progress=False)
+    assert all(manifest.frame_done(lean_out, config.sequence, f) for f in range(2))  # resumable as is
+    again = generate.generate(config, lean_out, mi.variant(), progress=False)
     assert again.rendered == []

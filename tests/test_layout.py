@@ -255,8 +255,8 @@ def test_remap_can_be_given_more_than_once():
 
 def test_another_format_version_is_refused(written):
     record = json.loads((written / "dataset.json").read_text())
-    (written / "dataset.json").write_text(json.dumps({**record, "format_version": 1}))
-    with pytest.raises(DataError, match="dataset format version 1, this polarwater reads 2"):
+    (written / "dataset.json").write_text(json.dumps({**record, "format_version": 2}))
+    with pytest.raises(DataError, match="dataset format version 2, this polarwater reads 3"):
         load_split(written, "on_road", "train")
 
 

@@ -14,8 +14,14 @@ SCENE = {
     "ground": {"length_m": 60.0},
     "puddles": {"count": 2, "distance_m": {"min": 5, "max": 20}},
     "drive": {"frames": 2, "speed_mps": 2.0, "fps": 1.0, "test_fraction": 0.0},
-    # denoised: the dataset stores OIDN's albedo and normal guides, so recording it again is exact
-    "render": {"spp": 2, "max_depth": 3, "layout": "compact", "denoise": True},
+    # denoised, with what recapture reads (float32 Stokes, OIDN's guides), so recording it again is exact
+    "render": {
+        "spp": 2,
+        "max_depth": 3,
+        "layout": "compact",
+        "denoise": True,
+        **realism.RECAPTURE_RENDER["render"],
+    },
 }
 
 

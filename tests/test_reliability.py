@@ -463,10 +463,10 @@ def test_damaged_frames_are_rendered_again_and_strays_never_blessed(mi, pristine
     f0, f2 = frame_paths("tiny", 0, "png"), frame_paths("tiny", 2, "png")
     png = copy / f0["image"]
     png.write_bytes(png.read_bytes()[: len(png.read_bytes()) // 2])  # truncated PNG
-    npy = copy / f0["stokes_left"]
-    data = bytearray(npy.read_bytes())
-    data[-5] ^= 0x40  # one flipped bit in the payload: still a valid .npy
-    npy.write_bytes(bytes(data))
+    npz = copy / f0["stokes_left"]
+    data = bytearray(npz.read_bytes())
+    data[len(data) // 2] ^= 0x40  # one flipped bit in the compressed payload
+    npz.write_bytes(bytes(data))
     (copy / f2["meta"]).write_bytes(b"")  # emptied metadata
     strays = [".hidden", "video_tiny/extra.png", "gt/tiny/manifest.json", "meta/tiny/timings.json"]
     for rel in strays:

@@ -1,0 +1,103 @@
+"""Storage per frame: the half-float Stokes layer, its one writer and reader, and bytes per layer."""
+
+import io
+import zipfile
+
+import numpy as np
+import pytest
+from polarwater_detector import layout
+from polarwater_detector.dataset import load_gt_stokes, write_gt_stokes
+from polarwater_detector.errors import DataError
+from polarwater_detector.fileio import npz_bytes
+from polarwater_simulator.manifest import layer_bytes
+from polarwater_simulator.scene_config import RenderConfig
+
+
+def _stokes(shape: tuple[int, int] = (4, 5), planes: int = 4) -> np.ndarray:
+    rng = np.random.default_rng(0)
+    s = rng.normal(size=(*shape, planes, 3)).astype(np.float32)
+    s[:, :, 0] = np.abs(s[:, :, 0]) + 2.0
+    return s
+
+
+def test_npz_bytes_depend_on_the_arrays_only():
+    a = {"stokes": np.arange(6, dtype=np.float16).reshape(2, 3)}
+    data = npz_bytes(a)
+    assert data == npz_bytes(a)
+    path_info = zipfile.ZipFile(io.BytesIO(data)).infolist()
+    assert [(i.filename, i.date_time) for i in path_info] == [("stokes.npy", (1980, 1, 1, 0, 0, 0))]
+    with pytest.raises(ValueError, match="at least one"):
+        npz_bytes({})
+
+
+def test_half_and_float_layers_round_trip_through_the_one_reader(tmp_path):
+    s = _stokes()
+    half = tmp_path / layout.gt_path("s", "stokes_left", 0)
+    exact = tmp_path / layout.gt_path("s", "stokes_float_left", 0)
+    half.parent.mkdir(parents=True)
+    write_gt_stokes(half, s)
+    write_gt_stokes(exact, s)
+    assert half.suffix == ".npz" and exact.suffix == ".npy"
+    np.testing.assert_array_equal(load_gt_stokes(exact, (4, 5)), s[:, :, :3])  # S3 is not stored
+    np.testing.assert_array_equal(
+        load_gt_stokes(half, (4, 5)), s[:, :, :3].astype(np.float16).astype(np.float32)
+    )
+    assert load_gt_stokes(half).dtype == np.float32
+    with pytest.raises(DataError, match="shape"):
+        load_gt_stokes(half, (5, 4))
+
+
+def test_the_writer_refuses_what_half_floats_cannot_hold(tmp_path):
+    path = tmp_path / "stokes_left_000000000.npz"
+    with pytest.raises(ValueError, match="shape"):
+        write_gt_stokes(path, np.zeros((4, 5, 3)))
+    bright = _stokes()
+    bright[0, 0, 0, 0] = 1e5
+    with pytest.raises(ValueError, match="stokes_precision: float"):
+        write_gt_stokes(path, bright)
+    write_gt_stokes(tmp_path / "stokes_float_left_000000000.npy", bright)  # float32 holds it
+    bright[0, 0, 1, 0] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        write_gt_stokes(path, bright)
+    with pytest.raises(ValueError, match=r"\.npz \(half\) or \.npy"):
+        write_gt_stokes(tmp_path / "stokes.exr", _stokes())
+    assert not path.exists()
+
+
+def test_the_reader_refuses_another_archive(tmp_path):
+    path = tmp_path / "stokes_left_000000000.npz"
+    path.write_bytes(npz_bytes({"other": np.zeros((4, 5, 3, 3), np.float16)}))
+    with pytest.raises(DataError, match="one array 'stokes'"):
+        load_gt_stokes(path)
+    path.write_bytes(npz_bytes({"stokes": np.zeros((4, 5, 3, 3), np.float32)}))
+    with pytest.raises(DataError, match="float32"):
+        load_gt_stokes(path)
+    path.write_bytes(b"not a zip")
+    with pytest.raises(DataError, match="unreadable"):
+        load_gt_stokes(path)
+
+
+def test_render_options_pick_the_optional_layers():
+    assert RenderConfig().optional_layers == layout.STOKES_LAYERS  # the default: half, no guides
+    exact = RenderConfig(stokes_precision="float", guides=True)
+    assert exact.optional_layers == layout.FLOAT_STOKES_LAYERS + layout.GUIDE_LAYERS
+    assert RenderConfig(denoise=False, guides=True).optional_layers == layout.STOKES_LAYERS
+    assert RenderConfig(stokes_layers=False, guides=True).optional_layers == ()
+
+
+def test_layer_bytes_are_per_frame_and_per_layer(tmp_path):
+    for frame in range(2):
+        for name, size in (("image", 100), ("stokes_left", 30), ("depth", 10), ("meta", 4)):
+            rel = layout.frame_paths("s", frame, "png")[name]
+            (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+            (tmp_path / rel).write_bytes(b"x" * size * (frame + 1))
+    (tmp_path / "dataset.json").write_text("{}")  # a sequence file: no frame's
+    assert layer_bytes(tmp_path) == {
+        "depth": 15.0,
+        "image": 150.0,
+        "meta": 6.0,
+        "stokes_left": 45.0,
+        "total": 216.0,
+    }
+    with pytest.raises(DataError, match="no frame"):
+        layer_bytes(tmp_path / "gt")
