@@ -11,7 +11,9 @@ Measures, on one loaded scene and as medians over ``--frames`` frames:
 * the polarized Python sky emitter against Mitsuba's built-in ``constant``
   emitter (same scene otherwise);
 * frames per hour of a whole sequence with :func:`generate` (scene loading
-  included), locally and with the Ray backend on this machine (loopback).
+  included), locally and with the Ray backend on this machine (loopback);
+* bytes per frame on disk, per layer (:func:`polarwater_simulator.manifest.layer_bytes`
+  of the frames the pair timings wrote), against a target of at most 20 MB.
 """
 
 from __future__ import annotations
@@ -29,11 +31,13 @@ from polarwater_experiments.runs import scene
 from polarwater_simulator import builder
 from polarwater_simulator.backend import active_variant, load_mitsuba
 from polarwater_simulator.generate import generate
+from polarwater_simulator.manifest import layer_bytes
 from polarwater_simulator.pipeline import SequenceRenderer
 from polarwater_simulator.scene_config import RenderConfig
 
 TARGET_OVERHEAD = 1.15
 TARGET_PAIR_S = 10.0
+TARGET_FRAME_MB = 20.0  # bytes per 1280x720 frame on disk, Stokes truth included [MB]
 MIN_FRAMES = 4  # the real layout needs 0 or at least 2 lines per split list
 
 
@@ -65,6 +69,31 @@ def _constant_sky_scene(mi: Any, renderer: SequenceRenderer) -> Any:
     entries = builder.scene_dict(mi, renderer.world, renderer.world.cameras(0)[0], renderer.light)
     entries["sky"] = {"type": "constant", "radiance": {"type": "spectrum", "value": 1.0}}
     return mi.load_dict(entries)
+
+
+def storage_line(sizes: dict[str, float], width: int, height: int) -> str:
+    """One bench line: bytes per frame [MB] of each layer, largest first, and the total against the target.
+
+    Parameters
+    ----------
+    sizes : dict of str to float
+        :func:`~polarwater_simulator.manifest.layer_bytes` of a dataset folder [B per frame].
+    width, height : int
+        The frames' view size [px]; the target holds at 1280x720, other sizes are scaled to it by
+        pixel count.
+    """
+    if "total" not in sizes or width < 1 or height < 1:
+        raise ValueError("sizes must come from layer_bytes (with a 'total'), and the size be >= 1 px")
+    layers = sorted((k for k in sizes if k != "total"), key=lambda k: -sizes[k])
+    parts = ", ".join(f"{k} {sizes[k] / 1e6:.2f}" for k in layers)
+    total = sizes["total"] / 1e6
+    at_hd = total * (1280 * 720) / (width * height)
+    scaled = "" if (width, height) == (1280, 720) else f", {at_hd:.1f} MB scaled to 1280x720"
+    verdict = "OK" if at_hd <= TARGET_FRAME_MB else "MISSED"
+    return (
+        f"[dataset] bytes per frame at {width}x{height} (MB): {parts}; total {total:.1f} MB{scaled} "
+        f"(target <= {TARGET_FRAME_MB:.0f} MB at 1280x720) {verdict}"
+    )
 
 
 def frames_per_hour(config: Any, variant: str, backend: str) -> float:
@@ -104,6 +133,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         for frame in range(args.frames):
             bare.append(_bare_pair(mi, renderer, frame, args.spp))
             timings.append(renderer.render_frame(frame, Path(out), variant))
+        sizes = layer_bytes(out)
     med = {k: statistics.median(t[k] for t in timings) for k in timings[0]}
     bare_s, bare_cpu = statistics.median(bare), statistics.median(CPU_S)
     ratio = med["total_s"] / bare_s
@@ -132,7 +162,9 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         f"Python polarized sky {python_sky:.1f} s vs built-in constant emitter {builtin_sky:.1f} s per pair "
         f"({python_sky / builtin_sky:.2f}x)"
     )
+    print(storage_line(sizes, args.width, args.height))
     figures = {"pair_s": med["total_s"], "bare_s": bare_s, "overhead": ratio, **med}
+    figures.update({f"bytes_{layer}": size for layer, size in sizes.items()})
     figures.update(bare_cpu_s=bare_cpu, cpu_overhead=cpu_ratio)
     figures.update(one_view_1spp_s=one, per_spp_s=per_spp, python_sky_s=python_sky, builtin_sky_s=builtin_sky)
     sequence = _config(args, args.sequence)

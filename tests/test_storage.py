@@ -101,3 +101,14 @@ def test_layer_bytes_are_per_frame_and_per_layer(tmp_path):
     }
     with pytest.raises(DataError, match="no frame"):
         layer_bytes(tmp_path / "gt")
+
+
+def test_the_bench_line_scales_to_1280x720_and_judges_the_target():
+    from polarwater_experiments.bench_dataset import storage_line
+
+    sizes = {"image": 1e6, "stokes_left": 3e6, "total": 4e6}
+    line = storage_line(sizes, 320, 180)
+    assert "stokes_left 3.00, image 1.00" in line and "64.0 MB scaled to 1280x720" in line
+    assert line.endswith("MISSED") and storage_line(sizes, 1280, 720).endswith("OK")
+    with pytest.raises(ValueError, match="layer_bytes"):
+        storage_line({"image": 1.0}, 1280, 720)
