@@ -218,13 +218,26 @@ STOKES_PLANES = 3  # S0, S1, S2 (S3 is zero for everything in these scenes and i
 HALF_MAX = float(np.finfo(np.float16).max)
 
 
+def half_scale(peak: float) -> np.float32:
+    """The power of two that brings ``peak`` [radiance] closest to float16's largest value, 65504.
+
+    >>> float(half_scale(8.0)), float(half_scale(1e5)), float(half_scale(0.0))
+    (4096.0, 0.5, 1.0)
+    """
+    if not np.isfinite(peak) or peak < 0:
+        raise ValueError(f"peak must be finite and >= 0, got {peak}")
+    return np.float32(1.0 if peak == 0 else 2.0 ** np.floor(np.log2(HALF_MAX / peak)))
+
+
 def write_gt_stokes(path: Path, stokes: np.ndarray) -> str:
     """Write one view's Stokes ground truth in its layer's format (by suffix); returns its SHA-256.
 
-    ``.npz`` (:data:`~polarwater_detector.layout.STOKES_LAYERS`): float16 in a compressed archive
-    holding the one array :data:`~polarwater_detector.layout.STOKES_ARRAY`, the same bytes for the
-    same Stokes (:func:`~polarwater_detector.fileio.npz_bytes`); float16 keeps 11 significant bits,
-    so DoLP and AoLP are within about 1e-3 of float32's. ``.npy``
+    ``.npz`` (:data:`~polarwater_detector.layout.STOKES_LAYERS`): a compressed archive, the same
+    bytes for the same Stokes (:func:`~polarwater_detector.fileio.npz_bytes`), of the float16
+    Stokes times a power of two (:data:`~polarwater_detector.layout.STOKES_ARRAY`) and that power
+    (:data:`~polarwater_detector.layout.STOKES_SCALE`), the largest that keeps the peak within
+    float16's range: so the scaling is exact, and small values stay clear of float16's subnormals.
+    float16 keeps 11 significant bits, so DoLP and AoLP are within about 1e-3 of float32's. ``.npy``
     (:data:`~polarwater_detector.layout.FLOAT_STOKES_LAYERS`): float32.
 
     Parameters
@@ -237,8 +250,7 @@ def write_gt_stokes(path: Path, stokes: np.ndarray) -> str:
     Raises
     ------
     ValueError
-        If the shape is not (H, W, 3 or 4, 3), a value is not finite, or a value exceeds float16's
-        range (65504) for the half-float layer (render with ``render.stokes_precision: float``).
+        If the shape is not (H, W, 3 or 4, 3) or a value is not finite.
     """
     stokes = np.asarray(stokes)
     if stokes.ndim != 4 or stokes.shape[2] not in (3, 4) or stokes.shape[3] != 3:
@@ -247,13 +259,9 @@ def write_gt_stokes(path: Path, stokes: np.ndarray) -> str:
     if not np.all(np.isfinite(planes)):
         raise ValueError(f"{path}: Stokes images with non-finite values")
     if path.suffix == ".npz":
-        peak = float(np.abs(planes).max(initial=0.0))
-        if peak > HALF_MAX:
-            raise ValueError(
-                f"{path}: Stokes value {peak:.6g} beyond float16's {HALF_MAX:g}; "
-                "render with render.stokes_precision: float"
-            )
-        return write_bytes(path, npz_bytes({layout.STOKES_ARRAY: planes.astype(np.float16)}))
+        scale = half_scale(float(np.abs(planes).max(initial=0.0)))
+        arrays = {layout.STOKES_ARRAY: (planes * scale).astype(np.float16), layout.STOKES_SCALE: scale}
+        return write_bytes(path, npz_bytes(arrays))
     if path.suffix == ".npy":
         return write_npy(path, planes, dtype=np.float32)
     raise ValueError(f"{path}: a Stokes layer is .npz (half) or .npy (float)")
@@ -283,14 +291,18 @@ def load_gt_stokes(path: Path, shape: tuple[int, int] | None = None) -> np.ndarr
     if path.suffix == ".npz":
         try:
             with np.load(path, allow_pickle=False) as archive:
-                names = sorted(archive.files)
-                if names != [layout.STOKES_ARRAY]:
-                    raise DataError(f"{path}: expected one array {layout.STOKES_ARRAY!r}, got {names}")
-                array = archive[layout.STOKES_ARRAY]
+                names, expected_names = (
+                    sorted(archive.files),
+                    sorted((layout.STOKES_ARRAY, layout.STOKES_SCALE)),
+                )
+                if names != expected_names:
+                    raise DataError(f"{path}: expected the arrays {expected_names}, got {names}")
+                array, scale = archive[layout.STOKES_ARRAY], archive[layout.STOKES_SCALE]
         except (OSError, ValueError, EOFError) as exc:
             raise DataError(f"unreadable Stokes archive {path}: {exc}") from exc
-        if array.dtype != np.float16:
-            raise DataError(f"{path}: half-float Stokes layer holds {array.dtype}")
+        if array.dtype != np.float16 or scale.shape != () or not (np.isfinite(scale) and scale > 0):
+            raise DataError(f"{path}: half-float Stokes layer holds {array.dtype} and scale {scale!r}")
+        array = array.astype(np.float32) / np.float32(scale)
     else:
         array = _load_array(path, None)
     expected = None if shape is None else (*shape, STOKES_PLANES, 3)

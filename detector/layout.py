@@ -67,7 +67,7 @@ ZED_RESOLUTIONS = {"2K": (2208, 1242), "FHD": (1920, 1080), "HD": (ZED_WIDTH, ZE
 ZED_SECTION_ZOOM = {"2K": 2.0, "FHD": 2.0, "HD": 1.0, "VGA": 0.5}
 """Each ``SN*.conf`` section's focal length over HD's, as in the real ZED files (their images centred)."""
 GT_FILES = {
-    "stokes_left": "npz",  # float16 (H, W, 3, 3): S0, S1, S2 x RGB, compressed .npz (STOKES_ARRAY)
+    "stokes_left": "npz",  # float16 (H, W, 3, 3) S0, S1, S2 x RGB times STOKES_SCALE, compressed .npz
     "stokes_right": "npz",
     "stokes_float_left": "npy",  # float32 (H, W, 3, 3), on request (render.stokes_precision: float)
     "stokes_float_right": "npy",
@@ -134,11 +134,13 @@ def meta_path(seq: str, frame: int) -> str:
 
 
 STOKES_LAYERS = ("stokes_left", "stokes_right")
-"""The default Stokes layers: float16, in a compressed ``.npz`` holding one array :data:`STOKES_ARRAY`."""
+"""The default Stokes layers: a compressed ``.npz`` of :data:`STOKES_ARRAY` and :data:`STOKES_SCALE`."""
 FLOAT_STOKES_LAYERS = ("stokes_float_left", "stokes_float_right")
 """The float32 Stokes layers (``.npy``), written instead of :data:`STOKES_LAYERS` on request."""
 STOKES_ARRAY = "stokes"
-"""The name of the array in a half-float Stokes ``.npz``."""
+"""The half-float Stokes ``.npz``'s float16 (H, W, 3, 3) array: the Stokes images times the scale."""
+STOKES_SCALE = "scale"
+"""The half-float Stokes ``.npz``'s float32 scalar, a power of two: Stokes = stokes / scale."""
 STOKES_PRECISIONS = {"half": STOKES_LAYERS, "float": FLOAT_STOKES_LAYERS}
 """The Stokes layers of each ``render.stokes_precision``."""
 GUIDE_LAYERS = ("guides_left", "guides_right")

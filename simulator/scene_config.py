@@ -431,7 +431,7 @@ class RenderConfig(Strict):
     # 8 bounces lose 0.01 % of the light on water and nothing on the road against 16 (same file)
     max_depth: Annotated[int, Field(ge=2, le=64)] = 8
     denoise: bool = True
-    # gt/<seq>/stokes_*: half floats, a compressed .npz (26.5 MB a frame at 1280x720, DoLP and AoLP
+    # gt/<seq>/stokes_*: half floats, a compressed .npz (26 MB a frame at 1280x720, DoLP and AoLP
     # within 1e-3 of float32's), or float32 .npy (66 MB); `recapture` reproduces the generator's
     # images byte for byte from float32 Stokes and, when denoised, OIDN's guides
     # gt/<seq>/guides_*.npy (22 MB, `guides: true`)

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 import yaml
-from polarwater_detector.dataset import load_gt_stokes
+from polarwater_detector.dataset import half_scale, load_gt_stokes
 from polarwater_simulator import generate, manifest
 from polarwater_simulator.scene_config import parse_scene
 
@@ -52,7 +52,7 @@ def test_layout_matches_the_real_data(tiny):
         mask = cv2.imread(str(out / paths["mask"]), cv2.IMREAD_UNCHANGED)
         assert mask.shape == (H, W) and mask.dtype == np.uint8 and set(np.unique(mask)) <= {0, 255}
         with np.load(out / paths["stokes_left"]) as stored:  # the default: float16, compressed .npz
-            assert stored.files == ["stokes"] and stored["stokes"].dtype == np.float16
+            assert sorted(stored.files) == ["scale", "stokes"] and stored["stokes"].dtype == np.float16
         stokes = load_gt_stokes(out / paths["stokes_left"], (H, W))
         assert stokes.shape == (H, W, 3, 3) and stokes.dtype == np.float32
         assert np.load(out / paths["angles"]).shape == (2, H, W)
@@ -261,9 +261,8 @@ def test_denoised_frames_store_the_guides_and_stokes_layers_can_be_left_out(tiny
     exact = np.load(tmp_path / "kept" / paths["stokes_float_left"])
     assert exact.shape == (H, W, 3, 3) and exact.dtype == np.float32
     half = load_gt_stokes(out / PATHS(0)["stokes_left"])
-    np.testing.assert_array_equal(
-        half, exact.astype(np.float16).astype(np.float32)
-    )  # the same render, rounded
+    scale = half_scale(float(np.abs(exact).max()))  # the same render, scaled by a power of two, rounded
+    np.testing.assert_array_equal(half, (exact * scale).astype(np.float16).astype(np.float32) / scale)
     lit = exact[:, :, 0] > 0
     (dolp, aolp), (dolp_half, aolp_half) = _polarization(exact), _polarization(half)
     assert np.abs(dolp_half - dolp)[lit].max() <= 1e-3

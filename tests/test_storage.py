@@ -6,7 +6,7 @@ import zipfile
 import numpy as np
 import pytest
 from polarwater_detector import layout
-from polarwater_detector.dataset import load_gt_stokes, write_gt_stokes
+from polarwater_detector.dataset import half_scale, load_gt_stokes, write_gt_stokes
 from polarwater_detector.errors import DataError
 from polarwater_detector.fileio import npz_bytes
 from polarwater_simulator.manifest import layer_bytes
@@ -39,23 +39,27 @@ def test_half_and_float_layers_round_trip_through_the_one_reader(tmp_path):
     write_gt_stokes(exact, s)
     assert half.suffix == ".npz" and exact.suffix == ".npy"
     np.testing.assert_array_equal(load_gt_stokes(exact, (4, 5)), s[:, :, :3])  # S3 is not stored
-    np.testing.assert_array_equal(
-        load_gt_stokes(half, (4, 5)), s[:, :, :3].astype(np.float16).astype(np.float32)
-    )
+    scale = half_scale(float(np.abs(s[:, :, :3]).max()))
+    assert scale == 2.0**13  # the peak, about 4.6, brought into 2**15 .. 2**16
+    rounded = (s[:, :, :3] * scale).astype(np.float16).astype(np.float32) / scale  # the scaling is exact
+    np.testing.assert_array_equal(load_gt_stokes(half, (4, 5)), rounded)
     assert load_gt_stokes(half).dtype == np.float32
     with pytest.raises(DataError, match="shape"):
         load_gt_stokes(half, (5, 4))
 
 
-def test_the_writer_refuses_what_half_floats_cannot_hold(tmp_path):
+def test_the_half_layer_holds_bright_and_faint_values_and_refuses_bad_input(tmp_path):
     path = tmp_path / "stokes_left_000000000.npz"
     with pytest.raises(ValueError, match="shape"):
         write_gt_stokes(path, np.zeros((4, 5, 3)))
     bright = _stokes()
-    bright[0, 0, 0, 0] = 1e5
-    with pytest.raises(ValueError, match="stokes_precision: float"):
-        write_gt_stokes(path, bright)
-    write_gt_stokes(tmp_path / "stokes_float_left_000000000.npy", bright)  # float32 holds it
+    bright[0, 0, 0, 0] = 1e5  # beyond float16's 65504: scaled down by a power of two
+    write_gt_stokes(path, bright)
+    np.testing.assert_allclose(load_gt_stokes(path), bright[:, :, :3], rtol=2.0**-11, atol=0)
+    faint = _stokes() * 1e-5  # below float16's subnormals' floor (6.1e-5): scaled up, every bit kept
+    write_gt_stokes(path, faint)
+    np.testing.assert_allclose(load_gt_stokes(path), faint[:, :, :3], rtol=2.0**-11, atol=0)
+    path.unlink()
     bright[0, 0, 1, 0] = np.nan
     with pytest.raises(ValueError, match="non-finite"):
         write_gt_stokes(path, bright)
@@ -66,11 +70,14 @@ def test_the_writer_refuses_what_half_floats_cannot_hold(tmp_path):
 
 def test_the_reader_refuses_another_archive(tmp_path):
     path = tmp_path / "stokes_left_000000000.npz"
-    path.write_bytes(npz_bytes({"other": np.zeros((4, 5, 3, 3), np.float16)}))
-    with pytest.raises(DataError, match="one array 'stokes'"):
+    path.write_bytes(npz_bytes({"stokes": np.zeros((4, 5, 3, 3), np.float16)}))
+    with pytest.raises(DataError, match=r"expected the arrays \['scale', 'stokes'\]"):
         load_gt_stokes(path)
-    path.write_bytes(npz_bytes({"stokes": np.zeros((4, 5, 3, 3), np.float32)}))
+    path.write_bytes(npz_bytes({"stokes": np.zeros((4, 5, 3, 3), np.float32), "scale": np.float32(1)}))
     with pytest.raises(DataError, match="float32"):
+        load_gt_stokes(path)
+    path.write_bytes(npz_bytes({"stokes": np.zeros((4, 5, 3, 3), np.float16), "scale": np.float32(0)}))
+    with pytest.raises(DataError, match="scale"):
         load_gt_stokes(path)
     path.write_bytes(b"not a zip")
     with pytest.raises(DataError, match="unreadable"):
