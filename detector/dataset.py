@@ -260,7 +260,10 @@ def write_gt_stokes(path: Path, stokes: np.ndarray) -> str:
         raise ValueError(f"{path}: Stokes images with non-finite values")
     if path.suffix == ".npz":
         scale = half_scale(float(np.abs(planes).max(initial=0.0)))
-        arrays = {layout.STOKES_ARRAY: (planes * scale).astype(np.float16), layout.STOKES_SCALE: scale}
+        arrays: dict[str, np.ndarray] = {
+            layout.STOKES_ARRAY: (planes * scale).astype(np.float16),
+            layout.STOKES_SCALE: np.asarray(scale),
+        }
         return write_bytes(path, npz_bytes(arrays))
     if path.suffix == ".npy":
         return write_npy(path, planes, dtype=np.float32)
