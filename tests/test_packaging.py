@@ -68,6 +68,7 @@ def test_wheel_installs_into_a_fresh_venv_and_renders_a_shipped_scene_by_name(va
         names = set(archive.namelist())
     assert tops - {f"polarwater-{PYPROJECT['project']['version']}.dist-info"} == set(PACKAGE_DIRS)
     assert {f"polarwater_scenes/{s}.yaml" for s in ("on_road", "off_road", "range")} <= names
+    assert {f"polarwater_scenes/scenarios/{s}.yaml" for s in ("on_road", "off_road")} <= names
 
     venv = _fresh_venv(tmp_path, wheel)
     probe = (
@@ -75,6 +76,7 @@ def test_wheel_installs_into_a_fresh_venv_and_renders_a_shipped_scene_by_name(va
         "from polarwater_experiments import runs;"
         "print(json.dumps({m.__name__: m.__file__ for m in (polarwater_detector, polarwater_experiments,"
         " polarwater_scenes, polarwater_simulator)} | {'scenes': polarwater_scenes.names()}"
+        " | {'scenarios': polarwater_scenes.scenario_names()}"
         " | {'experiment_scene': runs.scene('off_road').name}))"
     )
     found = json.loads(
@@ -87,6 +89,7 @@ def test_wheel_installs_into_a_fresh_venv_and_renders_a_shipped_scene_by_name(va
         ).stdout
     )
     assert found.pop("scenes") == ["off_road", "on_road", "range"]
+    assert found.pop("scenarios") == ["off_road", "on_road"]  # the scenarios travel in the wheel
     assert found.pop("experiment_scene") == "off_road"  # the experiments find the shipped scenes too
     for module, file in found.items():
         assert Path(file).is_relative_to(venv), f"{module} imported from {file}, not from the wheel"

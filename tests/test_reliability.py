@@ -29,6 +29,7 @@ from polarwater_detector.errors import (
     OutputError,
     PolarwaterError,
 )
+from polarwater_detector.layout import FORMAT_VERSION
 from polarwater_experiments import cli
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
@@ -493,7 +494,10 @@ def test_damaged_frames_are_rendered_again_and_strays_never_blessed(mi, pristine
     assert set(json.loads((copy / "timings.json").read_text())["frames"]) == {"tiny/0", "tiny/2"}
 
 
-@pytest.mark.parametrize("content", [b"[]", b'{"format_version": 2, "files": []}', b'{"files": {', b"\xff"])
+MANIFEST_VERSION = b'{"format_version": ' + str(FORMAT_VERSION).encode()  # the manifest's current version
+
+
+@pytest.mark.parametrize("content", [b"[]", MANIFEST_VERSION + b', "files": []}', b'{"files": {', b"\xff"])
 def test_an_unusable_manifest_trusts_nothing(pristine, copy, content, caplog):
     from polarwater_simulator.generate import pending_frames
     from polarwater_simulator.manifest import Manifest
@@ -511,9 +515,9 @@ def test_an_unusable_manifest_trusts_nothing(pristine, copy, content, caplog):
     "content,needle",
     [
         (b"[]", "manifest must be a JSON object, got list"),
-        (b'{"format_version": 2, "files": {"../x": "' + b"0" * 64 + b'"}}', "not a path inside"),
-        (b'{"format_version": 2, "files": {"a": 5}}', "not a sha256 digest"),
-        (b'{"format_version": 2, "files": {', "not valid JSON"),
+        (MANIFEST_VERSION + b', "files": {"../x": "' + b"0" * 64 + b'"}}', "not a path inside"),
+        (MANIFEST_VERSION + b', "files": {"a": 5}}', "not a sha256 digest"),
+        (MANIFEST_VERSION + b', "files": {', "not valid JSON"),
         (b"\xff\xfe", "not UTF-8"),
     ],
 )
