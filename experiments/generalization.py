@@ -310,6 +310,7 @@ def group_difference(values_a: list[float], values_b: list[float]) -> dict[str, 
 
 
 def _score(model: Any, data: Path, world: str, cache: Any, temporal: bool = True) -> dict[str, Any]:
+    """Score ``world``'s test split; the report keeps the metrics, bins and counts (:func:`_strip`)."""
     from polarwater_detector.evaluate import evaluate
 
     report = evaluate(
@@ -321,7 +322,7 @@ def _score(model: Any, data: Path, world: str, cache: Any, temporal: bool = True
         cache=cache,
         temporal_config=temporal_settings(data, world),
     )
-    return {k: report.get(k) for k in (*METRICS, "per_distance", "frames", "skipped", "temporal")}
+    return _strip(report)
 
 
 def _strip(report: dict[str, Any]) -> dict[str, Any]:
@@ -349,7 +350,7 @@ def interleaved_cells(
                 logger.warning("interleaved row, %s: %s", world, exc)
                 row.append(_empty_cell(str(exc)))
             else:
-                row.append(_strip(_score(model, data, world, cache)))
+                row.append(_score(model, data, world, cache))
             bar.update(1)
         cells.append(row)
     return cells
@@ -387,7 +388,7 @@ def held_out_cells(
     for replicate in range(size.replicates):
         worlds = training_draw(pool, size.train_worlds, replicate)
         model = train(data, worlds, ("train", "test"), features=features, seed=replicate, cache=cache)
-        cells.append([_strip(_score(model, data, world, cache)) for world in tests])
+        cells.append([_score(model, data, world, cache) for world in tests])
         draws.append(worlds)
         bar.update(len(tests))
     return cells, draws
@@ -508,7 +509,7 @@ def stretch_row(out: Path, variant: str, scenario: Any, size: WorldSet, progress
         cells = []
         for seed in range(size.replicates):
             model = train(data, seq, "train", features=features, seed=seed, cache=cache)
-            cells.append([_strip(_score(model, data, seq, cache, temporal=False))])
+            cells.append([_score(model, data, seq, cache, temporal=False)])
         rows[name] = {"single": {m: summarize(metric_matrix(cells, m)) for m in METRICS}}
     sequence = config.sequence
     return {

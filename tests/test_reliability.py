@@ -494,6 +494,17 @@ def test_damaged_frames_are_rendered_again_and_strays_never_blessed(mi, pristine
     assert set(json.loads((copy / "timings.json").read_text())["frames"]) == {"tiny/0", "tiny/2"}
 
 
+CALIBRATION_640 = {
+    "fx": 360.0,
+    "fy": 360.0,
+    "cx": 319.5,
+    "cy": 179.5,
+    "baseline_m": 0.12,
+    "width": 640,
+    "height": 360,
+}
+"""A valid calibration.json of a 640x360 rig, which the calibration tests damage one key at a time."""
+
 MANIFEST_VERSION = b'{"format_version": ' + str(FORMAT_VERSION).encode()  # the manifest's current version
 
 
@@ -894,15 +905,7 @@ def test_calibration_values_that_would_give_garbage_are_refused(tmp_path, key, v
     from polarwater_detector.calibration import load_calibration
     from polarwater_detector.errors import CalibrationError
 
-    record = {
-        "fx": 360.0,
-        "fy": 360.0,
-        "cx": 319.5,
-        "cy": 179.5,
-        "baseline_m": 0.12,
-        "width": 640,
-        "height": 360,
-    }
+    record = dict(CALIBRATION_640)
     path = tmp_path / "calibration.json"
     path.write_text(json.dumps({**record, key: value}))  # json writes NaN and Infinity
     with pytest.raises(CalibrationError, match=needle) as info:
@@ -1021,15 +1024,7 @@ def test_calibration_json_non_finite_or_huge_is_refused(tmp_path, key, raw, need
     from polarwater_detector.calibration import load_calibration
     from polarwater_detector.errors import CalibrationError
 
-    record = {
-        "fx": 360.0,
-        "fy": 360.0,
-        "cx": 319.5,
-        "cy": 179.5,
-        "baseline_m": 0.12,
-        "width": 640,
-        "height": 360,
-    }
+    record = dict(CALIBRATION_640)
     path = tmp_path / "calibration.json"
     path.write_text(json.dumps({**record, key: "RAW"}).replace('"RAW"', raw))
     with pytest.raises(CalibrationError, match=re.escape(needle)) as info:
