@@ -65,6 +65,7 @@ class WorldSet:
 
     ``layout`` ``real`` renders each world's history frames (the benchmark set's layout);
     ``compact`` does not. ``train_worlds`` is K, the training worlds of one held-out replicate.
+    ``keep_stokes`` keeps each frame's Stokes truth and OIDN guides (the film-frame recapture reads them).
     """
 
     name: str
@@ -79,6 +80,7 @@ class WorldSet:
     stretch_frames: int = 40
     stretch_spacing_m: float = 12.0
     stretch_gap_m: float = 200.0
+    keep_stokes: bool = False
 
     def overrides(self) -> dict[str, Any]:
         """Scene overrides of every world: resolution, spp, layout, listed frames."""
@@ -86,17 +88,23 @@ class WorldSet:
             return {}  # the benchmark set as `polarwater render --scenario NAME --worlds N` renders it
         return {
             "camera": {"width": self.width, "height": self.height, "focal_px": zed_focal_px(self.width)},
-            "render": {"spp": self.spp, "layout": self.layout, "stokes_layers": False},
+            "render": {
+                "spp": self.spp,
+                "layout": self.layout,
+                "stokes_layers": self.keep_stokes,
+                "guides": self.keep_stokes,
+            },
             "drive": {"frames": self.frames},
         }
 
 
 SIZES = {
     "quick": WorldSet("quick", 320, 180, 4, 3, 4, 2, 1, stretch_frames=14, stretch_spacing_m=30.0),
-    "reduced": WorldSet("reduced", 640, 360, BUDGET_SPP, 8, 32, 4, 8),
+    "reduced": WorldSet("reduced", 640, 360, BUDGET_SPP, 8, 32, 4, 8, keep_stokes=True),
     "paper": WorldSet("paper", 1280, 720, BUDGET_SPP, 20, 50, 4, 8, layout="real"),
 }
-"""``quick`` for the tests; ``reduced`` 640x360 at the measured budget, 32 worlds of 8 frames;
+"""``quick`` for the tests; ``reduced`` 640x360 at the measured budget, 32 worlds of 8 frames,
+with half-float Stokes and OIDN's guides kept so that the film frame can be recaptured;
 ``paper`` the benchmark set (1280x720, 50 worlds of 20 frames in the real layout)."""
 
 

@@ -13,9 +13,11 @@ scene:
     model: [cie_clear, rayleigh]
     polarization: {dist: choice, values: [rayleigh, berry], weights: [0.7, 0.3]}
     eta_max: {min: 0.6, max: 0.85}
-    tau_550: {min: 0.08, max: 0.12}
+    tau_550: {min: 0.05, max: 0.4}           # clear to hazy: the turbidity stress axis
     diffuse_fraction: {min: 0.1, max: 0.25}
   camera:
+    polarizer:
+      efficiency: {min: 0.9, max: 0.999}     # cheap to good dichroic films: the film-efficiency stress axis
     height_m: {dist: normal, mean: 1.77, sd: 0.04, min: 1.65, max: 1.9}
     pitch_deg: {min: 3.5, max: 6.5}
     roll_deg: {dist: normal, mean: 0.0, sd: 0.7, min: -2.0, max: 2.0}
