@@ -99,7 +99,9 @@ class WorldSet:
 
 
 SIZES = {
-    "quick": WorldSet("quick", 320, 180, 4, 3, 4, 2, 1, stretch_frames=14, stretch_spacing_m=30.0),
+    "quick": WorldSet(
+        "quick", 320, 180, 4, 3, 4, 2, 1, stretch_frames=14, stretch_spacing_m=30.0, keep_stokes=True
+    ),
     "reduced": WorldSet("reduced", 640, 360, BUDGET_SPP, 8, 32, 4, 8, keep_stokes=True),
     "paper": WorldSet("paper", 1280, 720, BUDGET_SPP, 20, 50, 4, 8, layout="real"),
 }
@@ -290,7 +292,7 @@ def group_difference(values_a: list[float], values_b: list[float]) -> dict[str, 
 
     >>> d = group_difference([0.8, 0.9], [0.6, 0.7])
     >>> round(d["difference"], 3), round(d["se"], 3)
-    (0.2, 0.1)
+    (0.2, 0.071)
     """
     a, b = np.asarray(values_a, dtype=float), np.asarray(values_b, dtype=float)
     a, b = a[np.isfinite(a)], b[np.isfinite(b)]
@@ -431,28 +433,66 @@ def world_values(worlds: list[Any]) -> dict[str, dict[str, Any]]:
             "sky.model": w.config.sky.model,
             "sky.polarization": w.config.sky.polarization,
             "camera.noise.enabled": w.config.camera.noise.enabled,
+            "camera.polarizer.efficiency": w.config.camera.polarizer.efficiency,
+            "sky.tau_550": w.config.sky.tau_550,
+            "ground.kind": w.config.ground.kind,
         }
         for w in worlds
     }
+
+
+NUMERIC_AXES = (
+    ("sun zenith", "sun_zenith_deg", "deg"),
+    ("puddle size", "puddles.diameter_m.max", "m"),
+    ("film efficiency", "camera.polarizer.efficiency", ""),
+    ("sky turbidity", "sky.tau_550", ""),
+)
+"""Stress axes over a drawn number: (name, world value key, unit); the test worlds split at its median."""
+
+CHOICE_AXES = (
+    ("sky model", "sky.model", "cie_clear", "rayleigh"),
+    ("sky polarization", "sky.polarization", "rayleigh", "berry"),
+    ("sensor noise", "camera.noise.enabled", False, True),
+    ("ground", "ground.kind", "asphalt", "gravel"),
+)
+"""Stress axes over a drawn choice: (name, world value key, value of group a, value of group b)."""
+
+
+def axis_groups(
+    tests: list[str], values: dict[str, dict[str, Any]]
+) -> list[tuple[str, list[str], list[str], str, str]]:
+    """The stress axes this set of test worlds spans: (name, group a, group b, label a, label b).
+
+    A number splits at the test worlds' median (a: at or below); an axis is left out when a
+    world lacks its value (an older scenario) or a group would hold fewer than two worlds.
+
+    >>> v = {w: {"sky.tau_550": t} for w, t in zip("abcd", (0.1, 0.2, 0.3, 0.4))}
+    >>> [(n, a, b, la) for n, a, b, la, _ in axis_groups(list("abcd"), v)]
+    [('sky turbidity', ['a', 'b'], ['c', 'd'], '<= 0.25')]
+    """
+    out = []
+    for name, key, unit in NUMERIC_AXES:
+        if not all(isinstance(values[w].get(key), int | float) for w in tests):
+            continue
+        median = float(np.median([values[w][key] for w in tests]))
+        shown = f"{median:.3g}" + (f" {unit}" if unit else "")
+        group_a = [w for w in tests if values[w][key] <= median]
+        out.append((name, group_a, [w for w in tests if w not in group_a], f"<= {shown}", f"> {shown}"))
+    for name, key, value_a, value_b in CHOICE_AXES:
+        group_a = [w for w in tests if values[w].get(key) == value_a]
+        group_b = [w for w in tests if values[w].get(key) == value_b]
+        out.append((name, group_a, group_b, _label(value_a), _label(value_b)))
+    return [axis for axis in out if len(axis[1]) >= 2 and len(axis[2]) >= 2]
+
+
+def _label(value: Any) -> str:
+    return {False: "off", True: "on"}.get(value, str(value)) if isinstance(value, bool) else str(value)
 
 
 def stress_axes(
     cells: list[list[dict[str, Any]]], tests: list[str], values: dict[str, dict[str, Any]]
 ) -> list[dict[str, Any]]:
     """The test worlds grouped by a drawn value: F1 and near/far detection rates per group, and the move."""
-    zeniths = [values[w]["sun_zenith_deg"] for w in tests]
-    median = float(np.median(zeniths))
-    axes = [
-        (
-            "sun zenith",
-            lambda w: values[w]["sun_zenith_deg"] <= median,
-            f"<= {median:.0f} deg",
-            f"> {median:.0f} deg",
-        ),
-        ("sky model", lambda w: values[w].get("sky.model") == "cie_clear", "cie_clear", "rayleigh"),
-        ("sky polarization", lambda w: values[w].get("sky.polarization") == "rayleigh", "rayleigh", "berry"),
-        ("sensor noise", lambda w: not values[w].get("camera.noise.enabled"), "off", "on"),
-    ]
     per_world: dict[str, dict[str, Any]] = {
         w: {
             "f1": _nanmean([row[i].get("f1") for row in cells]),
@@ -464,9 +504,7 @@ def stress_axes(
         for i, w in enumerate(tests)
     }
     out = []
-    for name, is_a, label_a, label_b in axes:
-        group_a = [w for w in tests if is_a(w)]
-        group_b = [w for w in tests if not is_a(w)]
+    for name, group_a, group_b, label_a, label_b in axis_groups(tests, values):
         out.append(
             {
                 "axis": name,
@@ -494,6 +532,37 @@ def stress_axes(
 def _nanmean(values: list[Any]) -> float:
     finite = [float(v) for v in values if v is not None and math.isfinite(float(v))]
     return float(np.mean(finite)) if finite else math.nan
+
+
+def film_frame_row(
+    out: Path, folder: Path, pool: list[str], tests: list[str], size: WorldSet, progress: bool
+) -> dict[str, Any]:
+    """The realism study's film-frame comparison under the held-out protocol.
+
+    Every world is recorded again from its stored Stokes truth through each film
+    (:func:`polarwater_experiments.realism.recapture`: the lens-plane dichroic film, and the former
+    fixed angle in the per-ray frame), so that only the film differs; each copy is scored by the
+    held-out protocol with azimuth (the same training draws and seeds). The move is the mean over
+    test worlds of the per-world difference (lens plane minus per ray), with its standard error
+    over worlds.
+    """
+    from polarwater_experiments.realism import FILMS, recapture
+
+    rows: dict[str, Any] = {}
+    per_world: dict[str, dict[str, dict[str, float]]] = {}
+    for film in FILMS:
+        data = recapture(folder, out / "film_frame" / film, film, [*pool, *tests])
+        cache = geometry_cache(data)
+        total = size.replicates * len(tests)
+        with tqdm(total=total, desc=f"film {film}", unit="score", disable=not progress) as bar:
+            cells, _ = held_out_cells(data, pool, tests, WITH_AZIMUTH, size, cache, bar)
+        rows[film] = summarize_cells(cells)
+        per_world[film] = {
+            w: {m: _nanmean([r[i].get(m) for r in cells]) for m in METRICS} for i, w in enumerate(tests)
+        }
+    a, b = FILMS
+    moves = {m: paired_difference(per_world[a], per_world[b], m) for m in METRICS}
+    return {"films": list(FILMS), "rows": rows, "per_world": per_world, "move": moves}
 
 
 def stretch_row(out: Path, variant: str, scenario: Any, size: WorldSet, progress: bool) -> dict[str, Any]:
@@ -602,6 +671,10 @@ def run_generalization(
     card = dataset_card(folder, [w.name for w in drawn])
     result["dataset_card"] = card_summary(card)
     plot_dataset_card(card, out / "dataset_card.png")
+    if world_set.keep_stokes:
+        begin = time.perf_counter()
+        result["film_frame"] = film_frame_row(out, folder, pool, tests, world_set, progress)
+        result["seconds"]["film_frame"] = time.perf_counter() - begin
     if stretch:
         begin = time.perf_counter()
         result["stretch"] = stretch_row(out, variant, scenario_obj, world_set, progress)
@@ -629,61 +702,21 @@ def fmt(summary: dict[str, Any] | None) -> str:
 
 
 def format_generalization(result: dict[str, Any]) -> str:
-    """Markdown tables: Table I by protocol, the range across worlds, the stress axes."""
+    """Markdown: the report's tables (:func:`generalization_tables`) under a title, and the timings."""
     size = result["size"]
     lines = [
         f"## Generalization ({result['scenario']}, {size['width']}x{size['height']}, {size['spp']} spp; "
         f"{len(result['train_worlds'])} training worlds, {len(result['test_worlds'])} test worlds, "
         f"{size['replicates']} replicates, K = {size['train_worlds']})",
         "",
-        "| protocol | features | filter | accuracy | recall | precision | F1 |",
-        "|---|---|---|---|---|---|---|",
     ]
-    labels = {
-        "interleaved": "interleaved (trained on the test world, frames between the test frames)",
-        "held_out": "held-out worlds (trained on K other worlds)",
-    }
-    for row, label in labels.items():
-        for name, summary in result["rows"][row].items():
-            for kind in ("single", "temporal"):
-                cells = " | ".join(fmt(summary[kind][m]) for m in METRICS)
-                lines.append(f"| {label} | {name.replace('_', ' ')} | {kind} | {cells} |")
-    stretch = result.get("stretch")
-    if stretch:
-        for name, summary in stretch["rows"].items():
-            cells = " | ".join(fmt(summary["single"][m]) for m in METRICS)
-            label = (
-                f"held-out stretch of one world ({stretch['train_frames']} / {stretch['test_frames']} "
-                f"frames, gap {stretch['gap_m']:.0f} m; SE over seeds only)"
-            )
-            lines.append(f"| {label} | {name.replace('_', ' ')} | single | {cells} |")
-    lines += [
-        "",
-        "Detection rate against distance, held-out worlds (with azimuth), mean +- SE over test worlds:",
-        "",
-    ]
-    bins = result["rows"]["held_out"]["with_azimuth"]["single"]["per_distance"]
-    lines.append("| filter | " + " | ".join(f"{b['min_m']:g}-{b['max_m']:g} m" for b in bins) + " |")
-    lines.append("|---|" + "---|" * len(bins))
-    for kind in ("single", "temporal"):
-        bins = result["rows"]["held_out"]["with_azimuth"][kind]["per_distance"]
-        lines.append(f"| {kind} | " + " | ".join(f"{fmt(b)} ({b['worlds']})" for b in bins) + " |")
-    lines += [
-        "",
-        "Stress axes from the worlds' draws (held-out, with azimuth): group a - group b, Welch SE:",
-        "",
-    ]
-    lines.append("| axis | a | b | F1 a | F1 b | F1 a - b |")
-    lines.append("|---|---|---|---|---|---|")
-    for axis in result["stress"]:
-        f1 = axis["f1"]
-        move = fmt({"mean": f1["difference"], "se": f1["se"]})
-        lines.append(
-            f"| {axis['axis']} | {axis['a']} ({f1['n_a']}) | {axis['b']} ({f1['n_b']}) | "
-            f"{_num(f1['mean_a'])} | {_num(f1['mean_b'])} | {move} |"
-        )
+    for table in generalization_tables(result):
+        lines += [table.to_markdown(), ""]
     rate, seconds = result.get("render_rate"), result["seconds"]
-    lines += ["", f"Detector (training and scoring every cell): {seconds['detector'] / 60:.1f} min."]
+    lines.append(f"Detector (training and scoring every cell): {seconds['detector'] / 60:.1f} min.")
+    if "film_frame" in seconds:
+        minutes = seconds["film_frame"] / 60
+        lines.append(f"Film-frame row (recapture and scoring, both films): {minutes:.1f} min.")
     if rate:
         lines.append(
             f"Rendering: {rate['frames']} frames in {rate['seconds'] / 3600:.2f} h of frame time, "
@@ -696,21 +729,29 @@ def _num(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.2f}"
 
 
+def paired_difference(
+    a: dict[str, dict[str, float]], b: dict[str, dict[str, float]], metric: str
+) -> dict[str, Any]:
+    """Mean over the worlds both hold of ``a[w][metric] - b[w][metric]``, and its standard error.
+
+    >>> a, b = {"x": {"f1": 0.5}, "y": {"f1": 0.7}}, {"x": {"f1": 0.6}, "y": {"f1": 0.9}}
+    >>> m = paired_difference(a, b, "f1")
+    >>> round(m["mean"], 3), round(m["se"], 3), m["worlds"]
+    (-0.15, 0.05, 2)
+    """
+    diffs = np.array([a[w][metric] - b[w][metric] for w in a if w in b], dtype=float)
+    diffs = diffs[np.isfinite(diffs)]
+    return {"mean": float(diffs.mean()) if diffs.size else None, "se": _se(diffs), "worlds": int(diffs.size)}
+
+
 def paired_move(result: dict[str, Any], features: str, metric: str) -> dict[str, Any]:
     """Held-out minus interleaved on the same test worlds: the mean of the per-world differences.
 
     Both rows score each test world's own test frames, so the world's difficulty cancels; the
     error is the standard error of the differences over worlds (each a mean over replicates).
-
-    >>> r = {"per_world": {"f": {"held_out": {"a": {"f1": 0.5}, "b": {"f1": 0.7}},
-    ...                          "interleaved": {"a": {"f1": 0.6}, "b": {"f1": 0.9}}}}}
-    >>> m = paired_move(r, "f", "f1"); round(m["mean"], 3), round(m["se"], 3), m["worlds"]
-    (-0.15, 0.05, 2)
     """
-    held, inter = result["per_world"][features]["held_out"], result["per_world"][features]["interleaved"]
-    diffs = np.array([held[w][metric] - inter[w][metric] for w in held if w in inter], dtype=float)
-    diffs = diffs[np.isfinite(diffs)]
-    return {"mean": float(diffs.mean()) if diffs.size else None, "se": _se(diffs), "worlds": int(diffs.size)}
+    rows = result["per_world"][features]
+    return paired_difference(rows["held_out"], rows["interleaved"], metric)
 
 
 def findings(result: dict[str, Any]) -> list[str]:
@@ -729,6 +770,18 @@ def findings(result: dict[str, Any]) -> list[str]:
                 f"{name.replace('_', ' ')}: held-out {metric} {fmt(b)} against interleaved {fmt(a)} on the "
                 f"same test frames: a paired move of {fmt(move)} over {move['worlds']} worlds, {verdict} "
                 "two standard errors"
+            )
+    film = result.get("film_frame")
+    if film:
+        a, b = film["films"]
+        for metric in ("precision", "f1"):
+            move = film["move"][metric]
+            if move["se"] is None:
+                continue
+            verdict = "survives" if abs(move["mean"]) > 2 * move["se"] else "does not survive"
+            out.append(
+                f"film frame ({a} - {b}), held-out: {metric} moves by {fmt(move)} paired over "
+                f"{move['worlds']} worlds; it {verdict} world-to-world variation"
             )
     for axis in result["stress"]:
         f1 = axis["f1"]
@@ -831,7 +884,31 @@ def generalization_tables(result: dict[str, Any]) -> tuple[Any, ...]:
         ),
         stress_rows,
     )
-    return table1, ranges, stress
+    film = film_frame_table(result)
+    return (table1, ranges, stress) if film is None else (table1, ranges, stress, film)
+
+
+def film_frame_table(result: dict[str, Any]) -> Any:
+    """The film-frame comparison under the held-out protocol, or None when the study did not run it."""
+    from polarwater_experiments.tables import Column, Table
+
+    film = result.get("film_frame")
+    if not film:
+        return None
+    rows = [
+        (name, kind, *(fmt(film["rows"][name][kind][m]) for m in METRICS))
+        for name in film["films"]
+        for kind in ("single", "temporal")
+    ]
+    a, b = film["films"]
+    rows.append((f"{a} - {b} (paired over worlds)", "single", *(fmt(film["move"][m]) for m in METRICS)))
+    return Table(
+        "The film frame under the held-out protocol (with azimuth): every world recorded again from its "
+        "Stokes truth through each film, the same training draws and seeds; mean +- SE over test worlds "
+        "and replicates, and the paired per-world move with its SE over worlds.",
+        (Column("film"), Column("filter"), *(Column(m) for m in METRICS)),
+        rows,
+    )
 
 
 def plot_generalization_range(result: dict[str, Any], path: str | Path) -> Path:

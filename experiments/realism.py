@@ -30,6 +30,7 @@ import json
 import logging
 import math
 import shutil
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -99,9 +100,10 @@ SIZES = {
 }
 
 
-def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
-    """Copy dataset ``data`` to ``out`` with sequence ``seq``'s images recorded again from its Stokes truth.
+def recapture(data: Path, out: Path, film: str, seq: str | Sequence[str]) -> Path:
+    """Copy dataset ``data`` to ``out`` with the images of ``seq`` recorded again from their Stokes truth.
 
+    ``seq`` is one sequence or several (one copy of the folder for all of them).
     ``film="lens_plane"`` applies each view's dichroic film per pixel
     (:func:`polarwater_simulator.sensor_model.film_angles_deg`);
     ``film="per_ray"`` the former fixed angle in the per-ray Stokes frame.
@@ -115,15 +117,12 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
     The copy leaves out the Stokes and guide layers: its images no longer come
     from them.
     """
-    import cv2
-    from polarwater_simulator import capture, sensor_model
-    from polarwater_simulator.dataset import scene_path, write_png
-    from polarwater_simulator.scene_config import SceneConfig
-    from polarwater_simulator.world import build_world, stream
-
     if film not in FILMS:
         raise ValueError(f"unknown film {film!r}; choose one of {', '.join(FILMS)}")
-    source = {"film": film, "source_manifest": sha256_file(data / "manifest.json")}
+    seqs = [seq] if isinstance(seq, str) else list(seq)
+    source: dict[str, Any] = {"film": film, "source_manifest": sha256_file(data / "manifest.json")}
+    if len(seqs) > 1:
+        source["sequences"] = seqs
     if _recaptured(out, source):
         logger.info("%s: recaptured already (%s film, every image verified)", out, film)
         return out
@@ -131,6 +130,21 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
         shutil.rmtree(out)
     shutil.copytree(data, out, ignore=shutil.ignore_patterns("stokes_*", "guides_*"))
     (out / "manifest.json").unlink(missing_ok=True)  # the images change: the old manifest no longer holds
+    images: dict[str, str] = {}
+    for name in seqs:
+        images |= _recapture_sequence(data, out, film, name)
+    write_json(out / RECAPTURE_FILE, {**source, "images": images})  # last: the copy is complete
+    return out
+
+
+def _recapture_sequence(data: Path, out: Path, film: str, seq: str) -> dict[str, str]:
+    """Record one sequence's images again through ``film`` into ``out``; each image's digest by path."""
+    import cv2
+    from polarwater_simulator import capture, sensor_model
+    from polarwater_simulator.dataset import scene_path, write_png
+    from polarwater_simulator.scene_config import SceneConfig
+    from polarwater_simulator.world import build_world, stream
+
     config = SceneConfig.model_validate(json.loads((data / scene_path(seq)).read_text()))
     world = build_world(config)  # the generator's cameras, frame by frame
     cam = config.camera
@@ -157,8 +171,7 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
             views.append(capture.capture(stokes, angles, settings, rng, guides))
         write_png(out / paths["image"], cv2.cvtColor(np.concatenate(views, axis=1), cv2.COLOR_RGB2BGR))
         images[paths["image"]] = sha256_file(out / paths["image"])
-    write_json(out / RECAPTURE_FILE, {**source, "images": images})  # last: the copy is complete
-    return out
+    return images
 
 
 RECAPTURE_FILE = "recapture.json"

@@ -445,6 +445,10 @@ CARD_CAPTION = (
 )
 
 
+GENERALIZATION_FOLDERS = ("generalization", "generalization_off_road")
+"""The results folders of the generalization study, one per scenario (on_road first)."""
+
+
 def sections(out: Path) -> list[Section]:
     """Every part present in ``out``, in reading order."""
 
@@ -483,7 +487,7 @@ def sections(out: Path) -> list[Section]:
 
         return Section("Tracking: the temporal filter against single frames", tables=(tracking_table(rows),))
 
-    def generalization_section(result: dict[str, Any]) -> Section:
+    def generalization_section(result: dict[str, Any], folder: str) -> Section:
         from polarwater_experiments.generalization import (
             RANGE_CAPTION,
             findings,
@@ -491,11 +495,12 @@ def sections(out: Path) -> list[Section]:
             plot_generalization_range,
         )
 
-        figure = plot_generalization_range(result, out / "generalization" / "generalization_range.png")
-        card = out / "generalization" / "dataset_card.png"
+        figure = plot_generalization_range(result, out / folder / "generalization_range.png")
+        card = out / folder / "dataset_card.png"
         text = "\n".join(f"- {f}" for f in findings(result))
         return Section(
-            "Generalization: held-out worlds, the range across worlds, and the dataset card",
+            f"Generalization ({result['scenario']}): held-out worlds, the range across worlds, "
+            "and the dataset card",
             text,
             tables=generalization_tables(result),
             figures=(Figure(figure, RANGE_CAPTION), Figure(card, CARD_CAPTION)),
@@ -542,8 +547,13 @@ def sections(out: Path) -> list[Section]:
                 tables=realism_tables(r),
             ),
         ),
-        _from_file(
-            out / "generalization" / "generalization.json", "generalization result", generalization_section
+        *(
+            _from_file(
+                out / folder / "generalization.json",
+                "generalization result",
+                lambda g, folder=folder: generalization_section(g, folder),
+            )
+            for folder in GENERALIZATION_FOLDERS
         ),
         _from_file(out / "ablations" / "ablations.json", "ablation result", ablation_section),
         _from_file(
@@ -630,6 +640,8 @@ DOCS_RESULTS = {  # docs/results file -> where `polarwater report` looks for it 
     "ablations_1280x720.json": "ablations/ablations.json",
     "generalization.json": "generalization/generalization.json",
     "dataset_card.png": "generalization/dataset_card.png",
+    "generalization_off_road.json": "generalization_off_road/generalization.json",
+    "dataset_card_off_road.png": "generalization_off_road/dataset_card.png",
     "run.json": "run.json",
 }
 

@@ -98,8 +98,35 @@ def test_the_report_shows_the_study(study):
     (target / "generalization.json").write_text(json.dumps(result))
     (target / "dataset_card.png").write_bytes((out / "dataset_card.png").read_bytes())
     section = next(s for s in sections(target.parent) if s.title.startswith("Generalization"))
-    assert len(section.tables) == 3 and all(f.path.is_file() for f in section.figures)
+    assert len(section.tables) == 4 and all(f.path.is_file() for f in section.figures)
+    assert "film frame" in section.text
     assert "held-out" in section.text and "+-" in gen.format_generalization(result)
+
+
+def test_the_film_frame_row_records_every_world_again_through_each_film(study):
+    import cv2
+
+    out, result = study
+    film = result["film_frame"]
+    assert film["films"] == ["lens_plane", "per_ray"]
+    source = out / "worlds" / "plain"
+    changed = {}
+    for name in film["films"]:
+        record = json.loads((out / "film_frame" / name / "recapture.json").read_text())
+        assert record["film"] == name and len(record["sequences"]) == 4
+        assert film["rows"][name]["single"]["recall"]["mean"] > 0.05  # not "no water anywhere"
+        diffs = [
+            np.abs(
+                cv2.imread(str(out / "film_frame" / name / image), cv2.IMREAD_UNCHANGED).astype(int)
+                - cv2.imread(str(source / image), cv2.IMREAD_UNCHANGED).astype(int)
+            )
+            for image in record["images"]
+        ]
+        changed[name] = float(np.mean([(d > 1).mean() for d in diffs]))
+    # the lens-plane copy is the generator's film again (from half floats: within a level);
+    # the per-ray film moves the images
+    assert changed["lens_plane"] < 1e-3 < changed["per_ray"]
+    assert film["move"]["f1"]["worlds"] == 2 and film["move"]["f1"]["se"] is not None
 
 
 def test_a_partly_rendered_set_is_scored_on_its_complete_worlds(study, tmp_path):
