@@ -158,6 +158,23 @@ class StereoCalibration:
         """Return the rectified 3x3 intrinsic matrix K [px]."""
         return self.intrinsics.matrix()
 
+    def describe(self) -> str:
+        """The views' numbers in one phrase, saying when they are the rectified ones (a ZED file's).
+
+        A ZED ``SN*.conf`` gives raw cameras; the detector works on the rectified views that
+        OpenCV's ``stereoRectify`` makes of them, whose fx and cx appear nowhere in the file,
+        so the file's raw fx is given beside them.
+
+        >>> nominal_calibration(1280, 720).describe()
+        '1280x720, fx 720, cx 639.5, baseline 0.12 m'
+        """
+        numbers = f"fx {self.fx:.6g}, cx {self.cx:.6g}, baseline {self.baseline_m:.6g} m"
+        if self.raw is None:
+            return f"{self.width}x{self.height}, {numbers}"
+        raw = self.raw.left
+        raw_numbers = f"the file's raw left fx {raw.fx:.6g}, cx {raw.cx:.6g}"
+        return f"{self.width}x{self.height}, rectified {numbers} ({raw_numbers})"
+
     def agrees_with(self, other: StereoCalibration, px: float = 1e-3, baseline_m: float = 1e-6) -> bool:
         """Tell whether both give the same views (intrinsics to ``px``, baseline to ``baseline_m``)."""
         return (
@@ -451,7 +468,9 @@ def _find_calibration(data_dir: Path, view_size: tuple[int, int] | None) -> Ster
     confs = sorted(data_dir.glob("SN*.conf"))
     if len(confs) > 1:
         names = ", ".join(p.name for p in confs)
-        raise CalibrationError(f"{data_dir}: several ZED calibration files ({names})")
+        raise CalibrationError(
+            f"{data_dir}: several ZED calibration files ({names}); choose one with --calib FILE"
+        )
     from_json = read_calibration_json(json_path) if json_path.is_file() else None
     if not confs:
         if from_json is not None:
@@ -463,10 +482,8 @@ def _find_calibration(data_dir: Path, view_size: tuple[int, int] | None) -> Ster
         return from_conf
     if not from_json.agrees_with(from_conf):
         raise CalibrationError(
-            f"{json_path} (fx {from_json.fx:.6g}, cx {from_json.cx:.6g}, "
-            f"baseline {from_json.baseline_m:.6g} m, "
-            f"{from_json.width}x{from_json.height}) and {from_conf.source} (fx {from_conf.fx:.6g}, cx "
-            f"{from_conf.cx:.6g}, baseline {from_conf.baseline_m:.6g} m) disagree; choose one with --calib"
+            f"{json_path} ({from_json.describe()}) and {from_conf.source} ({from_conf.describe()}) "
+            "disagree; choose one with --calib"
         )
     return replace(from_json, source=f"{json_path} (agrees with {from_conf.source})")
 
@@ -493,9 +510,15 @@ def frame_view_size(path: str | Path) -> tuple[int, int]:
     """
     path = Path(path)
     if path.is_dir():
-        folders = [path, *sorted(path.glob(layout.FRAME_FOLDERS))]
+        folders = [
+            path,
+            *sorted(p for p in path.glob(layout.FRAME_FOLDERS) if p.is_dir()),
+        ]  # not a file video_x
         frames = (
-            f for folder in folders for f in sorted(folder.iterdir()) if f.suffix.lower() in (".ppm", ".png")
+            f
+            for folder in folders
+            for f in sorted(folder.iterdir())
+            if f.suffix.lower() in (".ppm", ".png") and f.is_file()
         )
         path = next(frames, path)
     if path.is_file():

@@ -133,11 +133,13 @@ def load_split(data_dir: str | Path, seq: Names, split: Names, remap: Remap = No
         if not seqs or not splits:
             raise DataError(f"{data_dir}: no split list named (sequences {seqs}, splits {splits})")
         return [r for s in seqs for p in splits for r in load_split(data_dir, s, p, remap)]
-    check_format(data_dir)
+    prefix = check_format(data_dir)
     list_path = data_dir / layout.list_name(seq, split)
     if not list_path.is_file():
         raise MissingFileError(f"split list not found: {list_path}")
     remaps = [remap] if isinstance(remap, tuple) else list(remap or [])
+    if prefix:  # lists written with render --list-prefix name paths from another folder
+        remaps.append((prefix, ""))
     records = []
     affected = still_short = 0
     for number, line in enumerate(read_text(list_path, "split list").splitlines(), start=1):
@@ -168,11 +170,16 @@ def load_split(data_dir: str | Path, seq: Names, split: Names, remap: Remap = No
     return records
 
 
-def check_format(data_dir: Path) -> None:
-    """Refuse a polarwater dataset of another format version (``dataset.json``; real data has none)."""
+def check_format(data_dir: Path) -> str:
+    """Refuse a polarwater dataset of another format version (``dataset.json``; real data has none).
+
+    Returns the split lists' path prefix the record gives (``render --list-prefix``), else ''.
+    """
     record = data_dir / layout.DATASET_FILE
     if record.is_file():
-        layout.read_dataset_record(read_json(record, "dataset record"), str(record))
+        data = layout.read_dataset_record(read_json(record, "dataset record"), str(record))
+        return str(data.get("list_prefix", ""))
+    return ""
 
 
 def _on_disk(listed: Path, image: Path) -> Path | None:

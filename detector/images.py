@@ -49,17 +49,29 @@ def read_image(path: str | Path) -> np.ndarray:
     return image
 
 
-def check_colour(image: np.ndarray, name: str) -> bool:
+_WARNED_GREY_FOLDERS: set[Path] = set()
+
+
+def check_colour(image: np.ndarray, name: str, key: Path | None = None) -> bool:
     """Warn (log) about a grey picture stored as colour: B = G = R everywhere on a non-uniform image.
 
-    Such a frame is read, but the detector's saturation features are zero on it. Returns
-    whether the frame looked grey.
+    Such a frame is read, and the warning is right rather than noise: the detector's default
+    features include the views' saturation (``sat_l``, ``sat_r``), which is exactly 0 on it, so
+    a model trained on colour frames scores it as nothing it has seen, and the masks would be
+    wrong without a word. (A one-channel grey image is refused for the same reason; three
+    equal channels are read, since a converted grey picture may be all a user has.) The
+    warning is given once per ``key`` (default: the file's folder), not once per frame.
+    Returns whether the frame looked grey.
     """
     b, g, r = image[..., 0], image[..., 1], image[..., 2]
     grey = bool(np.array_equal(b, g) and np.array_equal(g, r) and b.min() != b.max())
-    if grey:
+    key = Path(name).parent if key is None else key
+    if grey and key not in _WARNED_GREY_FOLDERS:
+        _WARNED_GREY_FOLDERS.add(key)
         logger.warning(
-            "%s: B = G = R everywhere, a grey image stored as colour; saturation features are 0", name
+            "%s: B = G = R everywhere, a grey image stored as colour; the saturation features are 0, "
+            "so the detector's scores are not those of a colour frame (said once per folder or video)",
+            name,
         )
     return grey
 
@@ -71,6 +83,8 @@ def _imread(path: str | Path, flags: int, what: str) -> np.ndarray:
     captured: it ends the error message of an unreadable file, or is logged as a warning.
     """
     path = Path(path)
+    if path.is_dir():
+        raise DataError(f"{path}: a folder, not an {what} file")
     if not path.is_file():
         raise MissingFileError(f"{what} not found: {path}")
     with _codec_messages() as messages:
@@ -258,6 +272,11 @@ def folder_frames(folder: Path) -> list[tuple[str, Path]]:
         No frames in the folder, or two files that would get the same name (both named).
     """
     files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    folders = [p for p in files if p.is_dir()]
+    if folders:
+        raise DataError(
+            f"{folders[0]}: a folder named like a frame, not an image file; move it out of {folder}"
+        )
     if not files:
         raise DataError(f"no frames ({', '.join(IMAGE_SUFFIXES)}) in folder {folder}")
     named: dict[str, Path] = {}
@@ -297,16 +316,22 @@ def _iter_file(source: Path) -> Iterator[tuple[str, str, np.ndarray]]:
     if source.suffix.lower() in VIDEO_SUFFIXES:
         if not source.is_file():
             raise MissingFileError(f"video not found: {source}")
-        capture = cv2.VideoCapture(str(source))
-        if not capture.isOpened():
+        if source.is_dir():
+            raise DataError(f"{source}: a folder, not a video file")
+        capture = _open_video(source)
+        if capture is None:
             raise DataError(f"unreadable video: {source}")
         try:
-            count = 0
+            count, warned = 0, False
             while True:
-                ok, frame = capture.read()
+                with _codec_messages() as messages:
+                    ok, frame = capture.read()
+                for message in messages:
+                    logger.debug("%s frame %d: %s", source, count, message)
                 if not ok:
                     break
-                check_colour(frame, f"{source} frame {count}")
+                if not warned:  # once per video, not once per frame
+                    warned = check_colour(frame, f"{source} frame {count}", key=source)
                 yield f"img_{count:09d}", f"{source} frame {count}", frame
                 count += 1
             if count == 0:
@@ -324,8 +349,27 @@ def count_frames(source: str | Path) -> int | None:
     if source.is_dir():
         return sum(1 for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     if source.suffix.lower() in VIDEO_SUFFIXES:
-        capture = cv2.VideoCapture(str(source))
-        total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if capture.isOpened() else 0
+        capture = _open_video(source) if source.is_file() else None
+        if capture is None:
+            return None
+        total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
         capture.release()
         return total or None
     return 1
+
+
+def _open_video(source: Path) -> cv2.VideoCapture | None:
+    """Open a video with what ffmpeg and OpenCV print on stderr captured (logged at debug level).
+
+    A corrupt file makes ffmpeg print its own lines (``moov atom not found``) before ours; they
+    go to the debug log, and the caller's one line names the file. Returns None if unreadable.
+    """
+    with _codec_messages() as messages:
+        capture = cv2.VideoCapture(str(source))
+        opened = capture.isOpened()
+    for message in messages:
+        logger.debug("%s: %s", source, message)
+    if not opened:
+        capture.release()
+        return None
+    return capture

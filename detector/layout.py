@@ -370,17 +370,48 @@ def list_text(lines: Sequence[str]) -> str:
 
 
 def dataset_record(
-    sequences: dict[str, dict[str, Any]], scenarios: dict[str, Any] | None = None
+    sequences: dict[str, dict[str, Any]], scenarios: dict[str, Any] | None = None, list_prefix: str = ""
 ) -> dict[str, Any]:
     """Content of ``dataset.json`` for the given per-sequence records.
 
     ``scenarios`` (by name) record the scenarios the sequences were drawn from, each with its
     distributions and every world's role and drawn values (the dataset card's source).
+    ``list_prefix`` (``render --list-prefix``), when not empty, is put before every path of
+    every split list (:func:`prefixed_line`), and recorded so that a rerun keeps it.
     """
     record: dict[str, Any] = {"format_version": FORMAT_VERSION, "sequences": dict(sorted(sequences.items()))}
     if scenarios:
         record["scenarios"] = dict(sorted(scenarios.items()))
+    if list_prefix:
+        record["list_prefix"] = check_list_prefix(list_prefix)
     return record
+
+
+def check_list_prefix(prefix: str, name: str = "--list-prefix") -> str:
+    """A split lists' path prefix: text without whitespace (a list's columns are split on it).
+
+    >>> check_list_prefix("../Dataset/")
+    '../Dataset/'
+    """
+    if not isinstance(prefix, str) or any(c.isspace() for c in prefix) or "\0" in prefix:
+        raise ConfigError(f"{name}: a path prefix without spaces, got {prefix!r}")
+    return prefix
+
+
+def prefixed_line(line: str, prefix: str) -> str:
+    """A split list's line with ``prefix`` before each of its paths.
+
+    >>> prefixed_line("video_a/img_000000016.ppm masks/a/left_mask_000000016.png", "../Dataset/")
+    '../Dataset/video_a/img_000000016.ppm ../Dataset/masks/a/left_mask_000000016.png'
+    """
+    return " ".join(prefix + field for field in line.split()) if prefix else line
+
+
+def unprefixed_line(line: str, prefix: str) -> str:
+    """A split list's line with ``prefix`` taken off each path that starts with it (:func:`prefixed_line`)."""
+    if not prefix:
+        return line
+    return " ".join(field.removeprefix(prefix) for field in line.split())
 
 
 def read_dataset_record(data: Any, source: str) -> dict[str, Any]:
@@ -392,6 +423,9 @@ def read_dataset_record(data: Any, source: str) -> dict[str, Any]:
             f"{source}: dataset format version {data.get('format_version')!r}, this polarwater reads "
             f"{FORMAT_VERSION}; render it again"
         )
+    prefix = data.get("list_prefix", "")
+    if not isinstance(prefix, str) or any(c.isspace() for c in prefix):
+        raise DataError(f"{source}: list_prefix must be a path prefix without spaces, got {prefix!r}")
     return data
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import logging
 from pathlib import Path
 from typing import Any
@@ -88,17 +89,19 @@ def predict(
     if not given:
         _check_nearby_calibration(source, calib)
     frames = iter_frames(source)  # a folder's output names are checked here, before anything is written
+    first = next(frames, None)  # read and checked before the progress bar or the output folder exist
+    if first is None:
+        raise DataError(f"{source}: no frames")
+    if not given:
+        _check_frame_size(first, calib)
     out_dir = ensure_folder(out_dir)
     history = TemporalFilter(calib, TemporalConfig() if temporal_config is None else temporal_config, model)
     written, flagged = 0, []
     previous: GroundPlane | None = None  # with config.track_plane: the start of the next frame's plane
+    frames = itertools.chain([first], frames)
     for name, origin, frame in tqdm(frames, total=count_frames(source), disable=not progress, unit="frame"):
-        if not given and (frame.shape[1], frame.shape[0]) != (2 * calib.width, calib.height):
-            raise DataError(
-                f"{origin}: {frame.shape[1]}x{frame.shape[0]} frames, but the model's calibration "
-                f"({calib.source}) is for {2 * calib.width}x{calib.height}; give the frames' calibration "
-                "with --calib"
-            )
+        if not given:
+            _check_frame_size((name, origin, frame), calib)
         try:
             start = previous if config.track_plane else None
             geometry = process_geometry(frame, calib, config, name=origin, start=start)
@@ -120,6 +123,17 @@ def predict(
             write_image(out_dir / f"rectified_ratio_{name}.png", ratio)
         written += 1
     return {"frames": written, "flagged": flagged, "calibration": provenance}
+
+
+def _check_frame_size(item: tuple[str, str, np.ndarray], calib: StereoCalibration) -> None:
+    """Refuse a frame whose size is not the side-by-side size of the model's calibration."""
+    _, origin, frame = item
+    if (frame.shape[1], frame.shape[0]) != (2 * calib.width, calib.height):
+        raise DataError(
+            f"{origin}: {frame.shape[1]}x{frame.shape[0]} frames, but the model's calibration "
+            f"({calib.source}) is for {2 * calib.width}x{calib.height}; give the frames' calibration "
+            "with --calib"
+        )
 
 
 def _check_nearby_calibration(source: str | Path, model_calib: StereoCalibration) -> None:

@@ -9,12 +9,15 @@ from pathlib import Path
 from polarwater_detector.calibration import StereoCalibration, frame_view_size, load_calibration
 from polarwater_detector.config import PIPELINES
 from polarwater_detector.dataset import parse_remap
+from polarwater_detector.errors import NoGroundError
 from polarwater_detector.evaluate import evaluate, format_report
 from polarwater_detector.features import DEFAULT_FEATURES
 from polarwater_detector.fileio import check_output_file, write_json
-from polarwater_detector.model import load_model
+from polarwater_detector.model import WaterModel, load_model
 from polarwater_detector.predict import predict
 from polarwater_detector.training import SEED_LIMIT, check_seed, train
+
+logger = logging.getLogger(__name__)
 
 
 def output_path(text: str) -> Path:
@@ -106,6 +109,37 @@ def _calibration(path: Path | None, data: Path | None = None) -> StereoCalibrati
     return load_calibration(path, None if data is None else frame_view_size(data))
 
 
+def calibration_differs(calib: StereoCalibration | None, model: WaterModel) -> bool:
+    """Warn when ``--calib`` gives other views than the model's calibration; returns whether it does.
+
+    The model's features (the ground plane's angles, the horizon) were learnt on views of its
+    own calibration: a calibration that does not fit the frames looks like bad ground.
+    """
+    if calib is None:
+        return False
+    own = model.stereo_calibration()
+    if calib.agrees_with(own):
+        return False
+    logger.warning(
+        "--calib %s (%s) differs from the model's calibration %s (%s); the detector's ground and "
+        "horizon depend on it",
+        calib.source,
+        calib.describe(),
+        own.source,
+        own.describe(),
+    )
+    return True
+
+
+def _likely_cause(differs: bool, flagged: list[dict[str, str]]) -> str:
+    """Why no frame was scored or written: the calibration, else what the frames were flagged for."""
+    if differs:
+        return "--calib differs from the model's calibration (see the warning above)"
+    if flagged:
+        return f"no frame has a usable ground plane (the first: {flagged[0]['reason']})"
+    return "the input holds no frame"
+
+
 def _train(args: argparse.Namespace) -> int:
     check_output_file(args.out)  # before training, not after
     model = train(
@@ -125,8 +159,10 @@ def _train(args: argparse.Namespace) -> int:
 
 def _predict(args: argparse.Namespace) -> int:
     calib = _calibration(args.calib, args.input)
+    model = load_model(args.model)
+    differs = calibration_differs(calib, model)
     summary = predict(
-        load_model(args.model),
+        model,
         args.input,
         args.out,
         calib=calib,
@@ -134,6 +170,11 @@ def _predict(args: argparse.Namespace) -> int:
         rectified=args.rectified,
         progress=logging.getLogger().isEnabledFor(logging.INFO),
     )
+    if not summary["frames"]:
+        raise NoGroundError(
+            f"{args.input}: no frame written ({len(summary['flagged'])} skipped); likely cause: "
+            + _likely_cause(differs, summary["flagged"])
+        )
     print(f"calibration: {summary['calibration']}")
     print(
         f"{summary['frames']} frames written to {args.out} (masks in the input's pixel grid), "
@@ -145,15 +186,23 @@ def _predict(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     if args.json is not None:
         check_output_file(args.json)
+    model = load_model(args.model)
+    calib = _calibration(args.calib, args.data)
+    differs = calibration_differs(calib, model)
     report = evaluate(
-        load_model(args.model),
+        model,
         args.data,
         args.seq,
         args.split,
         temporal=args.temporal,
         remap=_remaps(args.remap),
-        calib=_calibration(args.calib, args.data),
+        calib=calib,
     )
+    if not report["frames"]:
+        raise NoGroundError(
+            f"{args.data}: no frame of {args.seq}_{args.split} scored ({report['skipped']} skipped); "
+            f"likely cause: {_likely_cause(differs, report['flagged'])}"
+        )
     print(f"calibration: {report['calibration']}")
     print(format_report(report))
     if args.json is not None:

@@ -138,6 +138,15 @@ def _resolution(text: str) -> tuple[int, int]:
     return width, height
 
 
+def _list_prefix(text: str) -> str:
+    from polarwater_detector.layout import check_list_prefix
+
+    try:
+        return check_list_prefix(text, "")
+    except ConfigError:
+        raise argparse.ArgumentTypeError(f"expected a path prefix without spaces, got {text!r}") from None
+
+
 def scene_overrides(args: argparse.Namespace) -> dict:
     """Command-line values that override the scene file."""
     from polarwater_detector.intrinsics import zed_focal_px
@@ -160,6 +169,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     from polarwater_scenes import resolve
     from polarwater_simulator.backend import active_variant
     from polarwater_simulator.generate import generate
+    from polarwater_simulator.memory import check_memory
     from polarwater_simulator.scene_config import load_scene
 
     if args.address is not None and args.backend != "ray":
@@ -171,6 +181,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     if args.worlds is not None:
         raise ConfigError("--worlds: draws worlds of a --scenario; a SCENE is one world")
     config = load_scene(resolve(args.scene), scene_overrides(args), OPTION_KEYS)
+    if args.backend == "local" or not args.address:
+        check_memory([config])  # before the folder is created
     ensure_folder(args.out)  # before loading Mitsuba: a bad --out fails at once
     _mitsuba(args)
     summary = generate(
@@ -180,6 +192,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         backend=args.backend,
         address=args.address,
         progress=logging.getLogger().isEnabledFor(logging.INFO),
+        list_prefix=args.list_prefix,
     )
     print(summary.line(Path(args.out)))
     return 0
@@ -189,12 +202,15 @@ def _render_scenario(args: argparse.Namespace) -> int:
     """``polarwater render --scenario FILE --worlds N``: draw N worlds and render each as a sequence."""
     from polarwater_simulator.backend import active_variant
     from polarwater_simulator.generate import generate_many
+    from polarwater_simulator.memory import check_memory
     from polarwater_simulator.scenario import draw_worlds, load_scenario, scenario_record
 
     scenario = load_scenario(args.scenario)
     overrides = scene_overrides(args)
     overrides.pop("seed", None)  # --seed is the scenario's root seed, not a scene's
     worlds = draw_worlds(scenario, args.worlds or 1, args.seed, overrides)
+    if args.backend == "local" or not args.address:
+        check_memory([w.config for w in worlds])  # before the folder is created
     ensure_folder(args.out)
     _mitsuba(args)
     summary = generate_many(
@@ -205,6 +221,7 @@ def _render_scenario(args: argparse.Namespace) -> int:
         address=args.address,
         progress=logging.getLogger().isEnabledFor(logging.INFO),
         scenario=scenario_record(scenario, worlds, args.seed),
+        list_prefix=args.list_prefix,
     )
     roles = sum(w.role == "test" for w in worlds)
     print(
@@ -355,6 +372,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=_int, default=None)
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    p.add_argument(
+        "--list-prefix",
+        type=_list_prefix,
+        default=None,
+        help="put this before every path of the split lists, e.g. ../Dataset/ for the Cow911 scripts "
+        "(recorded in dataset.json: a rerun keeps it; '' removes it)",
+    )
     p.set_defaults(handler=cmd_render)
 
     p = sub.add_parser("verify", help="check a dataset folder against its manifest")

@@ -710,6 +710,28 @@ def write_report(out: str | Path) -> tuple[Path, Path]:
         "<meta name=viewport content='width=device-width, initial-scale=1'><title>polarwater report</title>"
         f"<style>{STYLE}</style></head><body><h1>polarwater report</h1>" + "".join(body) + "</body></html>"
     )
-    write_text(out / "report.html", page)
-    write_text(out / "report.md", "\n".join(md) + "\n")
+    write_text(out / "report.html", encodable(page, out))
+    write_text(out / "report.md", encodable("\n".join(md) + "\n", out))
     return out / "report.html", out / "report.md"
+
+
+def encodable(text: str, out: Path) -> str:
+    r"""Return ``text`` as UTF-8 can hold it, a lone surrogate escape as its ``\u`` escape.
+
+    A results JSON may hold ``"\ud800"`` (valid JSON, not encodable text); it is written
+    escaped, with a warning, rather than ending the report in a traceback.
+
+    >>> encodable("ok \ud800", Path("results"))
+    'ok \\ud800'
+    """
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        logger.warning(
+            "%s: the results hold a character UTF-8 cannot encode (%r, a lone surrogate escape); "
+            "written as its \\u escape",
+            out,
+            exc.object[exc.start : exc.end],
+        )
+        return text.encode("utf-8", "backslashreplace").decode("utf-8")
+    return text

@@ -24,7 +24,7 @@ import hashlib
 import json
 import logging
 import platform
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -169,14 +169,20 @@ def write_sequence_files(
     out: Path,
     listed: Mapping[str, str] | None = None,
     scenario: Mapping[str, Any] | None = None,
+    lists: bool = True,
+    list_prefix: str | None = None,
+    pending: Collection[str] = (),
 ) -> dict[str, str]:
-    """Write calibration.json, SN0.conf, the scene, the split lists, dataset.json and the combined lists.
+    """Write calibration.json, SN0.conf, the scene and dataset.json; with ``lists``, the split lists too.
 
     Returns the SHA-256 of every file written, by relative path (for the manifest).
     ``listed`` is the old manifest, which judges a damaged ``calibration.json``. ``scenario``
     (:func:`polarwater_simulator.scenario.scenario_record`) is kept in ``dataset.json``, with its
-    worlds merged into those already recorded; the worlds of each role get combined lists
-    ``<scenario>_<role>.txt`` (every listed frame of the role's worlds).
+    worlds merged into those already recorded. ``lists`` False leaves the lists to
+    :func:`write_lists`, called once the sequence's frames are on disk (a loader run during a
+    render never finds a list naming frames not yet written). ``list_prefix`` goes before
+    every path of every list (``render --list-prefix``); None keeps the one ``dataset.json``
+    records. ``pending`` names the sequences this run renders (:func:`write_lists`).
     """
     record = check_same_camera(config, out, listed)
     sequences = _dataset_sequences(out)
@@ -187,33 +193,109 @@ def write_sequence_files(
             f"{out}: sequence {name!r} and scenario {name!r} would share the lists {name}_*.txt; "
             "use another --out"
         )
+    old_prefix = dataset_list_prefix(out)
+    prefix = old_prefix if list_prefix is None else layout.check_list_prefix(list_prefix)
     written = {
         layout.CALIBRATION_FILE: write_json(out / layout.CALIBRATION_FILE, record),
         layout.zed_conf_name(): fileio.write_text(
             out / layout.zed_conf_name(), layout.zed_conf_text(intrinsics(config), config.camera.baseline_m)
         ),
         scene_path(config.name): write_json(out / scene_path(config.name), config.model_dump(mode="json")),
+        layout.DATASET_FILE: write_json(
+            out / layout.DATASET_FILE, layout.dataset_record(sequences, scenarios, prefix)
+        ),
     }
-    lists = {split: layout.list_text(lines) for split, lines in split_lists(config).items()}
-    for split, text in lists.items():
-        name = layout.list_name(config.name, split)
-        written[name] = fileio.write_text(out / name, text)
-    written[layout.DATASET_FILE] = write_json(
-        out / layout.DATASET_FILE, layout.dataset_record(sequences, scenarios)
-    )
+    if lists or prefix != old_prefix:  # a new prefix: every list on disk takes it now
+        written.update(write_lists(config if lists else None, out, old_prefix, {*pending, config.name}))
+    return written
 
-    def list_of(seq: str, split: str) -> str:
-        return lists[split] if seq == config.name else fileio.read_text(out / layout.list_name(seq, split))
 
+def dataset_list_prefix(out: Path) -> str:
+    """The split lists' path prefix ``dataset.json`` records ('' without one or a readable record)."""
+    path = out / layout.DATASET_FILE
+    if not path.is_file():
+        return ""
+    try:
+        return str(
+            layout.read_dataset_record(fileio.read_json(path, "dataset record"), str(path)).get(
+                "list_prefix", ""
+            )
+        )
+    except DataError:
+        return ""
+
+
+def write_lists(
+    config: SceneConfig | None, out: Path, old_prefix: str | None = None, pending: Collection[str] = ()
+) -> dict[str, str]:
+    """Write ``config``'s split lists, then the combined lists, as ``dataset.json`` describes the folder.
+
+    Call it once ``config``'s frames are on disk (None: the combined lists only). The other
+    sequences' lists are read back from disk (their paths re-prefixed when ``old_prefix``, the
+    prefix they were written with, differs from the recorded one); a sequence ``dataset.json``
+    names whose lists are not on disk (a render that did not finish, or lists removed) is left
+    out of the combined lists with a warning naming ``dataset.json`` (silently for those in
+    ``pending``, whose frames this run is still rendering). Returns the SHA-256 of
+    every file written, by relative path.
+    """
+    sequences = _dataset_sequences(out)
+    scenarios = _dataset_scenarios(out)
+    prefix = dataset_list_prefix(out)
+    old_prefix = prefix if old_prefix is None else old_prefix
+    written: dict[str, str] = {}
+    lists: dict[tuple[str, str], str | None] = {}
+    if config is not None:
+        for split, lines in split_lists(config).items():
+            lists[config.name, split] = layout.list_text(
+                [layout.prefixed_line(line, prefix) for line in lines]
+            )
+    absent = []
+    for seq in sorted(sequences):
+        for split in layout.SPLITS:
+            if (seq, split) in lists:
+                continue
+            path = out / layout.list_name(seq, split)
+            if not path.is_file():
+                lists[seq, split] = None
+                if seq not in pending:
+                    absent.append(path.name)
+                continue
+            text = fileio.read_text(path)
+            if old_prefix != prefix:
+                text = layout.list_text(
+                    [
+                        layout.prefixed_line(layout.unprefixed_line(line, old_prefix), prefix)
+                        for line in text.splitlines()
+                    ]
+                )
+            lists[seq, split] = text
+    for (seq, split), listed in lists.items():
+        if listed is not None and (seq == (config.name if config else None) or old_prefix != prefix):
+            name = layout.list_name(seq, split)
+            written[name] = fileio.write_text(out / name, listed)
+    if absent:
+        logger.warning(
+            "%s names sequences whose split lists are not on disk (%s): left out of the combined lists; "
+            "render their scenes into %s again to complete them",
+            out / layout.DATASET_FILE,
+            ", ".join(absent[:4]) + (", ..." if len(absent) > 4 else ""),
+            out,
+        )
+    complete = {
+        seq for seq in sequences if all(lists.get((seq, split)) is not None for split in layout.SPLITS)
+    }
     members = {w for record_ in scenarios.values() for w in record_["worlds"]}
     role_lists = {}
     for name, record_ in scenarios.items():
         for role in layout.SPLITS:
             worlds = sorted(
-                w for w, info in record_["worlds"].items() if info["role"] == role and w in sequences
+                w for w, info in record_["worlds"].items() if info["role"] == role and w in complete
             )
             lines = [
-                line for w in worlds for split in layout.SPLITS for line in list_of(w, split).splitlines()
+                line
+                for w in worlds
+                for split in layout.SPLITS
+                for line in (lists[w, split] or "").splitlines()
             ]
             role_lists[name, role] = layout.list_text(sorted(lines))  # by world, then frame
             rel = layout.list_name(name, role)
@@ -222,7 +304,7 @@ def write_sequence_files(
         for split in layout.SPLITS:
             name = layout.list_name(layout.BOTH, split)
             text = "".join(role_lists[s, split] for s in sorted(scenarios)) + "".join(
-                list_of(s, split) for s in sorted(sequences) if s not in members
+                lists[s, split] or "" for s in sorted(complete) if s not in members
             )
             written[name] = fileio.write_text(out / name, text)
     return written

@@ -29,8 +29,9 @@ from typing import Any
 
 from polarwater_detector import fileio
 from polarwater_detector.errors import ClusterError, ConfigError, DataError
-from polarwater_simulator.dataset import scene_path, write_sequence_files
+from polarwater_simulator.dataset import scene_path, write_lists, write_sequence_files
 from polarwater_simulator.manifest import Manifest, frame_files, record_timings
+from polarwater_simulator.memory import check_memory
 from polarwater_simulator.pipeline import SequenceRenderer
 from polarwater_simulator.scene_config import SceneConfig
 from tqdm import tqdm
@@ -110,6 +111,16 @@ def _frame_rendered(out: Path, manifest: Manifest, config: SceneConfig, frame: i
     record_timings(out, config.name, frame, timings)
 
 
+def _sequence_done(out: Path, manifest: Manifest, config: SceneConfig, pending: set[str]) -> None:
+    """Write a sequence's split lists (and the combined ones) now that all its frames are on disk.
+
+    ``pending`` names the sequences whose frames this run is still rendering.
+    """
+    pending.discard(config.name)
+    manifest.add_written(write_lists(config, out, pending=pending))
+    manifest.write()
+
+
 def _render_local(
     jobs: list[tuple[SceneConfig, list[int]]], out: Path, variant: str, progress: bool, manifest: Manifest
 ) -> None:
@@ -118,6 +129,7 @@ def _render_local(
     mi = load_mitsuba(variant)
     total = sum(len(frames) for _, frames in jobs)
     names = ", ".join(config.name for config, frames in jobs if frames)
+    pending = {config.name for config, frames in jobs if frames}
     with tqdm(total=total, desc=f"render {_short(names)}", unit="frame", disable=not progress) as bar:
         for config, frames in jobs:
             if not frames:
@@ -126,6 +138,7 @@ def _render_local(
             for frame in frames:
                 _frame_rendered(out, manifest, config, frame, renderer.render_frame(frame, out, variant))
                 bar.update(1)
+            _sequence_done(out, manifest, config, pending)
 
 
 def _short(names: str, width: int = 40) -> str:
@@ -165,12 +178,50 @@ def check_ray_address(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) ->
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ConfigError(f"--address {address!r}: expected HOST:PORT, ray://HOST:PORT or auto")
     try:
-        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+        connection = socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s)
     except OSError as exc:
         reason = "timed out" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
         raise ClusterError(
             f"--address {address}: no Ray cluster answers there ({reason}, waited up to {timeout_s:g} s)"
         ) from None
+    with connection:
+        _grpc_handshake(connection, address)
+
+
+RAY_HANDSHAKE_TIMEOUT_S = 5.0
+"""How long ``--address`` may take to answer an HTTP/2 connection preface, as a gRPC server does [s]."""
+_HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + b"\x00\x00\x00\x04\x00\x00\x00\x00\x00"  # + SETTINGS
+
+
+def _grpc_handshake(
+    connection: socket.socket, address: str, timeout_s: float = RAY_HANDSHAKE_TIMEOUT_S
+) -> None:
+    """Fail fast unless the peer answers an HTTP/2 preface (Ray's GCS and client server speak gRPC).
+
+    A port that accepts TCP but never answers (a stalled proxy, another service) would make
+    Ray retry for minutes; a gRPC server sends its SETTINGS frame at once.
+
+    Raises
+    ------
+    ClusterError
+        No reply within ``timeout_s``, or the connection closed; the message names ``address``.
+    """
+    try:
+        connection.settimeout(timeout_s)
+        connection.sendall(_HTTP2_PREFACE)
+        reply = connection.recv(9)
+    except TimeoutError:
+        raise ClusterError(
+            f"--address {address}: accepts connections but does not answer as a Ray cluster "
+            f"(no gRPC reply within {timeout_s:g} s)"
+        ) from None
+    except OSError:  # reset by the peer
+        reply = b""
+    if not reply:
+        raise ClusterError(
+            f"--address {address}: accepts connections but does not answer as a Ray cluster "
+            "(it closed the connection)"
+        )
 
 
 def probe_ray_cluster(address: str, timeout_s: float = RAY_JOIN_TIMEOUT_S) -> None:
@@ -234,6 +285,7 @@ def _render_ray(
     task = ray.remote(num_gpus=1 if variant.startswith("cuda") else 0, num_cpus=1)(_render_task)
     configs = {}
     waiting = []
+    left = {config.name: len(frames) for config, frames in jobs}
     for config, frames in jobs:
         config_json = config.model_dump_json()
         for frame in frames:
@@ -247,7 +299,11 @@ def _render_ray(
         while waiting:
             ready, waiting = ray.wait(waiting, num_returns=1)
             frame, timings = ray.get(ready[0])
-            _frame_rendered(out, manifest, configs[ready[0]], frame, timings)
+            config = configs[ready[0]]
+            _frame_rendered(out, manifest, config, frame, timings)
+            left[config.name] -= 1
+            if not left[config.name]:
+                _sequence_done(out, manifest, config, {n for n, k in left.items() if k})
             bar.update(1)
 
 
@@ -258,8 +314,12 @@ def generate(
     backend: str = "local",
     address: str | None = None,
     progress: bool = True,
+    list_prefix: str | None = None,
 ) -> GenerateSummary:
     """Render every frame of ``config`` into ``out`` that is not verifiably complete; write the manifest.
+
+    ``list_prefix`` goes before every path of the split lists (None: the one ``dataset.json``
+    records, '' none).
 
     Raises
     ------
@@ -272,7 +332,7 @@ def generate(
     ClusterError
         ``address`` does not answer.
     """
-    return generate_many([config], out, variant, backend, address, progress)
+    return generate_many([config], out, variant, backend, address, progress, list_prefix=list_prefix)
 
 
 def generate_many(
@@ -283,6 +343,7 @@ def generate_many(
     address: str | None = None,
     progress: bool = True,
     scenario: dict[str, Any] | None = None,
+    list_prefix: str | None = None,
 ) -> GenerateSummary:
     """Render several sequences (the worlds of a scenario) into one folder, as :func:`generate` does one.
 
@@ -293,13 +354,16 @@ def generate_many(
     """
     if backend not in BACKENDS:
         raise ConfigError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    if backend == "local" or not address:  # frames render on this machine: before anything is written
+        check_memory(configs)
     out = fileio.ensure_folder(out)
     with fileio.folder_lock(out):
         manifest = Manifest.resume(out)
         _clean_partial_files(out)
         jobs, done, damaged = [], [], []
+        names = {config.name for config in configs}
         for config in configs:
-            todo, complete, broken = _prepare(config, out, manifest, scenario)
+            todo, complete, broken = _prepare(config, out, manifest, scenario, list_prefix, names)
             jobs.append((config, todo))
             done += complete
             damaged += broken
@@ -326,12 +390,24 @@ def generate_many(
 
 
 def _prepare(
-    config: SceneConfig, out: Path, manifest: Manifest, scenario: dict[str, Any] | None
+    config: SceneConfig,
+    out: Path,
+    manifest: Manifest,
+    scenario: dict[str, Any] | None,
+    list_prefix: str | None = None,
+    pending: set[str] | None = None,
 ) -> tuple[list[int], list[int], list[int]]:
-    """Write one sequence's files and sort its frames into to render, complete and damaged."""
+    """Write one sequence's files and sort its frames into to render, complete and damaged.
+
+    Its split lists are written now only when every frame is already complete, else once its
+    frames are rendered (:func:`_sequence_done`).
+    """
     trusted = _check_same_scene(config, out, manifest.previous)
-    manifest.add_written(write_sequence_files(config, out, manifest.previous, scenario))
     todo, done, damaged = pending_frames(config, manifest, trusted)
+    written = write_sequence_files(
+        config, out, manifest.previous, scenario, not todo, list_prefix, pending or set()
+    )
+    manifest.add_written(written)
     if not trusted:  # this sequence's old entries vouch for nothing
         own = {rel for frame in todo for rel in frame_files(config.sequence, frame)}
         manifest.previous = {rel: d for rel, d in manifest.previous.items() if rel not in own}

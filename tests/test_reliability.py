@@ -1184,3 +1184,203 @@ def test_ctrl_c_is_exit_130_with_one_line(monkeypatch, capsys, raise_it):
     monkeypatch.setattr(cli.cli_simulator, "cmd_verify", lambda args: raise_it())
     assert run_cli(["verify", "anything"]) == 130
     assert error_lines(capsys) == ["polarwater: interrupted"]
+
+
+# --- issue 23, third round: the items left --------------------------------------------------
+
+
+def test_a_folder_named_like_a_frame_is_said_to_be_a_folder(detector_data, tmp_path, capsys):
+    from polarwater_detector.images import read_image
+
+    data, model = detector_data
+    folder = tmp_path / "img_000000005.png"
+    folder.mkdir()
+    with pytest.raises(DataError, match="a folder, not an image file"):
+        read_image(folder)
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    (frames / "img_000000001.png").write_bytes(_first_frame(data).read_bytes())
+    (frames / "img_000000002.png").mkdir()
+    assert run_cli(["predict", str(model), str(frames), "--out", str(tmp_path / "p")]) == 2
+    line = error_lines(capsys)[-1]
+    assert "img_000000002.png: a folder named like a frame" in line and "not found" not in line
+    assert not (tmp_path / "p").exists()
+
+
+def test_a_file_named_video_beside_the_sequences_is_no_traceback(detector_data, tmp_path):
+    import shutil
+
+    from polarwater_detector.calibration import frame_view_size, load_calibration
+
+    data = tmp_path / "data"
+    shutil.copytree(detector_data[0], data)
+    (data / "video_notes.txt").write_text("not a sequence")
+    (data / "video_synth" / "img_999999999.ppm").mkdir()  # a folder named like a frame, too
+    assert frame_view_size(data) == load_calibration(data).view_size
+
+
+def test_a_lone_surrogate_in_a_finding_is_written_escaped(results_folder, caplog):
+    from polarwater_experiments.report import write_report
+
+    path = results_folder / "ablations" / "ablations.json"
+    if not path.is_file():
+        path = next(p for p in results_folder.rglob("*.json") if '"findings"' in p.read_text())
+    text = path.read_text()
+    at = text.index('"findings": [') + len('"findings": [')
+    path.write_text(text[:at] + '"a lone \\ud800 surrogate", ' + text[at:])
+    with caplog.at_level("WARNING"):
+        html, md = write_report(results_folder)
+    assert "a lone \\ud800 surrogate" in md.read_text(encoding="utf-8")
+    assert "lone surrogate escape" in caplog.text
+
+
+def test_a_corrupt_video_is_our_one_line_only(detector_data, tmp_path, capfd):
+    video = tmp_path / "clip.mp4"
+    video.write_bytes(b"\x00\x00\x00\x18ftypmp42" + os.urandom(4096))
+    code = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "polarwater_experiments",
+            "predict",
+            str(detector_data[1]),
+            str(video),
+            "--out",
+            str(tmp_path / "p"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    lines = [line for line in code.stderr.splitlines() if line.strip()]
+    assert code.returncode == 2
+    assert lines == [f"polarwater: error: unreadable video: {video}"]
+
+
+def test_predict_validates_before_its_progress_bar(detector_data, tmp_path, capfd):
+    import cv2
+    from polarwater_detector.model import load_model
+    from polarwater_detector.predict import predict
+
+    frame = tmp_path / "img_000000000.png"
+    image = cv2.imread(str(_first_frame(detector_data[0])))
+    cv2.imwrite(str(frame), cv2.resize(image, (image.shape[1] * 2, image.shape[0] * 2)))
+    capfd.readouterr()
+    with pytest.raises(DataError, match="give the frames' calibration with --calib"):
+        predict(load_model(detector_data[1]), frame, tmp_path / "p", progress=True)
+    err = capfd.readouterr().err
+    assert "%" not in err and "frame/s" not in err and "0/1" not in err
+    assert not (tmp_path / "p").exists()
+
+
+def test_grey_stored_as_colour_is_said_once_per_folder(detector_data, tmp_path, caplog):
+    import cv2
+    from polarwater_detector.images import read_image
+
+    grey = cv2.cvtColor(cv2.imread(str(_first_frame(detector_data[0]))), cv2.COLOR_BGR2GRAY)
+    for index in range(3):
+        cv2.imwrite(str(tmp_path / f"img_{index:09d}.png"), cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR))
+    with caplog.at_level("WARNING"):
+        for index in range(3):
+            read_image(tmp_path / f"img_{index:09d}.png")
+    assert caplog.text.count("B = G = R everywhere") == 1
+    assert "saturation features are 0" in caplog.text
+
+
+def _shifted_calibration(data: Path, tmp_path: Path, scale: float) -> Path:
+    record = json.loads((data / "calibration.json").read_text())
+    record["fx"] = record["fy"] = record["fx"] * scale
+    path = tmp_path / "other_calibration.json"
+    path.write_text(json.dumps(record))
+    return path
+
+
+_NO_GROUND = "only 11% of disparities lie on the fitted plane"
+
+
+def test_evaluate_that_scores_no_frame_names_the_calibration(
+    detector_data, tmp_path, capsys, caplog, monkeypatch
+):
+    from polarwater_experiments import cli_detector
+
+    data, model = detector_data
+    other = _shifted_calibration(data, tmp_path, 3.0)
+    flagged = [{"image": "img_000000016.png", "reason": _NO_GROUND}] * 2
+    monkeypatch.setattr(  # as the authors' SN1994.conf on synthetic frames: every frame without ground
+        cli_detector, "evaluate", lambda *a, **k: {"frames": 0, "skipped": 2, "flagged": flagged}
+    )
+    with caplog.at_level("WARNING"):
+        code = run_cli(["evaluate", str(model), str(data), "--seq", "synth", "--calib", str(other)])
+    assert code == 2
+    line = error_lines(capsys)[-1]
+    assert line.startswith("polarwater: error: ") and "no frame of synth_test scored (2 skipped)" in line
+    assert "--calib differs from the model's calibration" in line
+    assert f"--calib {other} (320x180, fx 540" in caplog.text
+    assert "differs from the model's calibration" in caplog.text and "fx 180" in caplog.text
+    assert run_cli(["evaluate", str(model), str(data), "--seq", "synth"]) == 2  # without --calib
+    assert "likely cause: no frame has a usable ground plane (the first: only 11%" in error_lines(capsys)[-1]
+
+
+def test_predict_that_writes_no_frame_is_exit_2(detector_data, tmp_path, capsys, monkeypatch):
+    from polarwater_experiments import cli_detector
+
+    data, model = detector_data
+    other = _shifted_calibration(data, tmp_path, 3.0)
+    summary = {"frames": 0, "flagged": [{"frame": "img_000000000", "reason": _NO_GROUND}], "calibration": "x"}
+    monkeypatch.setattr(cli_detector, "predict", lambda *a, **k: summary)
+    out = tmp_path / "p"
+    argv = ["predict", str(model), str(_first_frame(data)), "--calib", str(other), "--out", str(out)]
+    assert run_cli(argv) == 2
+    line = error_lines(capsys)[-1]
+    assert "no frame written (1 skipped)" in line and "--calib differs from the model's calibration" in line
+
+
+def test_calibration_messages_say_rectified_and_name_calib(detector_data, tmp_path):
+    import shutil
+
+    from polarwater_detector import layout
+    from polarwater_detector.calibration import load_calibration
+    from polarwater_detector.intrinsics import Intrinsics
+
+    data = tmp_path / "data"
+    shutil.copytree(detector_data[0], data)
+    record = json.loads((data / "calibration.json").read_text())
+    view = Intrinsics.centred(int(record["width"]), int(record["height"]), float(record["fx"]) * 1.1)
+    conf = layout.zed_conf_text(view, 0.12).replace("k1=0\n", "k1=-0.17\n")
+    (data / "SN7.conf").write_text(conf)
+    with pytest.raises(DataError, match=r"rectified fx .* \(the file's raw left fx .*\) disagree"):
+        load_calibration(data)
+    (data / "SN8.conf").write_text(conf)
+    with pytest.raises(DataError, match=r"several ZED calibration files .*--calib"):
+        load_calibration(data)
+
+
+def test_ray_address_that_accepts_but_never_answers_fails_fast():
+    import socket
+    import time
+
+    from polarwater_detector.errors import ClusterError
+    from polarwater_simulator.generate import check_ray_address
+
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        address = f"127.0.0.1:{server.getsockname()[1]}"
+        start = time.monotonic()
+        with pytest.raises(ClusterError, match=f"--address {address}: .*does not answer as a Ray cluster"):
+            check_ray_address(address)
+        assert time.monotonic() - start < 8
+
+
+def test_ray_handshake_accepts_a_grpc_server():
+    grpc = pytest.importorskip("grpc")
+    from concurrent import futures
+
+    from polarwater_simulator.generate import check_ray_address
+
+    server = grpc.server(futures.ThreadPoolExecutor(max_workers=1))
+    port = server.add_insecure_port("127.0.0.1:0")
+    server.start()
+    try:
+        check_ray_address(f"127.0.0.1:{port}")
+    finally:
+        server.stop(0)
