@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -164,6 +165,15 @@ def scene_overrides(args: argparse.Namespace) -> dict:
     return overrides
 
 
+def _check_variant(args: argparse.Namespace) -> None:
+    """Refuse an unknown or the scalar variant before the output folder is created."""
+    from polarwater_simulator.backend import validate_variant
+
+    requested = args.variant or os.environ.get("POLARWATER_VARIANT")
+    if requested:
+        validate_variant(requested)
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     """``polarwater render``: render every frame not verifiably complete, then the manifest."""
     from polarwater_scenes import resolve
@@ -181,6 +191,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     if args.worlds is not None:
         raise ConfigError("--worlds: draws worlds of a --scenario; a SCENE is one world")
     config = load_scene(resolve(args.scene), scene_overrides(args), OPTION_KEYS)
+    _check_variant(args)
     if args.backend == "local" or not args.address:
         check_memory([config])  # before the folder is created
     ensure_folder(args.out)  # before loading Mitsuba: a bad --out fails at once
@@ -209,6 +220,7 @@ def _render_scenario(args: argparse.Namespace) -> int:
     overrides = scene_overrides(args)
     overrides.pop("seed", None)  # --seed is the scenario's root seed, not a scene's
     worlds = draw_worlds(scenario, args.worlds or 1, args.seed, overrides)
+    _check_variant(args)
     if args.backend == "local" or not args.address:
         check_memory([w.config for w in worlds])  # before the folder is created
     ensure_folder(args.out)

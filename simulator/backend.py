@@ -4,7 +4,12 @@ Order of preference:
 
 1. ``cuda_ad_spectral_polarized`` when a CUDA device is usable;
 2. ``llvm_ad_spectral_polarized`` with the newest libLLVM >= 16 on the machine;
-3. ``scalar_spectral_polarized``, with a one-line warning.
+3. else one line saying what to install: the scalar variant is not offered.
+
+``scalar_spectral_polarized`` is refused (:data:`SCALAR_REFUSAL`): polarwater's meshes are
+filled through vectorized parameters and its Python plugins (the polarized sky, the lobe
+BSDF, the phase functions) index Dr.Jit arrays, neither of which works on scalars, and a
+scalar render of a shipped scene would take hours.
 
 ``--variant`` on the command line or the ``POLARWATER_VARIANT`` environment
 variable override the choice.
@@ -21,7 +26,6 @@ import glob
 import os
 import re
 import sys
-import warnings
 from functools import cache
 from types import ModuleType
 
@@ -30,7 +34,11 @@ from polarwater_detector.errors import ConfigError
 SUPPORTED_VARIANTS = (
     "cuda_ad_spectral_polarized",
     "llvm_ad_spectral_polarized",
-    "scalar_spectral_polarized",
+)
+SCALAR_REFUSAL = (
+    "polarwater renders with a vectorized variant only (scalar_spectral_polarized is not supported: "
+    "its meshes and Python plugins need Dr.Jit arrays); install libLLVM >= 16 "
+    "(apt-get install libllvm19) for llvm_ad_spectral_polarized, or use a CUDA device"
 )
 MIN_LLVM = 16
 _LLVM_GLOBS = (
@@ -79,6 +87,8 @@ def configure_llvm() -> str | None:
 
 def validate_variant(variant: str) -> str:
     """Raise :class:`~polarwater_detector.errors.ConfigError` unless polarwater renders ``variant``."""
+    if variant.startswith("scalar_"):
+        raise ConfigError(f"variant {variant!r}: {SCALAR_REFUSAL}")
     if variant not in SUPPORTED_VARIANTS:
         raise ConfigError(f"unknown variant {variant!r}; choose one of {', '.join(SUPPORTED_VARIANTS)}")
     return variant
@@ -97,19 +107,14 @@ def accelerated_variant() -> str | None:
 
 
 def choose_variant(override: str | None = None) -> str:
-    """Pick the Mitsuba variant: the override, else CUDA, else LLVM, else scalar."""
+    """Pick the Mitsuba variant: the override, else CUDA, else LLVM, else a one-line ConfigError."""
     requested = override or os.environ.get("POLARWATER_VARIANT")
     if requested:
         return validate_variant(requested)
     accelerated = accelerated_variant()
     if accelerated is not None:
         return accelerated
-    warnings.warn(
-        "no CUDA device and no libLLVM >= 16: falling back to the slow scalar variant",
-        RuntimeWarning,
-        stacklevel=2,
-    )
-    return "scalar_spectral_polarized"
+    raise ConfigError(f"no CUDA device and no libLLVM >= 16: {SCALAR_REFUSAL}")
 
 
 @cache

@@ -1384,3 +1384,104 @@ def test_ray_handshake_accepts_a_grpc_server():
         check_ray_address(f"127.0.0.1:{port}")
     finally:
         server.stop(0)
+
+
+def test_the_scalar_variant_is_refused_in_one_line(capsys, monkeypatch):
+    from polarwater_simulator import backend
+
+    with pytest.raises(ConfigError, match="vectorized variant only"):
+        backend.validate_variant("scalar_spectral_polarized")
+    monkeypatch.setattr(backend, "accelerated_variant", lambda: None)
+    monkeypatch.delenv("POLARWATER_VARIANT", raising=False)
+    with pytest.raises(ConfigError, match="no CUDA device and no libLLVM >= 16: .*libllvm19"):
+        backend.choose_variant()
+    assert run_cli(["--variant", "scalar_spectral_polarized", "sky", "--out", "/nonexistent/never"]) == 2
+    line = error_lines(capsys)[-1]
+    assert line.startswith("polarwater: error: variant 'scalar_spectral_polarized'")
+
+
+def test_memory_estimate_refuses_a_frame_larger_than_the_limit(tmp_path, capsys, monkeypatch):
+    from polarwater_simulator import memory
+
+    meminfo = tmp_path / "meminfo"
+    meminfo.write_text("MemTotal: 8000000 kB\nMemAvailable: 4000000 kB\n")
+    cgroup = tmp_path / "cgroup"
+    cgroup.mkdir()
+    (cgroup / "memory.max").write_text(f"{2 * 2**30}\n")  # a 2 GiB container, 0.5 GiB used
+    (cgroup / "memory.current").write_text(f"{2**29}\n")
+    assert memory.available_bytes(meminfo, cgroup) == int(1.5 * 2**30)
+    (cgroup / "memory.max").write_text("max\n")
+    assert memory.available_bytes(meminfo, cgroup) == 4000000 * 1024
+    small, large = tiny_config(), tiny_config(camera={"width": 8192, "height": 4608, "focal_px": 4608.0})
+    assert memory.frame_bytes(small) < memory.frame_bytes(large)
+    memory.check_memory([small], available=2**30)
+    with pytest.raises(
+        ConfigError, match=r"tiny: a 8192x4608 frame needs about .* GiB, .* 1.0 GiB available"
+    ):
+        memory.check_memory([large], available=2**30)
+    monkeypatch.setattr(memory, "MEMINFO", meminfo)
+    monkeypatch.setattr(memory, "CGROUP", tmp_path / "no_cgroup")
+    scene = tmp_path / "tiny.yaml"
+    scene.write_text(json.dumps(TINY))
+    out = tmp_path / "never"
+    code = run_cli(["render", str(scene), "--resolution", "8192x4608", "--out", str(out)])
+    assert code == 2
+    assert "8192x4608 frame needs about" in error_lines(capsys)[-1]
+    assert not out.exists()
+
+
+def test_split_lists_appear_only_with_their_frames(mi, tmp_path, monkeypatch):
+    from polarwater_simulator import generate as gen
+    from polarwater_simulator.pipeline import SequenceRenderer
+
+    seen = []
+    real = SequenceRenderer.render_frame
+
+    def spy(self, frame, out, variant):
+        seen.append(sorted(p.name for p in Path(out).glob("*.txt")))
+        return real(self, frame, out, variant)
+
+    monkeypatch.setattr(SequenceRenderer, "render_frame", spy)
+    gen.generate(tiny_config(), tmp_path, mi.variant(), progress=False)
+    assert seen == [[], [], []]  # no list while its frames are rendered
+    assert sorted(p.name for p in tmp_path.glob("*.txt")) == ["tiny_test.txt", "tiny_train.txt"]
+
+
+def test_a_stale_dataset_json_is_named_and_the_rerun_works(pristine, copy, caplog):
+    from polarwater_simulator.generate import generate
+    from polarwater_simulator.manifest import verify
+
+    record = json.loads((copy / "dataset.json").read_text())
+    record["sequences"]["ghost"] = record["sequences"]["tiny"]
+    (copy / "dataset.json").write_text(json.dumps(record))
+    with caplog.at_level("WARNING"):
+        generate(tiny_config(), copy, os.environ["POLARWATER_VARIANT"], progress=False)
+    assert "dataset.json names sequences whose split lists are not on disk (ghost_train.txt" in caplog.text
+    assert "render their scenes into" in caplog.text
+    assert "ghost" not in (copy / "both_road_train.txt").read_text()
+    assert verify(copy) == {"missing": [], "corrupted": [], "unlisted": []}
+
+
+def test_list_prefix_is_kept_by_a_rerun_and_read_back(mi, tmp_path):
+    from polarwater_detector.dataset import load_split
+    from polarwater_simulator.generate import generate
+    from polarwater_simulator.manifest import verify
+
+    generate(tiny_config(), tmp_path, mi.variant(), progress=False, list_prefix="../Dataset/")
+    second = tiny_config(name="tiny2")
+    generate(second, tmp_path, mi.variant(), progress=False)  # no --list-prefix: the recorded one
+    generate(tiny_config(), tmp_path, mi.variant(), progress=False)
+    assert json.loads((tmp_path / "dataset.json").read_text())["list_prefix"] == "../Dataset/"
+    for name in ("tiny_train.txt", "tiny2_test.txt", "both_road_train.txt", "both_road_test.txt"):
+        fields = [f for line in (tmp_path / name).read_text().splitlines() for f in line.split()]
+        assert fields and all(
+            f.startswith("../Dataset/") and not f.startswith("../Dataset/../") for f in fields
+        )
+    both = (tmp_path / "both_road_test.txt").read_text()
+    assert "video_tiny/" in both and "video_tiny2/" in both
+    assert verify(tmp_path) == {"missing": [], "corrupted": [], "unlisted": []}
+    records = load_split(tmp_path, "both_road", "train")
+    assert all(r.image.is_file() and r.image.is_relative_to(tmp_path) for r in records)
+    generate(second, tmp_path, mi.variant(), progress=False, list_prefix="")  # '' takes it off every list
+    assert (tmp_path / "both_road_train.txt").read_text().startswith("video_tiny/")
+    assert verify(tmp_path)["corrupted"] == []

@@ -8,7 +8,12 @@ render. The result is a table of cases by class and a list of failures.
 
 Issue 23's classes: ``link`` (no write through a link, nothing but a regular file replaced),
 ``names`` (predict's outputs unique), ``report link`` (only the folder's own files embedded),
-``limits`` (values at Python's and the libraries' limits), ``seed`` and ``mask``.
+``limits`` (values at Python's and the libraries' limits), ``seed`` and ``mask``; and of its
+last round: ``variant`` (the scalar variant refused), ``memory`` (a frame larger than the
+machine), ``stale`` (a dataset.json naming lists that are gone), ``lists`` (``--list-prefix``
+kept by a rerun), ``inputs`` (a file ``video_*``, a folder named like a frame, a corrupt
+video, a lone surrogate in a finding), ``calib`` (messages that say rectified and name
+``--calib``) and ``ray`` (an address that accepts and never answers).
 
 Usage (as root for the tmpfs cases; renders are 32x18 at 1 spp), or ``make reliability``::
 
@@ -154,6 +159,7 @@ def main() -> int:
     cases += misc_cases(root)
     cases += policy_cases(root, scene, data, model)
     cases += limit_cases(root, data, model)
+    cases += round3_cases(root, scene, clean, data, model)
     if args.only:
         cases = [c for c in cases if c.kind in args.only.split(",")]
     failures: dict[str, list[str]] = {}
@@ -1016,6 +1022,179 @@ def limit_cases(root: Path, data: Path, model: Path) -> list[Case]:
             ["evaluate", str(model), str(folder), "--seq", "synth"],
             "ok",
             warning="mask stored as 0 / 1",
+        )
+    )
+    return cases
+
+
+_SILENT_SERVERS: list[socket.socket] = []  # kept open for the run: they accept and never answer
+
+
+def round3_cases(root: Path, scene: Path, clean: Path, data: Path, model: Path) -> list[Case]:
+    """Issue 23's last items: scalar variant, memory, stale dataset.json, list prefix, inputs, calib, Ray."""
+    from polarwater_detector import layout
+    from polarwater_detector.intrinsics import Intrinsics
+    from polarwater_simulator.manifest import verify
+    from polarwater_simulator.memory import available_bytes, frame_bytes
+    from polarwater_simulator.scene_config import parse_scene
+
+    cases = []
+    base = root / "round3"
+    base.mkdir()
+    never = str(base / "never")
+    cases.append(
+        Case(
+            "variant",
+            "render --variant scalar_spectral_polarized",
+            ["--variant", "scalar_spectral_polarized", "render", str(scene), "--out", never],
+            "user",
+            "vectorized variant only",
+            check=lambda: "the folder was created" if Path(never).exists() else None,
+        )
+    )
+    huge = parse_scene({**TINY, "camera": {"width": 8192, "height": 4608, "focal_px": 4608.0}})
+    available = available_bytes()
+    if available is not None and frame_bytes(huge) > available:  # never render 8192x4608 for real
+        cases.append(
+            Case(
+                "memory",
+                "render --resolution 8192x4608",
+                ["render", str(scene), "--resolution", "8192x4608", "--out", never],
+                "user",
+                "8192x4608 frame needs about",
+                check=lambda: "the folder was created" if Path(never).exists() else None,
+            )
+        )
+
+    def verified(folder: Path) -> str | None:
+        report = verify(folder)
+        return None if not any(report.values()) else f"verify after rerun: {report}"
+
+    stale = base / "stale"
+
+    def ghost() -> None:
+        shutil.copytree(clean, stale)
+        record = json.loads((stale / "dataset.json").read_text())
+        record["sequences"]["ghost"] = record["sequences"]["tiny"]
+        (stale / "dataset.json").write_text(json.dumps(record))
+
+    cases.append(
+        Case(
+            "stale",
+            "rerun with dataset.json naming a sequence whose lists are gone",
+            ["render", str(scene), "--out", str(stale), "-q"],
+            "ok",
+            setup=ghost,
+            warning="dataset.json names sequences whose split lists are not on disk",
+            check=lambda: verified(stale),
+        )
+    )
+    prefixed = base / "prefixed"
+
+    def prefix_kept() -> str | None:
+        for name in ("tiny_train.txt", "tiny_test.txt"):
+            fields = (prefixed / name).read_text().split()
+            if not fields or not all(
+                f.startswith("../Dataset/") and "../Dataset/../" not in f for f in fields
+            ):
+                return f"{name} lost or doubled the prefix: {fields[:2]}"
+        return verified(prefixed)
+
+    for name, extra, setup in (
+        ("render --list-prefix ../Dataset/", ["--list-prefix", "../Dataset/"], lambda: None),
+        ("rerun without --list-prefix keeps it", [], None),
+        ("rerun with the same --list-prefix (no second prefix)", ["--list-prefix", "../Dataset/"], None),
+    ):
+        cases.append(
+            Case(
+                "lists",
+                name,
+                ["render", str(scene), "--out", str(prefixed), "-q", *extra],
+                "ok",
+                setup=setup,
+                check=prefix_kept,
+            )
+        )
+    with_file = base / "video_file"
+    shutil.copytree(data, with_file)
+    (with_file / "video_notes").write_text("not a sequence")
+    cases.append(
+        Case(
+            "inputs",
+            "train: a file named video_* beside the sequences",
+            ["train", str(with_file), "--seq", "synth", "--out", str(base / "m.npz")],
+            "ok",
+        )
+    )
+    frames = base / "frames"
+    frames.mkdir()
+    first = sorted((data / "video_synth").iterdir())[0]
+    shutil.copy(first, frames / "img_000000001.png")
+    (frames / "img_000000002.png").mkdir()
+    cases.append(
+        Case(
+            "inputs",
+            "predict: a folder named like a frame",
+            ["predict", str(model), str(frames), "--out", str(base / "p1")],
+            "user",
+            "a folder named like a frame",
+        )
+    )
+    video = base / "clip.mp4"
+    video.write_bytes(b"\x00\x00\x00\x18ftypmp42" + bytes(range(256)) * 16)
+    cases.append(
+        Case(
+            "inputs",
+            "predict: a corrupt .mp4 (no ffmpeg lines)",
+            ["predict", str(model), str(video), "--out", str(base / "p2")],
+            "user",
+            "unreadable video",
+        )
+    )
+    from polarwater_experiments.report import results_folder_from_docs
+
+    results = results_folder_from_docs(
+        Path(__file__).resolve().parents[1] / "docs" / "results", base / "results"
+    )
+    target = next((p for p in sorted(results.rglob("*.json")) if '"findings": [' in p.read_text()), None)
+    if target is not None:
+        text = target.read_text()
+        at = text.index('"findings": [') + len('"findings": [')
+        target.write_text(text[:at] + '"a lone \\ud800 surrogate", ' + text[at:])
+        cases.append(
+            Case(
+                "inputs",
+                "report: a lone surrogate escape in a finding",
+                ["report", str(results)],
+                "ok",
+                warning="lone surrogate escape",
+            )
+        )
+    record = json.loads((data / "calibration.json").read_text())
+    view = Intrinsics.centred(int(record["width"]), int(record["height"]), float(record["fx"]) * 1.1)
+    conf = layout.zed_conf_text(view, 0.12).replace("k1=0\n", "k1=-0.17\n")
+    for name, confs, needle in (
+        ("calibration.json and SN7.conf disagree", ("SN7.conf",), "rectified fx"),
+        ("several ZED files", ("SN7.conf", "SN8.conf"), "choose one with --calib"),
+    ):
+        folder = base / f"{name.split()[0].replace('.', '_')}_{len(confs)}"
+        shutil.copytree(data, folder)
+        for conf_name in confs:
+            (folder / conf_name).write_text(conf)
+        argv = ["train", str(folder), "--seq", "synth", "--out", str(base / "m.npz")]
+        cases.append(Case("calib", f"train: {name}", argv, "user", needle))
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    _SILENT_SERVERS.append(server)
+    address = f"127.0.0.1:{server.getsockname()[1]}"
+    cases.append(
+        Case(
+            "ray",
+            "render --address that accepts and never answers",
+            ["render", str(scene), "--backend", "ray", "--address", address, "--out", str(base / "ray")],
+            "user",
+            "does not answer as a Ray cluster",
         )
     )
     return cases
