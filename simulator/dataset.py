@@ -32,7 +32,6 @@ import cv2
 import numpy as np
 from polarwater_detector import fileio, layout
 from polarwater_detector.errors import ConfigError, DataError
-from polarwater_detector.intrinsics import Intrinsics
 from polarwater_simulator import sensor_model
 from polarwater_simulator.scene_config import SceneConfig, parse_scene
 
@@ -77,7 +76,7 @@ def calibration(config: SceneConfig) -> dict[str, Any]:
     """Describe the camera for ``calibration.json`` (``polarwater_detector.layout.calibration_record``)."""
     c = config.camera
     return layout.calibration_record(
-        intrinsics(config),
+        c.intrinsics(),
         c.baseline_m,
         camera_height_m=c.height_m,
         pitch_deg=c.pitch_deg,
@@ -85,12 +84,6 @@ def calibration(config: SceneConfig) -> dict[str, Any]:
         left_polarizer_deg=sensor_model.LEFT_POLARIZER_DEG,
         right_polarizer_deg=sensor_model.RIGHT_POLARIZER_DEG,
     )
-
-
-def intrinsics(config: SceneConfig) -> Intrinsics:
-    """Return the scene's camera intrinsics (both views)."""
-    c = config.camera
-    return Intrinsics.centred(c.width, c.height, c.focal_px, c.cx, c.cy)
 
 
 def split_lists(config: SceneConfig) -> dict[str, list[str]]:
@@ -190,7 +183,8 @@ def write_sequence_files(
     written = {
         layout.CALIBRATION_FILE: write_json(out / layout.CALIBRATION_FILE, record),
         layout.zed_conf_name(): fileio.write_text(
-            out / layout.zed_conf_name(), layout.zed_conf_text(intrinsics(config), config.camera.baseline_m)
+            out / layout.zed_conf_name(),
+            layout.zed_conf_text(config.camera.intrinsics(), config.camera.baseline_m),
         ),
         scene_path(config.name): write_json(out / scene_path(config.name), config.model_dump(mode="json")),
     }

@@ -23,7 +23,14 @@ from typing import Annotated, Any, ClassVar, Literal
 
 from polarwater_detector.errors import ConfigError
 from polarwater_detector.fileio import load_yaml_text, read_text
-from polarwater_detector.intrinsics import ZED_BASELINE_M, ZED_FOCAL_PX, ZED_HEIGHT, ZED_HEIGHT_M, ZED_WIDTH
+from polarwater_detector.intrinsics import (
+    ZED_BASELINE_M,
+    ZED_FOCAL_PX,
+    ZED_HEIGHT,
+    ZED_HEIGHT_M,
+    ZED_WIDTH,
+    Intrinsics,
+)
 from polarwater_detector.layout import (
     DEFAULT_IMAGE_FORMAT,
     DOFP_LAYERS,
@@ -33,6 +40,7 @@ from polarwater_detector.layout import (
     STOKES_PRECISIONS,
     SequenceLayout,
 )
+from polarwater_simulator.camera import StereoRig
 from polarwater_simulator.dofp import ANGLES_DEG, DEFAULT_EXTINCTION_RATIO, IMX250_PATTERN, DofpSensor
 from pydantic import (
     BaseModel,
@@ -297,7 +305,12 @@ class NoiseConfig(Strict):
 
 
 class CameraConfig(Strict):
-    """The polarized stereo rig: intrinsics [px], pose [m, deg], film, response, exposure, noise."""
+    """The polarized stereo rig: intrinsics [px], pose [m, deg], film, response, exposure, noise.
+
+    :meth:`intrinsics` and :meth:`rig` are the one mapping onto the camera model's types
+    (:class:`~polarwater_detector.intrinsics.Intrinsics`,
+    :class:`~polarwater_simulator.camera.StereoRig`).
+    """
 
     width: Annotated[int, Field(ge=16, le=8192)] = ZED_WIDTH
     height: Annotated[int, Field(ge=16, le=8192)] = ZED_HEIGHT
@@ -332,6 +345,29 @@ class CameraConfig(Strict):
                 f"allowed [{low:.4g}, {high:.4g}] px for width {self.width}"
             )
         return self
+
+    def intrinsics(self) -> Intrinsics:
+        """Both views' pinhole model; an unset ``cx``/``cy`` is the image centre.
+
+        >>> CameraConfig(width=320, height=180, focal_px=180.0).intrinsics().cx
+        159.5
+        """
+        return Intrinsics.centred(self.width, self.height, self.focal_px, self.cx, self.cy)
+
+    def rig(self) -> StereoRig:
+        """The stereo rig: :meth:`intrinsics` on the baseline, at the mount's height, pitch and roll.
+
+        >>> rig = CameraConfig(pitch_deg=3.0).rig()
+        >>> rig.pitch_deg, rig.baseline_m == CameraConfig().baseline_m
+        (3.0, True)
+        """
+        return StereoRig(
+            self.intrinsics(),
+            baseline_m=self.baseline_m,
+            height_m=self.height_m,
+            pitch_deg=self.pitch_deg,
+            roll_deg=self.roll_deg,
+        )
 
 
 class GroundConfig(Strict):

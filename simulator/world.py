@@ -21,7 +21,6 @@ from datetime import datetime
 from typing import Any
 
 import numpy as np
-from polarwater_detector.intrinsics import Intrinsics
 from polarwater_simulator.camera import PinholeCamera, StereoRig
 from polarwater_simulator.materials import TextureSeeds
 from polarwater_simulator.scene_config import SceneConfig, SunAngles
@@ -133,14 +132,7 @@ class World:
     @property
     def rig(self) -> StereoRig:
         """The stereo rig of the scene's camera settings."""
-        c = self.config.camera
-        return StereoRig(
-            Intrinsics.centred(c.width, c.height, c.focal_px, c.cx, c.cy),
-            baseline_m=c.baseline_m,
-            height_m=c.height_m,
-            pitch_deg=c.pitch_deg,
-            roll_deg=c.roll_deg,
-        )
+        return self.config.camera.rig()
 
     @property
     def textures(self) -> TextureSeeds:
