@@ -8,7 +8,8 @@ Modules, one per pipeline concept: :mod:`~polarwater_detector.dataset` and :mod:
 :mod:`~polarwater_detector.config`, :mod:`~polarwater_detector.pipeline` (geometry, then classification),
 :mod:`~polarwater_detector.frames` (processed frames of a split, geometry cache),
 :mod:`~polarwater_detector.temporal`, :mod:`~polarwater_detector.evaluate`,
-:mod:`~polarwater_detector.geometry` and :mod:`~polarwater_detector.groundtruth` (pose ground truth),
+:mod:`~polarwater_detector.geometry`,
+:mod:`~polarwater_detector.geometry_errors` (fitted pose and angles against ground truth),
 :mod:`~polarwater_detector.layout` (the dataset contract) and :mod:`~polarwater_detector.intrinsics`;
 :mod:`~polarwater_detector.testing` holds test support only.
 """

@@ -77,7 +77,7 @@ class SyntheticCamera:
 
 
 @dataclass(frozen=True)
-class Puddle:
+class EllipticalPuddle:
     """Elliptical puddle on the road; centre ``(x_m, z_m)`` and semi-axes [m] in the world frame."""
 
     x_m: float
@@ -114,7 +114,7 @@ def road_texture(seed: int = 0) -> np.ndarray:
 
 def render(
     camera: SyntheticCamera,
-    puddles: tuple[Puddle, ...] = (),
+    puddles: tuple[EllipticalPuddle, ...] = (),
     forward_m: float = 0.0,
     texture: np.ndarray | None = None,
     noise_sigma: float = 2.0,
@@ -126,7 +126,7 @@ def render(
     ----------
     camera : SyntheticCamera
         Rig and pose.
-    puddles : tuple of Puddle
+    puddles : tuple of EllipticalPuddle
         Puddles in road coordinates (fixed to the road, so they approach as the car drives).
     forward_m : float
         Distance driven [m].
@@ -226,7 +226,7 @@ def write_dataset(
     )
     rng = np.random.default_rng(seed)
     puddles = tuple(
-        Puddle(
+        EllipticalPuddle(
             float(rng.uniform(-3, 3)), float(z), float(rng.uniform(0.5, 1.2)), float(rng.uniform(1.0, 2.5))
         )
         for z in np.arange(6.0, 6.0 + frames * step_m + 40.0, 5.0)

@@ -32,7 +32,7 @@ from polarwater_detector.intrinsics import Intrinsics
 from polarwater_detector.pipeline import classify, process_geometry
 from polarwater_detector.plane_refinement import PlaneRefineConfig
 from polarwater_detector.stereo import StereoConfig
-from polarwater_detector.testing import Puddle, SyntheticCamera, render, write_dataset
+from polarwater_detector.testing import EllipticalPuddle, SyntheticCamera, render, write_dataset
 from polarwater_detector.training import train
 from polarwater_experiments.tables import Column, Table
 
@@ -109,7 +109,7 @@ def score_setting(data: Path, seq: str, config: PipelineConfig, seeds: int = 1) 
     """
     from polarwater_detector.evaluate import evaluate
     from polarwater_detector.frames import GeometryCache
-    from polarwater_detector.groundtruth import groundtruth_report
+    from polarwater_detector.geometry_errors import split_errors
     from polarwater_experiments.runs import seed_means
 
     cache = GeometryCache.for_dataset(data, config)
@@ -121,7 +121,7 @@ def score_setting(data: Path, seq: str, config: PipelineConfig, seeds: int = 1) 
             report = evaluate(model, data, seq, "test", cache=cache)
             reports.append({key: report[key] for key in (*METRICS, "frames", "skipped")})
     scores, errors = seed_means(reports)
-    frames = groundtruth_report(data, seq, "test", cache=cache)["frames"]
+    frames = split_errors(data, seq, "test", cache=cache)["frames"]
     horizon = np.abs([f["horizon_row_error_px"] for f in frames if "horizon_row_error_px" in f])
     psi = [f["psi_mean_abs_deg"] for f in frames if f.get("psi_mean_abs_deg") is not None]
     return {
@@ -154,7 +154,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         if name == "exact" or args.only is None or any(text in name for text in args.only)
     }
     camera = SyntheticCamera(Intrinsics.zed())
-    frame = render(camera, (Puddle(0.5, 8.0, 1.0, 2.0), Puddle(-2.0, 15.0, 1.5, 3.0))).side_by_side()
+    frame = render(
+        camera, (EllipticalPuddle(0.5, 8.0, 1.0, 2.0), EllipticalPuddle(-2.0, 15.0, 1.5, 3.0))
+    ).side_by_side()
     load_before = os.getloadavg()[0]
     results: dict[str, Any] = {"settings": {}, "cpus": os.cpu_count()}
     for name, config in chosen.items():

@@ -42,8 +42,8 @@ from polarwater_detector.config import FAR_ROAD
 from polarwater_detector.dataset import load_gt_angles, load_split
 from polarwater_detector.errors import NoGroundError
 from polarwater_detector.fileio import write_json
+from polarwater_detector.geometry_errors import pose_errors, true_plane
 from polarwater_detector.ground import PlaneFitConfig, fit_ground_plane, ground_triangle, horizon_line
-from polarwater_detector.groundtruth import pose_errors, true_plane
 from polarwater_detector.images import read_mask, read_stereo_frame
 from polarwater_detector.plane_refinement import PlaneRefineConfig, refine_or_reseed
 from polarwater_detector.stereo import StereoConfig, compute_disparity

@@ -161,9 +161,9 @@ def train_and_score(
 
 def ground_truth_check(data: Path, seq: str, cache: Any) -> dict[str, Any]:
     """Mean |error| of the fitted plane, horizon and angle maps against the generator's truth."""
-    from polarwater_detector.groundtruth import groundtruth_report
+    from polarwater_detector.geometry_errors import split_errors
 
-    report = groundtruth_report(data, seq, "test", cache=cache)
+    report = split_errors(data, seq, "test", cache=cache)
     flagged = sum(1 for frame in report["frames"] if "flagged" in frame)
     return {"mean_abs": report["mean_abs"], "frames": len(report["frames"]), "flagged": flagged}
 

@@ -431,7 +431,7 @@ def predicted_return(slab: WaterSlab) -> float:
     """The slab model's ``mu_p + mu_b`` of ``slab`` under the unpolarized source [-]."""
     source = SOURCES["unpolarized"]
     transmittance = source_transmittance(source, slab.ior)
-    return rt.returned_fraction(slab.puddle, transmittance, slab.sensor_optical_depth)
+    return rt.returned_fraction(slab, transmittance, slab.sensor_optical_depth)
 
 
 def measure_mu(
@@ -461,8 +461,8 @@ def measure_mu(
         "mu_particles_se": particles[1],
         "mu_bottom": total[0] - particles[0],
         "sensor_depth_m": float(depth / slab.sigma_t) if slab.sigma_t > 0 else None,
-        "slab_model_mu_total": rt.returned_fraction(slab.puddle, t_fn, depth),
-        "slab_model_mu_particles": rt.returned_fraction(black.puddle, t_fn, depth),
+        "slab_model_mu_total": rt.returned_fraction(slab, t_fn, depth),
+        "slab_model_mu_particles": rt.returned_fraction(black, t_fn, depth),
     }
 
 
@@ -479,7 +479,7 @@ def _printed(source: Source, slab: WaterSlab, mu: dict[str, float]) -> Model:
 
 def _refined(source: Source, slab: WaterSlab, mu: dict[str, float]) -> Model:
     t_fn = source_transmittance(source, slab.ior)
-    return lambda theta: rt.reflected_energy_slab(source.E_perp_S, source.E_par_S, theta, slab.puddle, t_fn)
+    return lambda theta: rt.reflected_energy_slab(source.E_perp_S, source.E_par_S, theta, slab, t_fn)
 
 
 def _refined_v1(source: Source, slab: WaterSlab, mu: dict[str, float]) -> Model:

@@ -50,6 +50,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from polarwater_simulator import physics
+from polarwater_simulator.water_slab import WaterSlab
 from threadpoolctl import threadpool_limits
 
 Array = NDArray[np.float64]
@@ -60,53 +61,6 @@ EXIT_NODES = 64
 AZIMUTHS = 256
 
 Transmittance = Callable[[Array], Array]
-
-
-@dataclass(frozen=True)
-class Puddle:
-    """Optical description of a laterally infinite puddle.
-
-    Parameters
-    ----------
-    optical_depth : float
-        Vertical optical depth of the particle layer, ``sigma_t h`` [-], >= 0.
-    albedo : float
-        Single-scattering albedo of the particles [-], in [0, 1].
-    bottom_reflectance : float
-        Lambertian reflectance of the bottom [-], in [0, 1].
-    n : float
-        Refractive index of water relative to air [-], >= 1.
-    g : float
-        Henyey-Greenstein asymmetry parameter [-], in (-1, 1); 0 is isotropic.
-
-    Examples
-    --------
-    >>> Puddle(0.25, 0.9, 0.26).n
-    1.333
-    """
-
-    optical_depth: float
-    albedo: float
-    bottom_reflectance: float
-    n: float = physics.N_WATER
-    g: float = 0.0
-
-    def __post_init__(self) -> None:
-        if not (np.isfinite(self.optical_depth) and self.optical_depth >= 0):
-            raise ValueError(f"optical_depth must be finite and >= 0, got {self.optical_depth!r}")
-        for name in ("albedo", "bottom_reflectance"):
-            value = getattr(self, name)
-            if not 0.0 <= value <= 1.0:
-                raise ValueError(f"{name} must lie in [0, 1], got {value!r}")
-        if not (np.isfinite(self.n) and self.n >= 1.0):
-            raise ValueError(f"n must be finite and >= 1, got {self.n!r}")
-        if not -1.0 < self.g < 1.0:
-            raise ValueError(f"g must lie in (-1, 1), got {self.g!r}")
-
-    @property
-    def critical_cosine(self) -> float:
-        """Cosine of the critical angle inside the water, ``sqrt(1 - 1/n^2)`` [-]."""
-        return float(np.sqrt(1.0 - 1.0 / self.n**2))
 
 
 @dataclass(frozen=True)
@@ -267,7 +221,7 @@ def air_angle(mu_water: ArrayLike, n: float) -> Array:
 
 @dataclass(frozen=True)
 class Fields:
-    """Radiance fields of a lit puddle, in units of the sky radiance.
+    """Radiance fields of a lit slab, in units of the sky radiance.
 
     ``down`` and ``up`` are the radiances just below the surface on the
     quadrature ``q``; ``up_sensor`` is the upwelling radiance at optical depth
@@ -285,12 +239,12 @@ class Fields:
         return float(2.0 * np.sum(self.q.weight * self.q.mu * radiance))
 
 
-def solve(puddle: Puddle, transmittance: Transmittance | None = None, sensor_depth: float = 0.0) -> Fields:
-    """Radiance just below the surface of ``puddle`` lit by a uniform sky of radiance 1.
+def solve(slab: WaterSlab, transmittance: Transmittance | None = None, sensor_depth: float = 0.0) -> Fields:
+    """Radiance just below the surface of ``slab`` lit by a uniform sky of radiance 1.
 
     Parameters
     ----------
-    puddle : Puddle
+    slab : WaterSlab
         The slab.
     transmittance : callable, optional
         ``theta_air [rad] -> [-]``: the fraction of the sky radiance arriving
@@ -306,24 +260,24 @@ def solve(puddle: Puddle, transmittance: Transmittance | None = None, sensor_dep
         With ``entering = n^2 t(theta_air)`` inside the refracted cone (the
         n-squared law) and 0 in the total-internal-reflection cone.
     """
-    if not 0.0 <= sensor_depth <= puddle.optical_depth:
-        raise ValueError(f"sensor_depth must lie in [0, {puddle.optical_depth}], got {sensor_depth!r}")
+    if not 0.0 <= sensor_depth <= slab.optical_depth:
+        raise ValueError(f"sensor_depth must lie in [0, {slab.optical_depth}], got {sensor_depth!r}")
     with threadpool_limits(limits=1, user_api="blas"):  # ~100x100 matrices: threads only contend
-        return _solve(puddle, transmittance, sensor_depth)
+        return _solve(slab, transmittance, sensor_depth)
 
 
-def _solve(puddle: Puddle, transmittance: Transmittance | None, sensor_depth: float) -> Fields:
-    t_fn = transmittance or (lambda th: unpolarized_transmittance(th, puddle.n))
-    q = quadrature(puddle.critical_cosine)
-    theta_air = air_angle(q.mu, puddle.n)
+def _solve(slab: WaterSlab, transmittance: Transmittance | None, sensor_depth: float) -> Fields:
+    t_fn = transmittance or (lambda th: unpolarized_transmittance(th, slab.ior))
+    q = quadrature(slab.critical_cosine)
+    theta_air = air_angle(q.mu, slab.ior)
     inside = np.isfinite(theta_air)
     entering = np.zeros_like(q.mu)
-    entering[inside] = puddle.n**2 * np.asarray(t_fn(theta_air[inside]), dtype=float)
-    bottom = lambertian(q, puddle.bottom_reflectance)
-    upper = layer(q, sensor_depth, puddle.albedo, puddle.g)
-    lower = on_top_of(layer(q, puddle.optical_depth - sensor_depth, puddle.albedo, puddle.g), bottom)
+    entering[inside] = slab.ior**2 * np.asarray(t_fn(theta_air[inside]), dtype=float)
+    bottom = lambertian(q, slab.bottom_reflectance)
+    upper = layer(q, sensor_depth, slab.albedo, slab.g)
+    lower = on_top_of(layer(q, slab.optical_depth - sensor_depth, slab.albedo, slab.g), bottom)
     whole = on_top_of(upper, lower)
-    surface = np.diag(internal_reflectance(q.mu, puddle.n))
+    surface = np.diag(internal_reflectance(q.mu, slab.ior))
     eye = np.eye(q.mu.size)
     up = np.asarray(np.linalg.solve(eye - whole @ surface, whole @ entering), dtype=np.float64)
     down = np.asarray(entering + surface @ up, dtype=np.float64)
@@ -332,9 +286,9 @@ def _solve(puddle: Puddle, transmittance: Transmittance | None, sensor_depth: fl
 
 
 @lru_cache(maxsize=256)
-def _exit_table(puddle: Puddle, transmittance_key: tuple[float, ...] | None) -> tuple[Array, Array]:
+def _exit_table(slab: WaterSlab, transmittance_key: tuple[float, ...] | None) -> tuple[Array, Array]:
     t_fn = None if transmittance_key is None else _tabulated(transmittance_key)
-    fields = solve(puddle, t_fn)
+    fields = solve(slab, t_fn)
     exits = fields.q.weight == 0
     order = np.argsort(fields.q.mu[exits])
     return fields.q.mu[exits][order], fields.up[exits][order]
@@ -349,7 +303,7 @@ def _tabulated(values: tuple[float, ...]) -> Transmittance:
 
 
 def upwelling_radiance(
-    puddle: Puddle, theta_air: ArrayLike, transmittance: Transmittance | None = None
+    slab: WaterSlab, theta_air: ArrayLike, transmittance: Transmittance | None = None
 ) -> Array:
     """Diffuse radiance just below the surface travelling towards exit angle ``theta_air``.
 
@@ -358,14 +312,14 @@ def upwelling_radiance(
 
     Examples
     --------
-    >>> black = Puddle(1.0, 0.0, 0.0)
+    >>> black = WaterSlab(1.0, 0.0, 0.0)
     >>> float(upwelling_radiance(black, 0.3))
     0.0
     """
     key = None if transmittance is None else tuple(float(x) for x in transmittance(TRANSMITTANCE_GRID))
-    mu_nodes, up_nodes = _exit_table(puddle, key)
+    mu_nodes, up_nodes = _exit_table(slab, key)
     theta = np.asarray(theta_air, dtype=float)
-    mu_water = np.cos(physics.snell(theta, 1.0, puddle.n))
+    mu_water = np.cos(physics.snell(theta, 1.0, slab.ior))
     from scipy.interpolate import CubicSpline
 
     return np.asarray(CubicSpline(mu_nodes, up_nodes)(mu_water))
@@ -375,10 +329,10 @@ def reflected_energy_slab(
     E_perp_S: ArrayLike,
     E_par_S: ArrayLike,
     theta: ArrayLike,
-    puddle: Puddle,
+    slab: WaterSlab,
     transmittance: Transmittance | None = None,
 ) -> tuple[Array, Array]:
-    """Energy leaving a puddle, specular plus multiply scattered (the refined model).
+    """Energy leaving a slab, specular plus multiply scattered (the refined model).
 
     ``E_pol^R = E_pol^S R_pol(theta) + 0.5 L_up(theta') (1 - R_pol(theta)) / n^2``,
     with ``L_up`` from :func:`upwelling_radiance` (adding-doubling). It replaces
@@ -391,7 +345,7 @@ def reflected_energy_slab(
         1 in total, as the validator's sources) [radiance].
     theta : array_like
         Reflection angle [rad].
-    puddle : Puddle
+    slab : WaterSlab
         The slab.
     transmittance : callable, optional
         Azimuth-averaged transmittance of the sky (see :func:`solve`).
@@ -403,14 +357,14 @@ def reflected_energy_slab(
 
     Examples
     --------
-    >>> clear = Puddle(0.0, 0.0, 0.0)
+    >>> clear = WaterSlab(0.0, 0.0, 0.0)
     >>> e_s, e_p = reflected_energy_slab(0.5, 0.5, 0.0, clear)
     >>> round(float(e_s), 5)
     0.01019
     """
     theta = np.asarray(theta, dtype=float)
-    r_s, r_p = physics.fresnel_reflectance(theta, 1.0, puddle.n)
-    diffuse = 0.5 * upwelling_radiance(puddle, theta, transmittance) / puddle.n**2
+    r_s, r_p = physics.fresnel_reflectance(theta, 1.0, slab.ior)
+    diffuse = 0.5 * upwelling_radiance(slab, theta, transmittance) / slab.ior**2
     return (
         np.asarray(E_perp_S) * r_s + diffuse * (1.0 - r_s),
         np.asarray(E_par_S) * r_p + diffuse * (1.0 - r_p),
@@ -418,7 +372,7 @@ def reflected_energy_slab(
 
 
 def returned_fraction(
-    puddle: Puddle, transmittance: Transmittance | None = None, sensor_depth: float = 0.0
+    slab: WaterSlab, transmittance: Transmittance | None = None, sensor_depth: float = 0.0
 ) -> float:
     """Upwelling flux at ``sensor_depth`` divided by the flux that entered the water [-].
 
@@ -426,9 +380,9 @@ def returned_fraction(
 
     Examples
     --------
-    >>> round(returned_fraction(Puddle(0.0, 0.0, 1.0, n=1.0)), 6)
+    >>> round(returned_fraction(WaterSlab(0.0, 0.0, 1.0, ior=1.0)), 6)
     1.0
     """
-    fields = solve(puddle, transmittance, sensor_depth)
+    fields = solve(slab, transmittance, sensor_depth)
     entered = fields.flux(fields.entering)
     return fields.flux(fields.up_sensor) / entered if entered > 0 else 0.0

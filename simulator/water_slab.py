@@ -6,9 +6,9 @@ full polarization; the particles are a homogeneous participating medium with
 the depolarizing Henyey-Greenstein phase function; the bottom is ``diffuse``.
 Both the medium and the bottom depolarize, as the paper assumes.
 
-The puddle is defined by its physical properties (optical depth, albedo,
-asymmetry, bottom reflectance, depth, index), the same numbers the refined
-model (:mod:`polarwater_simulator.radiative_transfer`) takes. The paper's
+The puddle, :class:`WaterSlab`, is defined by its physical properties (optical
+depth, albedo, asymmetry, bottom reflectance, depth, index), the same type the
+refined model (:mod:`polarwater_simulator.radiative_transfer`) takes. The paper's
 ``mu_particles`` and ``mu_bottom`` are then *measured* by the validator
 (:func:`irradiance_meter`: upwelling flux just below the surface over the
 entering flux).
@@ -31,7 +31,6 @@ from typing import Any
 import numpy as np
 from polarwater_simulator import materials
 from polarwater_simulator.physics import N_WATER
-from polarwater_simulator.radiative_transfer import Puddle
 
 SLAB_HALF_SIZE_M = 1.0e3
 # The surface is a cube mesh: its top face's diagonal edge must not pass under the camera or the
@@ -46,27 +45,33 @@ LOBES = ("reflection", "transmission")
 
 @dataclass(frozen=True)
 class WaterSlab:
-    """Optical description of the validation puddle.
+    """A laterally infinite puddle: its optics and its depth.
+
+    The one water-slab type: the Mitsuba scene of this module and the adding-doubling model
+    (:mod:`polarwater_simulator.radiative_transfer`) take the same numbers; only the Mitsuba
+    medium needs ``depth_m`` (for ``sigma_t``).
 
     Parameters
     ----------
     optical_depth : float
-        Vertical optical depth of the particles, ``sigma_t depth_m`` [-].
+        Vertical optical depth of the particle layer, ``sigma_t depth_m`` [-], >= 0.
     albedo : float
-        Single-scattering albedo of the particles [-].
+        Single-scattering albedo of the particles [-], in [0, 1].
     bottom_reflectance : float
-        Lambertian reflectance of the bottom [-].
+        Lambertian reflectance of the bottom [-], in [0, 1].
     depth_m : float
         Water depth [m].
     ior : float
-        Refractive index of water [-].
+        Refractive index of water relative to air [-], >= 1.
     g : float
-        Henyey-Greenstein asymmetry of the particles [-].
+        Henyey-Greenstein asymmetry parameter [-], in (-1, 1); 0 is isotropic.
 
     Examples
     --------
     >>> round(WaterSlab(0.5, 0.9, 0.2, depth_m=0.0501).sigma_t, 6)
     10.0
+    >>> WaterSlab(0.25, 0.9, 0.26).ior
+    1.333
     """
 
     optical_depth: float = 0.0
@@ -77,14 +82,23 @@ class WaterSlab:
     g: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (np.isfinite(self.optical_depth) and self.optical_depth >= 0):
+            raise ValueError(f"optical_depth must be finite and >= 0, got {self.optical_depth!r}")
+        for name in ("albedo", "bottom_reflectance"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must lie in [0, 1], got {value!r}")
+        if not (np.isfinite(self.ior) and self.ior >= 1.0):
+            raise ValueError(f"ior must be finite and >= 1, got {self.ior!r}")
+        if not -1.0 < self.g < 1.0:
+            raise ValueError(f"g must lie in (-1, 1), got {self.g!r}")
         if not self.depth_m > SENSOR_DEPTH_M + BOTTOM_OFFSET_M:
             raise ValueError(f"depth_m must exceed {SENSOR_DEPTH_M + BOTTOM_OFFSET_M} m, got {self.depth_m}")
-        _ = self.puddle  # validates the optics
 
     @property
-    def puddle(self) -> Puddle:
-        """The same slab for the radiative-transfer model."""
-        return Puddle(self.optical_depth, self.albedo, self.bottom_reflectance, self.ior, self.g)
+    def critical_cosine(self) -> float:
+        """Cosine of the critical angle inside the water, ``sqrt(1 - 1/ior^2)`` [-]."""
+        return float(np.sqrt(1.0 - 1.0 / self.ior**2))
 
     @property
     def sigma_t(self) -> float:

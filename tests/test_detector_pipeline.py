@@ -17,10 +17,10 @@ from polarwater_detector.evaluate import (
 )
 from polarwater_detector.frames import GeometryCache
 from polarwater_detector.geometry import plane_from_pose
-from polarwater_detector.groundtruth import angle_errors, groundtruth_report, pose_errors
+from polarwater_detector.geometry_errors import angle_errors, pose_errors, split_errors
 from polarwater_detector.pipeline import PipelineConfig, process_geometry
 from polarwater_detector.stereo import StereoConfig
-from polarwater_detector.testing import Puddle, SyntheticCamera, render, true_angles, write_dataset
+from polarwater_detector.testing import EllipticalPuddle, SyntheticCamera, render, true_angles, write_dataset
 from polarwater_detector.training import train
 
 CONFIG = PipelineConfig(stereo=StereoConfig(scale=1.0))  # 320x180 views: SGBM at full size
@@ -40,7 +40,7 @@ def model(dataset):
 def test_frame_geometry_matches_truth(roll_deg):
     camera = SyntheticCamera(pitch_deg=5.0, roll_deg=roll_deg)
     calib = camera.calibration()
-    frame = render(camera, (Puddle(0.5, 9.0, 0.8, 1.5),), seed=2)
+    frame = render(camera, (EllipticalPuddle(0.5, 9.0, 0.8, 1.5),), seed=2)
     result = process_geometry(frame.side_by_side(), calib, CONFIG)
     truth = plane_from_pose(calib, camera.height_m, camera.pitch_deg, camera.roll_deg)
     ground = result.ground & np.isfinite(frame.depth)
@@ -121,8 +121,8 @@ def test_flagged_frames_are_skipped_with_warning(dataset, model, tmp_path, caplo
     assert report["flagged"][0]["image"].endswith("img_000000001.png")
 
 
-def test_groundtruth_report(dataset):
-    report = groundtruth_report(dataset, "synth", "test", config=CONFIG)
+def test_split_errors_cover_the_test_split(dataset):
+    report = split_errors(dataset, "synth", "test", config=CONFIG)
     assert len(report["frames"]) == 5
     assert report["mean_abs"]["horizon_row_error_px"] < 3.0
     assert report["mean_abs"]["theta_mean_abs_deg"] < 1.0
@@ -178,7 +178,7 @@ def test_each_frame_geometry_is_computed_once(dataset, monkeypatch):
         assert model.config == CONFIG
         shared = evaluate(model, dataset, "synth", "test", temporal=True, cache=cache)
         counts.append(len(aligned))
-    groundtruth_report(dataset, "synth", "test", cache=cache)
+    split_errors(dataset, "synth", "test", cache=cache)
     assert cache.computed == 10  # every frame of the dataset, once
     assert counts[0] > 0 and counts[1] == counts[0]  # each pair of frames aligned once
     fresh = evaluate(model, dataset, "synth", "test", temporal=True)

@@ -14,7 +14,7 @@ from polarwater_detector.plane_refinement import (
     _triangle_corners,
     refine_ground_plane,
 )
-from polarwater_detector.testing import Puddle, SyntheticCamera, render, write_dataset
+from polarwater_detector.testing import EllipticalPuddle, SyntheticCamera, render, write_dataset
 
 W, H = 1280, 720  # the resolution of the targets
 
@@ -34,7 +34,7 @@ def _corner_error(plane: GroundPlane, truth: GroundPlane) -> float:
 @pytest.fixture(scope="module", params=[0.0, 2.0], ids=["level", "rolled"])
 def scene(request):
     camera = SyntheticCamera(Intrinsics.zed(W, H), roll_deg=request.param)
-    frame = render(camera, (Puddle(0.3, 8.0, 1.0, 2.0),))  # water inside the triangle: an outlier
+    frame = render(camera, (EllipticalPuddle(0.3, 8.0, 1.0, 2.0),))  # water inside the triangle: an outlier
     return frame, plane_from_pose(camera.calibration(), camera.height_m, camera.pitch_deg, camera.roll_deg)
 
 
@@ -131,7 +131,7 @@ def _horizon_moved(plane: GroundPlane, rows: float) -> GroundPlane:
 @pytest.fixture(scope="module")
 def rig():
     camera = SyntheticCamera(Intrinsics.zed(W, H))
-    frame = render(camera, (Puddle(0.3, 8.0, 1.0, 2.0),))
+    frame = render(camera, (EllipticalPuddle(0.3, 8.0, 1.0, 2.0),))
     return camera.calibration(), (frame.left, frame.right)
 
 

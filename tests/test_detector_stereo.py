@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
-from polarwater_detector.groundtruth import pose_errors
+from polarwater_detector.geometry_errors import pose_errors
 from polarwater_detector.pipeline import process_geometry
 from polarwater_detector.stereo import StereoConfig, contrast_normalized, normalize_view
-from polarwater_detector.testing import Puddle, SyntheticCamera, render
+from polarwater_detector.testing import EllipticalPuddle, SyntheticCamera, render
 
 
 def test_normalize_view_cancels_gain_and_offset():
@@ -44,7 +44,7 @@ def test_scale_defaults_to_full_size_below_max_width():
 def test_ground_fit_survives_polarizer_gain_difference(gain):
     camera = SyntheticCamera(pitch_deg=5.0, roll_deg=0.0)
     calib = camera.calibration()
-    frame = render(camera, (Puddle(0.5, 9.0, 0.8, 1.5),), seed=2)
+    frame = render(camera, (EllipticalPuddle(0.5, 9.0, 0.8, 1.5),), seed=2)
     right = np.clip(frame.right.astype(np.float32) * gain, 0, 255).astype(np.uint8)
     result = process_geometry((frame.left, right), calib)
     errors = pose_errors(result.plane, calib)

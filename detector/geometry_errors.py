@@ -106,7 +106,7 @@ def sequence_pose(calib: StereoCalibration, data_dir: str | Path, seq: str) -> S
     )
 
 
-def groundtruth_report(
+def split_errors(
     data_dir: str | Path,
     seq: str,
     split: str = "test",
