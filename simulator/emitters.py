@@ -200,7 +200,7 @@ class PolarizedSky(_Environment):
         self.eta_max = _unit_float(props, "eta_max", 0.8)
         self.scale = float(_get(props, "scale", 1.0))
         self.tau_550 = float(_get(props, "tau_550", sky.TAU_550))
-        self.spectrum = sky.validate_spectrum(str(_get(props, "spectrum", "rayleigh")))
+        self.spectrum = sky.validate_spectrum(str(_get(props, "spectrum", sky.DEFAULT_SPECTRUM)))
         self.model = sky.validate_model(str(_get(props, "model", sky.DEFAULT_MODEL)))
         self.polarization = sky_polarization.validate_polarization(
             str(_get(props, "polarization", sky_polarization.DEFAULT_POLARIZATION))
@@ -260,7 +260,7 @@ class PolarizedSky(_Environment):
         )
         radiance = mi.UnpolarizedSpectrum(dr.select(active, radiance, 0.0))
         local = self.frame.to_local(direction)
-        pattern = sky_polarization.PATTERNS[self.polarization]
+        pattern = sky_polarization.POLARIZATION_MODELS[self.polarization]
         dop, field = pattern(
             local.x, local.y, local.z, self.sun_local, self.eta_max, self.separation_deg, _xp()
         )

@@ -16,10 +16,10 @@ what is allowed); a value set by a command-line option is blamed on the option.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from datetime import datetime
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal, TypeAlias
 
 from polarwater_detector.errors import ConfigError
 from polarwater_detector.fileio import load_yaml_text, read_text
@@ -40,6 +40,7 @@ from polarwater_detector.layout import (
     STOKES_PRECISIONS,
     SequenceLayout,
 )
+from polarwater_simulator import sky, sky_polarization
 from polarwater_simulator.camera import StereoRig
 from polarwater_simulator.dofp import ANGLES_DEG, DEFAULT_EXTINCTION_RATIO, IMX250_PATTERN, DofpSensor
 from pydantic import (
@@ -61,6 +62,25 @@ MAX_FOV_DEG, MIN_FOV_DEG = 170.0, 1.0
 """Horizontal field of view allowed for ``camera.focal_px`` [deg]."""
 
 ROAD_BEHIND_START_M = 20.0  # the ground extends this far behind drive.start_m [m]
+
+
+def names_of(registry: Iterable[str]) -> Any:
+    """The ``Literal`` of a registry's names, so that the schema spells none of them itself.
+
+    >>> names_of({"a": 1, "b": 2}) == Literal["a", "b"]
+    True
+    """
+    return Literal[tuple(registry)]
+
+
+if TYPE_CHECKING:  # the names are known when the registries are imported, not to mypy
+    SkyModelName: TypeAlias = str
+    SkyPolarizationName: TypeAlias = str
+    SkySpectrumName: TypeAlias = str
+else:
+    SkyModelName = names_of(sky.SKY_MODELS)
+    SkyPolarizationName = names_of(sky_polarization.POLARIZATION_MODELS)
+    SkySpectrumName = names_of(sky.SKY_SPECTRA)
 
 
 class Strict(BaseModel):
@@ -154,23 +174,24 @@ def _sun_kind(value: Any) -> str:
 class SkyConfig(Strict):
     """The sky: sun position, radiance model, polarization pattern, spectrum and light levels.
 
-    ``model`` names the radiance model of ``polarwater_simulator.sky.SKY_MODELS``
-    (``cie_clear``: CIE standard clear sky, type 12; ``rayleigh``: single
-    scattering); ``polarization`` the pattern of
-    ``polarwater_simulator.sky_polarization`` (``rayleigh``: the paper's eq 1;
-    ``berry``: with the Arago, Babinet and Brewster neutral points, separated
-    by ``neutral_point_separation_deg``).
+    ``model`` names a radiance model of :data:`polarwater_simulator.sky.SKY_MODELS`;
+    ``polarization`` a pattern of :data:`polarwater_simulator.sky_polarization.POLARIZATION_MODELS`
+    (the Berry pattern's neutral points are ``neutral_point_separation_deg`` apart); ``spectrum``
+    one of :data:`polarwater_simulator.sky.SKY_SPECTRA`. The allowed names are those registries'
+    keys, read when this module is imported (:func:`names_of`).
     """
 
     sun: Annotated[
         Annotated[SunAngles, Tag("SunAngles")] | Annotated[SunSite, Tag("SunSite")],
         Discriminator(_sun_kind),
     ] = SunAngles()
-    model: Literal["cie_clear", "rayleigh"] = "cie_clear"
-    polarization: Literal["rayleigh", "berry"] = "rayleigh"
-    neutral_point_separation_deg: Annotated[float, Field(ge=0.0, le=90.0)] = 30.0
+    model: SkyModelName = sky.DEFAULT_MODEL
+    polarization: SkyPolarizationName = sky_polarization.DEFAULT_POLARIZATION
+    neutral_point_separation_deg: Annotated[float, Field(ge=0.0, le=90.0)] = (
+        sky_polarization.NEUTRAL_POINT_SEPARATION_DEG
+    )
     eta_max: Fraction = 0.8
-    spectrum: Literal["rayleigh", "flat"] = "rayleigh"
+    spectrum: SkySpectrumName = sky.DEFAULT_SPECTRUM
     diffuse_fraction: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.15
     tau_550: Annotated[float, Field(gt=0.0, le=2.0)] = 0.0966
     heading_deg: Annotated[float, Field(ge=-360.0, le=360.0)] = 0.0

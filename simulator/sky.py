@@ -61,6 +61,7 @@ from typing import Any
 import numpy as np
 
 SKY_SPECTRA = ("rayleigh", "flat")
+DEFAULT_SPECTRUM = "rayleigh"
 DEFAULT_MODEL = "cie_clear"
 TAU_550 = 0.0966
 MU_MIN = 0.02
@@ -245,6 +246,7 @@ SKY_MODELS: dict[str, Callable[..., Any]] = {
     "cie_clear": cie_spectral_radiance,
     "rayleigh": rayleigh_spectral_radiance,
 }
+"""The sky model registry: name -> radiance function; the scene schema's ``sky.model`` names."""
 
 
 def sky_radiance(
@@ -254,7 +256,7 @@ def sky_radiance(
     wavelength_nm: Any = REFERENCE_NM,
     scale: float = 1.0,
     tau_550: float = TAU_550,
-    spectrum: str = "rayleigh",
+    spectrum: str = DEFAULT_SPECTRUM,
     xp: Any = NUMPY,
     model: str = DEFAULT_MODEL,
 ) -> Any:
@@ -274,12 +276,12 @@ def sky_radiance(
         Zenith radiance at 550 nm [any radiance unit].
     tau_550 : float
         Rayleigh optical depth at 550 nm [-].
-    spectrum : {"rayleigh", "flat"}
-        Spectral model.
+    spectrum : str
+        Spectral model, one of :data:`SKY_SPECTRA`.
     xp : namespace
         Array functions (numpy or a drjit shim).
-    model : {"cie_clear", "rayleigh"}
-        Angular radiance model, see :data:`SKY_MODELS`.
+    model : str
+        Angular radiance model, a name of :data:`SKY_MODELS`.
 
     Examples
     --------
@@ -298,7 +300,7 @@ def sun_transmittance(
     cos_sun: float,
     wavelength_nm: Any = REFERENCE_NM,
     tau_550: float = TAU_550,
-    spectrum: str = "rayleigh",
+    spectrum: str = DEFAULT_SPECTRUM,
     xp: Any = NUMPY,
 ) -> Any:
     """Direct-beam transmittance of the Rayleigh atmosphere [-].

@@ -50,7 +50,6 @@ from typing import Any
 import numpy as np
 from polarwater_simulator.sky import NUMPY
 
-POLARIZATION_MODELS = ("rayleigh", "berry")
 DEFAULT_POLARIZATION = "rayleigh"
 NEUTRAL_POINT_SEPARATION_DEG = 30.0
 NEUTRAL_POINTS = ("babinet", "brewster", "arago", "fourth")
@@ -179,10 +178,11 @@ def berry_pattern(
     return dop, (field[0], field[1], field[2])
 
 
-PATTERNS: dict[str, Callable[..., tuple[Any, Vector]]] = {
+POLARIZATION_MODELS: dict[str, Callable[..., tuple[Any, Vector]]] = {
     "rayleigh": rayleigh_pattern,
     "berry": berry_pattern,
 }
+"""The polarization registry: pattern name -> function; the scene schema's ``sky.polarization`` names."""
 
 
 def sky_polarization(
@@ -209,7 +209,7 @@ def sky_polarization(
     d = np.asarray(directions, dtype=float)
     if d.shape[-1] != 3:
         raise ValueError(f"expected directions (..., 3), got shape {d.shape}")
-    pattern = PATTERNS[validate_polarization(model)]
+    pattern = POLARIZATION_MODELS[validate_polarization(model)]
     dop, field = pattern(
         d[..., 0], d[..., 1], d[..., 2], np.asarray(sun, dtype=float), eta_max, separation_deg
     )

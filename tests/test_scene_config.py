@@ -62,3 +62,34 @@ def test_same_seed_same_world_other_seed_other_world():
     c = build_world(config.model_copy(update={"seed": 99}))
     assert [p.centre for p in a.puddles] == [p.centre for p in b.puddles]
     assert [p.centre for p in a.puddles] != [p.centre for p in c.puddles]
+
+
+def test_sky_names_come_from_the_registries():
+    from typing import get_args
+
+    from polarwater_simulator import sky, sky_polarization
+    from polarwater_simulator.scene_config import SkyConfig
+
+    fields = SkyConfig.model_fields
+    assert get_args(fields["model"].annotation) == tuple(sky.SKY_MODELS)
+    assert get_args(fields["polarization"].annotation) == tuple(sky_polarization.POLARIZATION_MODELS)
+    assert get_args(fields["spectrum"].annotation) == sky.SKY_SPECTRA
+    with pytest.raises(ValueError, match="sky.model: Input should be 'cie_clear' or 'rayleigh'"):
+        parse_scene({"name": "x", "sky": {"model": "prague"}}, "scene.yaml")
+
+
+def test_a_new_registry_entry_appears_in_the_schema():
+    import subprocess
+    import sys
+
+    # a fresh interpreter: the registries gain an entry before the schema is built from them
+    code = (
+        "from polarwater_simulator import sky, sky_polarization\n"
+        "sky.SKY_MODELS['overcast'] = sky.SKY_MODELS['rayleigh']\n"
+        "sky_polarization.POLARIZATION_MODELS['none'] = sky_polarization.POLARIZATION_MODELS['rayleigh']\n"
+        "from polarwater_simulator.scene_config import parse_scene\n"
+        "c = parse_scene({'name': 'x', 'sky': {'model': 'overcast', 'polarization': 'none'}}, 's.yaml')\n"
+        "print(c.sky.model, c.sky.polarization)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["overcast", "none"]
