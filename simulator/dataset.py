@@ -73,7 +73,13 @@ def software_versions() -> dict[str, str]:
 
 
 def calibration(config: SceneConfig) -> dict[str, Any]:
-    """Describe the camera for ``calibration.json`` (``polarwater_detector.layout.calibration_record``)."""
+    """Describe the camera for ``calibration.json`` (``polarwater_detector.layout.calibration_record``).
+
+    >>> from polarwater_simulator.scene_config import parse_scene
+    >>> record = calibration(parse_scene({"name": "x", "camera": {"width": 320, "height": 180}}, "x.yaml"))
+    >>> record["cx"], record["cy"], record["right_polarizer_deg"]
+    (159.5, 89.5, 90.0)
+    """
     c = config.camera
     return layout.calibration_record(
         c.intrinsics(),

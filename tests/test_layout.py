@@ -3,8 +3,6 @@
 No rendering: the sequence files are written by the generator's own writer, the frames by hand.
 """
 
-import doctest
-import importlib
 import json
 import logging
 import subprocess
@@ -32,12 +30,6 @@ def scene(name="on_road", **drive):
             "drive": {"frames": 6, "earlier_step": 2 if name == "on_road" else 1, **drive},
         }
     )
-
-
-@pytest.mark.parametrize("module", ["layout", "intrinsics"])
-def test_module_examples(module):
-    result = doctest.testmod(importlib.import_module(f"polarwater_detector.{module}"))
-    assert result.attempted > 0 and result.failed == 0
 
 
 def test_real_lists_have_seven_columns_and_a_full_history():

@@ -399,18 +399,6 @@ def test_out_of_range_override_is_blamed_on_the_option(tmp_path, capsys):
     assert "--frames (sets drive.frames of" in line
 
 
-@pytest.mark.parametrize(
-    "module",
-    ["polarwater_detector.fileio", "polarwater_experiments.cli", "polarwater_simulator.scene_config"],
-)
-def test_module_examples(module):
-    import doctest
-    import importlib
-
-    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
-    assert result.failed == 0 and result.attempted > 0
-
-
 # --- resume checks hashes; nothing damaged or stray is blessed ---------------------------
 
 TINY = {
