@@ -7,6 +7,7 @@ with libLLVM >= 16. Without either, every test that renders is skipped with that
 are marked ``slow``; ``make test-fast`` (``-m "not slow"``) leaves them out.
 """
 
+import copy
 import os
 
 import pytest
@@ -21,6 +22,29 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "mi" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.slow)
+
+
+TINY_SCENE = {
+    "name": "tiny",
+    "seed": 3,
+    "camera": {"width": 32, "height": 18, "focal_px": 18.0},
+    "ground": {"length_m": 60.0},
+    "puddles": {"count": 1, "spots": [{"distance_m": 4.0, "diameter_m": 2.0}]},
+    "drive": {"frames": 3, "speed_mps": 1.0, "fps": 1.0, "earlier_step": 1},
+    "render": {"spp": 1, "max_depth": 3, "denoise": False, "layout": "compact"},
+}
+"""The tests' tiny scene: 32x18 px, 1 spp, three frames, one puddle 4 m ahead (a render takes seconds)."""
+
+
+@pytest.fixture(scope="session")
+def tiny_scene():
+    """Make the tiny scene dict: ``tiny_scene(drive={"frames": 2})`` merges changes into a fresh copy."""
+    from polarwater_simulator.scene_config import merge
+
+    def make(**changes):
+        return merge(copy.deepcopy(TINY_SCENE), changes)
+
+    return make
 
 
 @pytest.fixture(scope="session")

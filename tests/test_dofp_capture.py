@@ -94,21 +94,14 @@ def test_films_frame_paths_have_no_dofp_layers():
     assert set(DOFP_LAYERS) <= set(rig)
 
 
-TINY_DOFP = {
-    "name": "tiny",
-    "seed": 3,
-    "camera": {"width": 32, "height": 18, "focal_px": 18.0, "polarizer": {"rig": "dofp"}},
-    "ground": {"length_m": 60.0},
-    "puddles": {"count": 1, "spots": [{"distance_m": 4.0, "diameter_m": 2.0}]},
-    "drive": {"frames": 1, "speed_mps": 1.0, "fps": 1.0, "earlier_step": 1},
-    "render": {"spp": 1, "max_depth": 3, "denoise": False, "layout": "compact", "stokes_layers": False},
-}
-
-
-def test_tiny_dofp_render_writes_the_dofp_layers(mi, variant, tmp_path):
+def test_tiny_dofp_render_writes_the_dofp_layers(tiny_scene, mi, variant, tmp_path):
     from polarwater_simulator.generate import generate
 
-    config = parse_scene(TINY_DOFP)
+    config = parse_scene(
+        tiny_scene(
+            camera={"polarizer": {"rig": "dofp"}}, drive={"frames": 1}, render={"stokes_layers": False}
+        )
+    )
     generate(config, tmp_path, variant, progress=False)
     paths = config.sequence.paths(0)
     assert set(DOFP_LAYERS) <= set(paths) and "stokes_left" not in paths

@@ -147,17 +147,9 @@ def test_a_lock_that_is_a_hard_link_or_a_pipe_is_refused(tmp_path, elsewhere):
 # --- the command line --------------------------------------------------------------------
 
 
-TINY = {
-    "name": "tiny",
-    "camera": {"width": 32, "height": 18, "focal_px": 18.0},
-    "drive": {"frames": 2, "speed_mps": 1.0, "fps": 1.0, "earlier_step": 1},
-    "render": {"spp": 1, "max_depth": 3, "denoise": False, "layout": "compact"},
-}
-
-
-def test_render_into_a_folder_whose_lock_is_a_link_is_exit_2(tmp_path, elsewhere, capsys):
+def test_render_into_a_folder_whose_lock_is_a_link_is_exit_2(tiny_scene, tmp_path, elsewhere, capsys):
     scene = tmp_path / "tiny.yaml"
-    scene.write_text(json.dumps(TINY))
+    scene.write_text(json.dumps(tiny_scene(drive={"frames": 2})))
     out = tmp_path / "data"
     out.mkdir()
     (out / fileio.LOCK_NAME).symlink_to(elsewhere)
@@ -195,10 +187,10 @@ def test_train_and_evaluate_outputs_that_are_links_are_exit_2(detector_data, tmp
 
 
 @pytest.mark.parametrize("command", ["predict", "train", "evaluate", "render"])
-def test_an_empty_out_is_one_line_exit_2(detector_data, tmp_path, command, capsys, monkeypatch):
+def test_an_empty_out_is_one_line_exit_2(tiny_scene, detector_data, tmp_path, command, capsys, monkeypatch):
     data, model = detector_data
     scene = tmp_path.parent / f"{tmp_path.name}-tiny.yaml"
-    scene.write_text(json.dumps(TINY))
+    scene.write_text(json.dumps(tiny_scene(drive={"frames": 2})))
     monkeypatch.chdir(tmp_path)  # where an empty path would write
     argv = {
         "predict": ["predict", str(model), str(data / "video_synth"), "--out", ""],

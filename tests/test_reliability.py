@@ -401,21 +401,13 @@ def test_out_of_range_override_is_blamed_on_the_option(tmp_path, capsys):
 
 # --- resume checks hashes; nothing damaged or stray is blessed ---------------------------
 
-TINY = {
-    "name": "tiny",
-    "seed": 3,
-    "camera": {"width": 32, "height": 18, "focal_px": 18.0},
-    "ground": {"length_m": 60.0},
-    "puddles": {"count": 1, "spots": [{"distance_m": 4.0, "diameter_m": 2.0}]},
-    "drive": {"frames": 3, "speed_mps": 1.0, "fps": 1.0, "earlier_step": 1},
-    "render": {"spp": 1, "max_depth": 3, "denoise": False, "layout": "compact"},
-}
 
-
-def tiny_config(**changes):
+@pytest.fixture(scope="session")
+def tiny_config(tiny_scene):
+    """Parse the tiny scene with top-level ``changes``."""
     from polarwater_simulator.scene_config import parse_scene
 
-    return parse_scene({**TINY, **changes})
+    return lambda **changes: parse_scene(tiny_scene(**changes))
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:
@@ -426,7 +418,7 @@ def snapshot(folder: Path) -> dict[str, bytes]:
 
 
 @pytest.fixture(scope="module")
-def pristine(mi, tmp_path_factory):
+def pristine(tiny_config, mi, tmp_path_factory):
     from polarwater_simulator.generate import generate
 
     out = tmp_path_factory.mktemp("pristine")
@@ -444,7 +436,7 @@ def copy(pristine, tmp_path):
     return target
 
 
-def test_damaged_frames_are_rendered_again_and_strays_never_blessed(mi, pristine, copy, caplog):
+def test_damaged_frames_are_rendered_again_and_strays_never_blessed(tiny_config, mi, pristine, copy, caplog):
     from polarwater_simulator.dataset import frame_paths
     from polarwater_simulator.generate import generate
     from polarwater_simulator.manifest import read_manifest, verify
@@ -497,7 +489,7 @@ MANIFEST_VERSION = b'{"format_version": ' + str(FORMAT_VERSION).encode()  # the 
 
 
 @pytest.mark.parametrize("content", [b"[]", MANIFEST_VERSION + b', "files": []}', b'{"files": {', b"\xff"])
-def test_an_unusable_manifest_trusts_nothing(pristine, copy, content, caplog):
+def test_an_unusable_manifest_trusts_nothing(tiny_config, pristine, copy, content, caplog):
     from polarwater_simulator.generate import pending_frames
     from polarwater_simulator.manifest import Manifest
 
@@ -535,7 +527,7 @@ def test_verify_sees_dot_files_and_nested_manifests(pristine, copy):
     assert verify(copy)["unlisted"] == [".sneaky", "gt/tiny/timings.json"]
 
 
-def test_other_scene_is_refused_even_when_scene_json_is_damaged(pristine, copy):
+def test_other_scene_is_refused_even_when_scene_json_is_damaged(tiny_config, pristine, copy):
     from polarwater_simulator.generate import generate
 
     (copy / "meta/tiny/scene.json").write_bytes(b"{")
@@ -546,7 +538,7 @@ def test_other_scene_is_refused_even_when_scene_json_is_damaged(pristine, copy):
         generate(tiny_config(seed=4), copy, "llvm_ad_spectral_polarized", progress=False)
 
 
-def test_hand_edited_scene_json_does_not_make_old_frames_trusted(pristine, copy):
+def test_hand_edited_scene_json_does_not_make_old_frames_trusted(tiny_config, pristine, copy):
     from polarwater_simulator.generate import _check_same_scene
     from polarwater_simulator.manifest import read_manifest
 
@@ -560,7 +552,7 @@ def test_hand_edited_scene_json_does_not_make_old_frames_trusted(pristine, copy)
 # --- the output folder: lock, a file in the way, read-only, full ---------------------------
 
 
-def test_second_render_into_a_locked_folder_says_who_holds_it(tmp_path):
+def test_second_render_into_a_locked_folder_says_who_holds_it(tiny_config, tmp_path):
     from polarwater_simulator.generate import generate
 
     with fileio.folder_lock(tmp_path):
@@ -569,9 +561,9 @@ def test_second_render_into_a_locked_folder_says_who_holds_it(tmp_path):
     assert not (tmp_path / "meta").exists()  # nothing touched
 
 
-def test_render_out_that_is_a_file_is_exit_2(tmp_path, capsys):
+def test_render_out_that_is_a_file_is_exit_2(tiny_scene, tmp_path, capsys):
     scene = tmp_path / "tiny.yaml"
-    scene.write_text(json.dumps(TINY))
+    scene.write_text(json.dumps(tiny_scene()))
     target = tmp_path / "out"
     target.write_text("precious")
     assert run_cli(["render", str(scene), "--out", str(target)]) == 2
@@ -596,15 +588,15 @@ def read_only_folder(tmp_path):
     folder.chmod(0o700)
 
 
-def test_render_into_a_read_only_file_system_is_exit_2(read_only_folder, tmp_path, capsys):
+def test_render_into_a_read_only_file_system_is_exit_2(tiny_scene, read_only_folder, tmp_path, capsys):
     scene = tmp_path / "tiny.yaml"
-    scene.write_text(json.dumps(TINY))
+    scene.write_text(json.dumps(tiny_scene()))
     assert run_cli(["render", str(scene), "--out", str(read_only_folder / "data")]) == 2
     line = error_lines(capsys)[-1]
     assert str(read_only_folder / "data") in line and ("Read-only" in line or "Permission" in line)
 
 
-def test_render_on_a_full_disk_is_exit_2_and_leaves_no_fragment(mi, tmp_path, capsys):
+def test_render_on_a_full_disk_is_exit_2_and_leaves_no_fragment(tiny_scene, mi, tmp_path, capsys):
     from polarwater_simulator.manifest import read_manifest
 
     if os.geteuid() != 0:
@@ -615,7 +607,7 @@ def test_render_on_a_full_disk_is_exit_2_and_leaves_no_fragment(mi, tmp_path, ca
         pytest.skip("cannot mount a tmpfs")
     try:
         scene = tmp_path / "tiny.yaml"
-        scene.write_text(json.dumps(TINY))
+        scene.write_text(json.dumps(tiny_scene()))
         assert run_cli(["render", str(scene), "--out", str(mount)]) == 2
         line = error_lines(capsys)[-1]
         assert "No space left on device" in line and str(mount) in line
@@ -629,7 +621,7 @@ def test_render_on_a_full_disk_is_exit_2_and_leaves_no_fragment(mi, tmp_path, ca
 # --- Ray: an unreachable --address fails fast and names it --------------------------------
 
 
-def test_ray_address_that_refuses_is_named_within_seconds(tmp_path):
+def test_ray_address_that_refuses_is_named_within_seconds(tiny_config, tmp_path):
     import time
 
     pytest.importorskip("ray")
@@ -1062,7 +1054,7 @@ def test_view_seeds_fit_the_sampler_and_stay_distinct():
     assert len(starts) == len(range(0, 2**32, 2**32 // 5000 + 7))  # distinct scene seeds, distinct starts
 
 
-def test_scene_seed_wider_than_the_sampler_is_refused():
+def test_scene_seed_wider_than_the_sampler_is_refused(tiny_config):
     with pytest.raises(ConfigError, match="seed"):
         tiny_config(seed=2**32)
     assert tiny_config(seed=2**32 - 1).seed == 2**32 - 1
@@ -1085,7 +1077,7 @@ def test_train_library_refuses_a_negative_seed(detector_data):
         train(detector_data[0], "synth", seed=-1)
 
 
-def test_render_with_a_seed_whose_sampler_seeds_pass_2_32(mi, tmp_path):
+def test_render_with_a_seed_whose_sampler_seeds_pass_2_32(tiny_config, mi, tmp_path):
     from polarwater_simulator.generate import generate
 
     summary = generate(tiny_config(seed=2**32 - 1), tmp_path / "data", mi.variant(), progress=False)

@@ -15,14 +15,9 @@ from polarwater_simulator import scenario as sc
 from polarwater_simulator.scene_config import SunAngles, SunSite, load_scene
 from scipy import stats
 
-TINY_SCENE = {
-    "name": "tiny",
-    "seed": 3,
-    "camera": {"width": 32, "height": 18, "focal_px": 18.0},
-    "ground": {"length_m": 60.0},
-    "puddles": {"count": 2, "distance_m": {"min": 3.0, "max": 20.0}},
-    "drive": {"frames": 4, "speed_mps": 1.0, "fps": 1.0, "earlier_step": 1},
-    "render": {"spp": 1, "max_depth": 3, "denoise": False, "layout": "compact"},
+TINY_SCENE_CHANGES = {
+    "puddles": {"count": 2, "distance_m": {"min": 3.0, "max": 20.0}, "spots": []},
+    "drive": {"frames": 4},
 }
 TINY_SCENARIO = {
     "name": "tiny",
@@ -37,8 +32,8 @@ TINY_SCENARIO = {
 }
 
 
-def write_scenario(folder, scenario=None, scene=None):
-    (folder / "tiny.yaml").write_text(yaml.safe_dump(scene or TINY_SCENE))
+def write_scenario(folder, tiny_scene, scenario=None, scene=None):
+    (folder / "tiny.yaml").write_text(yaml.safe_dump(scene or tiny_scene(**TINY_SCENE_CHANGES)))
     path = folder / "tiny_scenario.yaml"
     path.write_text(yaml.safe_dump(scenario or TINY_SCENARIO))
     return path
@@ -92,8 +87,8 @@ def test_a_range_key_takes_its_own_range_as_a_value():
     }
 
 
-def test_the_drawn_scene_holds_the_drawn_values(tmp_path):
-    scenario = sc.load_scenario(write_scenario(tmp_path))
+def test_the_drawn_scene_holds_the_drawn_values(tiny_scene, tmp_path):
+    scenario = sc.load_scenario(write_scenario(tmp_path, tiny_scene))
     world = sc.draw_world(scenario, 2)
     assert world.name == "tiny_aac" and world.config.name == "tiny_aac"
     assert world.config.sky.sun.zenith_deg == world.drawn["sky.sun.zenith_deg"]
@@ -268,9 +263,9 @@ def test_render_scenario_user_errors_are_one_line(argv, needle, capsys):
 
 
 @pytest.fixture(scope="module")
-def rendered(tmp_path_factory, variant):
+def rendered(tiny_scene, tmp_path_factory, variant):
     folder = tmp_path_factory.mktemp("scenario")
-    path = write_scenario(folder)
+    path = write_scenario(folder, tiny_scene)
     out = folder / "data"
     assert render_cli(["-q", "render", "--scenario", str(path), "--worlds", "3", "--out", str(out)]) == 0
     return folder, path, out
