@@ -21,7 +21,12 @@ Models (:data:`MODELS`): ``model`` is the paper's eqs ``reflr_energy_*`` with
 these ``mu``; ``refined`` is the adding-doubling slab
 (:mod:`polarwater_simulator.radiative_transfer`), which takes the puddle's
 physical properties; ``refined_v1`` is the first generation's refinement
-(:func:`polarwater_simulator.physics.reflected_energy_refined`).
+(:func:`polarwater_simulator.physics.reflected_energy_refined`), fed the single-pass
+``mu`` of the measured ones (:func:`polarwater_simulator.physics.single_pass_mu`; before
+2026-12-23 it took the measured ``mu`` and counted the internal reflections twice, 1.05-2.04x
+the adding-doubling code). It assumes isotropic upwelling radiance: exact for clear water over
+a Lambertian bottom, up to 1.8x the adding-doubling radiance at normal exit for a thin,
+bright particle layer over a black bottom, whose upwelling radiance brightens towards grazing.
 
 Cases: ``unpolarized``, ``perp80``, ``par80`` (the paper's three sources);
 ``specular`` (clear water over a black bottom) is rendered three ways: the
@@ -483,12 +488,13 @@ def _refined(source: Source, slab: WaterSlab, mu: dict[str, float]) -> Model:
 
 
 def _refined_v1(source: Source, slab: WaterSlab, mu: dict[str, float]) -> Model:
+    # the measured mu hold the internal reflections already: the series takes single-pass ones
+    single = physics.single_pass_mu(mu["mu_particles"], mu["mu_bottom"], 1.0, slab.ior)
     return lambda theta: physics.reflected_energy_refined(
         source.E_perp_S,
         source.E_par_S,
         theta,
-        mu["mu_particles"],
-        mu["mu_bottom"],
+        *single,
         1.0,
         slab.ior,
         entering=entering_flux(source, slab.ior),

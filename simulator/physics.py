@@ -421,7 +421,11 @@ def reflected_energy_refined(
 
         E_pol^R = E_pol^S R_pol(theta) + 0.5 L (1 - R_pol(theta)) / n^2
 
-    Parameters and units as :func:`reflected_energy`.
+    Parameters and units as :func:`reflected_energy`. The ``mu`` here are
+    *single-pass* fractions (one trip down and back up, before any internal
+    reflection); a measured returned fraction, which already holds the internal
+    reflections, goes through :func:`single_pass_mu` first, or the series
+    counts them twice.
 
     Examples
     --------
@@ -432,9 +436,52 @@ def reflected_energy_refined(
     scatter = _check_scattering(mu_particles, mu_bottom)
     n_rel = float(n2) / float(n1)
     r_e = hemispherical_reflectance(n1, n2)
-    r_i = 1.0 - (1.0 - r_e) / n_rel**2
+    r_i = diffuse_internal_reflectance(n1, n2)
     if entering is None:
         entering = (np.asarray(E_perp_S) + np.asarray(E_par_S)) * (1.0 - r_e)
     inside = scatter * np.asarray(entering, dtype=float) / (1.0 - scatter * r_i)
     r_perp, r_par = fresnel_reflectance(theta, n1, n2)
     return _emerging(E_perp_S, E_par_S, r_perp, r_par, 0.5 * inside / n_rel**2)
+
+
+def diffuse_internal_reflectance(n1: float = N_AIR, n2: float = N_WATER) -> float:
+    """Fraction of isotropic radiance inside the water that the surface sends back down [-].
+
+    ``r_i = 1 - (1 - r_e) / n^2`` with the hemispherical reflectance ``r_e`` from outside and
+    ``n = n2 / n1`` (reciprocity; total internal reflection included).
+
+    Examples
+    --------
+    >>> round(diffuse_internal_reflectance(), 4)
+    0.4746
+    """
+    n_rel = float(n2) / float(n1)
+    return float(1.0 - (1.0 - hemispherical_reflectance(n1, n2)) / n_rel**2)
+
+
+def single_pass_mu(
+    mu_particles: ArrayLike, mu_bottom: ArrayLike, n1: float = N_AIR, n2: float = N_WATER
+) -> tuple[Array, Array]:
+    """Single-pass ``mu`` of measured returned fractions, for :func:`reflected_energy_refined`.
+
+    A returned fraction ``M`` measured below the surface (upwelling flux over entering flux)
+    already sums the internal reflections: ``M = A / (1 - A r_i)`` for the single-pass
+    ``A`` (:func:`diffuse_internal_reflectance`), which may exceed 1 over a bright bottom.
+    This inverts it, ``A = M / (1 + M r_i)``, and scales ``mu_particles`` and ``mu_bottom``
+    alike.
+
+    Examples
+    --------
+    >>> p, b = single_pass_mu(0.2, 0.1)
+    >>> total = float(p + b)
+    >>> round(total / (1 - total * diffuse_internal_reflectance()), 12)
+    0.3
+    """
+    mu_p, mu_b = np.asarray(mu_particles, dtype=float), np.asarray(mu_bottom, dtype=float)
+    if not (
+        np.all(np.isfinite(mu_p)) and np.all(np.isfinite(mu_b)) and np.all(mu_p >= 0) and np.all(mu_b >= 0)
+    ):
+        raise ValueError(f"measured mu must be finite and >= 0, got {mu_particles!r}, {mu_bottom!r}")
+    scale = 1.0 / (1.0 + (mu_p + mu_b) * diffuse_internal_reflectance(n1, n2))
+    _check_scattering(mu_p * scale, mu_b * scale)
+    return mu_p * scale, mu_b * scale

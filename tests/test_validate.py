@@ -192,3 +192,41 @@ def test_bad_config_is_rejected():
         validate.ValidationConfig.create(quick=True, spp=0)
     with pytest.raises(ValueError, match="parameters"):
         validate.ValidationConfig.create(quick=True, parameters="tuned")
+
+
+def _v1_over_adding_doubling(slab, measured_mu_to_series=False):
+    """Diffuse part of refined_v1 over the adding-doubling code's, with the mu a meter would read."""
+    from polarwater_simulator import radiative_transfer as rt
+
+    source = validate.SOURCES["unpolarized"]
+    t_fn = validate.source_transmittance(source, slab.ior)
+    total = rt.returned_fraction(slab, t_fn)
+    part = rt.returned_fraction(slab.with_black_bottom(), t_fn)
+    mu = {"mu_particles": part, "mu_bottom": total - part}
+    theta = np.radians([0.0, 40.0, 70.0, 85.0])
+    specular = source.E_perp_S * physics.fresnel_reflectance(theta, 1.0, slab.ior)[0]
+    if measured_mu_to_series:  # what _refined_v1 did before: the internal reflections twice
+        entering = validate.entering_flux(source, slab.ior)
+        args = (source.E_perp_S, source.E_par_S, theta, part, total - part, 1.0, slab.ior)
+        v1 = physics.reflected_energy_refined(*args, entering=entering)[0]
+    else:
+        v1 = validate._refined_v1(source, slab, mu)(theta)[0]
+    reference = validate._refined(source, slab, mu)(theta)[0]
+    return (v1 - specular) / (reference - specular)
+
+
+@pytest.mark.parametrize("bottom", [0.2, 0.5, 1.0])
+def test_refined_v1_equals_adding_doubling_where_the_upwelling_light_is_isotropic(bottom):
+    # clear water over a Lambertian bottom: the series' one assumption holds exactly
+    ratio = _v1_over_adding_doubling(WaterSlab(0.0, 0.9, bottom))
+    np.testing.assert_allclose(ratio, 1.0, rtol=1e-3)
+    if bottom <= 0.5:
+        assert np.all(_v1_over_adding_doubling(WaterSlab(0.0, 0.9, bottom), True) > 1.1)
+
+
+def test_refined_v1_counts_the_internal_reflections_once_over_the_sweep():
+    for slab in [validate.SWEEP[i] for i in (1, 2, 4, 6)]:
+        ratio, before = _v1_over_adding_doubling(slab), _v1_over_adding_doubling(slab, True)
+        assert np.all(before > ratio)
+        # what stays is the isotropic assumption: a thin bright particle layer brightens to grazing
+        assert 0.98 < ratio.min() and ratio.max() < 1.8
