@@ -18,9 +18,9 @@ import pytest
 
 PACKAGES = ("polarwater_simulator", "polarwater_detector", "polarwater_experiments", "polarwater_scenes")
 SKIPPED = {"polarwater_experiments.__main__"}  # runs the command line when imported
-MIN_EXAMPLES = 199
+MIN_EXAMPLES = 203
 """Examples found over all modules when this runner replaced three hand-kept lists
-(124 then ran, 192 existed); adding examples raises it, losing one fails the count."""
+(124 then ran, 192 existed; 203 after issue 24); adding examples raises it, losing one fails the count."""
 KNOWN_FAILURES = {
     "polarwater_experiments.generalization": (
         "group_difference's example expects se 0.1; the Welch SE of its numbers is 0.071 "

@@ -75,8 +75,10 @@ def test_sweep_puddle_renders_each_source_with_its_seed_and_the_ruled_spp(monkey
         model = {k: [0.0] for k in ("perp", "par", "rel_error_perp", "rel_error_par")}
         return {"render": {"spp": spp}, **{key: model for key in validate.MODELS}}
 
-    monkeypatch.setattr(validate, "measure_mu", fake_mu)
-    monkeypatch.setattr(validate, "measure_case", fake_case)
+    from polarwater_experiments.validation import runs  # where sweep_puddle looks them up
+
+    monkeypatch.setattr(runs, "measure_mu", fake_mu)
+    monkeypatch.setattr(runs, "measure_case", fake_case)
     config = validate.ValidationConfig.create()
     entry = validate.sweep_puddle(None, config, validate.SWEEP[1], (1.0, 0.0), index=1)
     assert entry["spp"] == 4 * config.sweep_spp

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from polarwater_experiments import report as report_module
 from polarwater_experiments import validate
+from polarwater_experiments.validation import models
 from polarwater_simulator import physics
 from polarwater_simulator.water_slab import WaterSlab, single_pass
 
@@ -210,8 +211,8 @@ def _v1_over_adding_doubling(slab, measured_mu_to_series=False):
         args = (source.E_perp_S, source.E_par_S, theta, part, total - part, 1.0, slab.ior)
         v1 = physics.reflected_energy_refined(*args, entering=entering)[0]
     else:
-        v1 = validate._refined_v1(source, slab, mu)(theta)[0]
-    reference = validate._refined(source, slab, mu)(theta)[0]
+        v1 = models._refined_v1(source, slab, mu)(theta)[0]
+    reference = models._refined(source, slab, mu)(theta)[0]
     return (v1 - specular) / (reference - specular)
 
 
