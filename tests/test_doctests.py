@@ -21,12 +21,8 @@ SKIPPED = {"polarwater_experiments.__main__"}  # runs the command line when impo
 MIN_EXAMPLES = 203
 """Examples found over all modules when this runner replaced three hand-kept lists
 (124 then ran, 192 existed; 203 after issue 24); adding examples raises it, losing one fails the count."""
-KNOWN_FAILURES = {
-    "polarwater_experiments.generalization": (
-        "group_difference's example expects se 0.1; the Welch SE of its numbers is 0.071 "
-        "(the module is being reworked elsewhere: fix the example there, then drop this entry)"
-    ),
-}
+KNOWN_FAILURES: dict[str, str] = {}
+"""Modules whose examples are known to fail, with the reason (none now)."""
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
 

@@ -1380,7 +1380,9 @@ def test_the_scalar_variant_is_refused_in_one_line(capsys, monkeypatch):
     assert line.startswith("polarwater: error: variant 'scalar_spectral_polarized'")
 
 
-def test_memory_estimate_refuses_a_frame_larger_than_the_limit(tmp_path, capsys, monkeypatch):
+def test_memory_estimate_refuses_a_frame_larger_than_the_limit(
+    tiny_config, tiny_scene, tmp_path, capsys, monkeypatch
+):
     from polarwater_simulator import memory
 
     meminfo = tmp_path / "meminfo"
@@ -1402,7 +1404,7 @@ def test_memory_estimate_refuses_a_frame_larger_than_the_limit(tmp_path, capsys,
     monkeypatch.setattr(memory, "MEMINFO", meminfo)
     monkeypatch.setattr(memory, "CGROUP", tmp_path / "no_cgroup")
     scene = tmp_path / "tiny.yaml"
-    scene.write_text(json.dumps(TINY))
+    scene.write_text(json.dumps(tiny_scene()))
     out = tmp_path / "never"
     code = run_cli(["render", str(scene), "--resolution", "8192x4608", "--out", str(out)])
     assert code == 2
