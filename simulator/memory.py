@@ -51,11 +51,14 @@ def frame_bytes(config: SceneConfig) -> int:
     return BASE_BYTES + config.camera.width * config.camera.height * per_pixel
 
 
-def available_bytes(meminfo: Path = MEMINFO, cgroup: Path = CGROUP) -> int | None:
+def available_bytes(meminfo: Path | None = None, cgroup: Path | None = None) -> int | None:
     """Bytes this process may still use: ``MemAvailable``, or less under a cgroup v2 limit.
 
+    ``meminfo`` and ``cgroup`` default to :data:`MEMINFO` and :data:`CGROUP`, read at the call.
     None when neither can be read (the check is then skipped).
     """
+    meminfo = MEMINFO if meminfo is None else meminfo
+    cgroup = CGROUP if cgroup is None else cgroup
     found: list[int] = []
     try:
         for line in meminfo.read_text().splitlines():
