@@ -83,3 +83,23 @@ def test_presets():
     assert zed.polarizer.dofp.colour
     with pytest.raises(ConfigError, match="preset"):
         dofp_camera("imx999")
+
+
+@pytest.mark.parametrize("name", ["on_road", "off_road"])
+def test_shipped_dofp_variant_differs_from_its_scene_only_in_the_sensor(name):
+    from polarwater_scenes import names, resolve
+    from polarwater_simulator.world import build_world
+
+    assert f"{name}_dofp" in names()
+    films, variant = load_scene(resolve(name)), load_scene(resolve(f"{name}_dofp"))
+    a, b = films.model_dump(mode="json"), variant.model_dump(mode="json")
+    assert b["name"] == f"{name}_dofp" and b["camera"]["polarizer"]["rig"] == "dofp"
+    polarizers = a["camera"].pop("polarizer"), b["camera"].pop("polarizer")
+    a.pop("name"), b.pop("name")
+    assert a == b  # world, drive, render and the rest of the camera are the scene's
+    assert polarizers[0] != polarizers[1]
+    preset = load_scene(resolve(name), {"camera": dofp_camera("imx250_zed")}).camera
+    assert variant.camera == preset  # the imx250_zed preset: the ZED's view with a DoFP sensor
+    assert variant.camera.polarizer.dofp.sensor() == dofp.DofpSensor()  # datasheet-like defaults
+    # the same random world: the puddles do not depend on the scene's name or its sensor
+    assert [p.centre for p in build_world(films).puddles] == [p.centre for p in build_world(variant).puddles]
