@@ -1,6 +1,7 @@
 """The shipped scene descriptions (``*.yaml``), installed as package data.
 
-A scene is named by its file's stem: ``on_road``, ``off_road``, ``range``.
+A scene is named by its file's stem: ``on_road``, ``off_road``, ``range``, and the DoFP rig's
+``on_road_dofp``, ``off_road_dofp`` (the same worlds; only the sensor differs).
 
 >>> "on_road" in names()
 True

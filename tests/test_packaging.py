@@ -88,7 +88,7 @@ def test_wheel_installs_into_a_fresh_venv_and_renders_a_shipped_scene_by_name(va
             cwd=tmp_path,
         ).stdout
     )
-    assert found.pop("scenes") == ["off_road", "on_road", "range"]
+    assert found.pop("scenes") == ["off_road", "off_road_dofp", "on_road", "on_road_dofp", "range"]
     assert found.pop("scenarios") == ["off_road", "on_road"]  # the scenarios travel in the wheel
     assert found.pop("experiment_scene") == "off_road"  # the experiments find the shipped scenes too
     for module, file in found.items():
