@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 from polarwater_detector import layout
 from polarwater_detector.errors import ConfigError, DataError, MissingFileError
+from polarwater_detector.features import RIGS, Polarization
 from polarwater_detector.fileio import npz_bytes, read_json, read_text, write_bytes, write_npy
 from polarwater_detector.images import frame_index, shifted_frame_path
 
@@ -333,3 +334,89 @@ def _resolve(field: str, base: Path, remaps: list[tuple[str, str]]) -> Path:
             break
     path = Path(field)
     return path if path.is_absolute() else base / path
+
+
+DOFP_STOKES = "dofp_stokes_left"
+"""The layer the DoFP features read: the left view's Stokes images from its raw mosaic (polanalyser's)."""
+
+
+def dofp_stokes_path(image: str | Path) -> Path | None:
+    """The DoFP Stokes layer of a frame ``<data>/video_<seq>/img_%09d.<ext>``, or None when it has none.
+
+    ``gt/<seq>/dofp_stokes_left_%09d.npy`` beside the frame's folder (:mod:`~polarwater_detector.layout`):
+    the S0, S1, S2 a DoFP camera computes from its demosaiced raw, not the noise-free truth.
+    """
+    image = Path(image)
+    folder, number = image.parent.name, frame_index(image)
+    if not folder.startswith("video_") or number is None:
+        return None
+    path = image.parent.parent / layout.gt_path(folder.removeprefix("video_"), DOFP_STOKES, number)
+    return path if path.is_file() else None
+
+
+def load_dofp_polarization(image: str | Path, shape: tuple[int, int]) -> Polarization | None:
+    """The left view's DoLP and AoLP from the raw (:class:`~polarwater_detector.features.Polarization`).
+
+    Parameters
+    ----------
+    image : str or pathlib.Path
+        The side-by-side frame.
+    shape : tuple of int
+        The view size ``(H, W)`` [px].
+
+    Returns
+    -------
+    Polarization or None
+        None when the frame has no DoFP layer (a films rig, or real data).
+
+    Raises
+    ------
+    DataError
+        If the layer is unreadable or not ``(H, W, 3, C)``.
+    """
+    path = dofp_stokes_path(image)
+    if path is None:
+        return None
+    stokes = _load_array(path, None)
+    if stokes.ndim != 4 or stokes.shape[:3] != (*shape, STOKES_PLANES):
+        raise DataError(f"{path} has shape {stokes.shape}, expected ({shape[0]}, {shape[1]}, 3, C)")
+    return Polarization.from_stokes(stokes)
+
+
+def dataset_rig(data_dir: str | Path, seq: Names) -> str:
+    """The rig that recorded sequence(s) ``seq`` of ``data_dir``: ``films`` or ``dofp``.
+
+    Read from each sequence's ``meta/<seq>/scene.json`` (``camera.polarizer.rig``; a films rig's
+    record leaves it out); a sequence without one (real data) is the paper's films rig. ``both_road``
+    reads every sequence of the folder.
+
+    Raises
+    ------
+    DataError
+        If the sequences were recorded by different rigs, or a record names an unknown rig.
+    """
+    data_dir = Path(data_dir)
+    if isinstance(seq, str):
+        seqs = (
+            sorted(p.name.removeprefix("video_") for p in data_dir.glob(layout.FRAME_FOLDERS))
+            if seq == layout.BOTH
+            else [seq]
+        )
+    else:
+        seqs = list(seq)
+    rigs = {}
+    for name in seqs:
+        record = data_dir / layout.scene_path(name)
+        rig = "films"
+        if record.is_file():
+            scene = read_json(record, "scene record")
+            polarizer = scene.get("camera", {}).get("polarizer", {}) if isinstance(scene, dict) else {}
+            rig = polarizer.get("rig", "films") if isinstance(polarizer, dict) else "films"
+        if rig not in RIGS:
+            raise DataError(f"{record}: camera.polarizer.rig {rig!r} is not one of {', '.join(RIGS)}")
+        rigs[name] = rig
+    if len(set(rigs.values())) > 1:
+        raise DataError(
+            f"{data_dir}: sequences of different rigs ({rigs}); train and score one rig at a time"
+        )
+    return next(iter(rigs.values()), "films")

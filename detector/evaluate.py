@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 from polarwater_detector.calibration import StereoCalibration, load_calibration
-from polarwater_detector.dataset import FrameRecord, Names, load_gt_depth
+from polarwater_detector.dataset import FrameRecord, Names, dataset_rig, load_gt_depth
 from polarwater_detector.frames import GeometryCache, processed_frames, split_frames
 from polarwater_detector.images import frame_index, shifted_frame_path
 from polarwater_detector.model import WaterModel
@@ -217,7 +217,13 @@ def evaluate(
         ``single_with_prior`` those of the single frames decided on the filter's prior alone (ratio
         plus prior log-odds > 0, no history: what the prior does without the tracking) and
         ``homography`` (:meth:`TemporalFilter.stats` summed over the records).
+
+    Raises
+    ------
+    ConfigError
+        If the data's rig (:func:`~polarwater_detector.dataset.dataset_rig`) is not the model's.
     """
+    model.check_rig(dataset_rig(data_dir, seq), f"{data_dir} ({seq})")
     if cache is None:
         cache = GeometryCache(load_calibration(data_dir) if calib is None else calib, model.config)
     calib = cache.calib if calib is None else calib

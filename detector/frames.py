@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from polarwater_detector.calibration import StereoCalibration, load_calibration
 from polarwater_detector.config import PipelineConfig
-from polarwater_detector.dataset import FrameRecord, Names, load_split
+from polarwater_detector.dataset import FrameRecord, Names, load_dofp_polarization, load_split
 from polarwater_detector.errors import NoGroundError
 from polarwater_detector.ground import GroundPlane
 from polarwater_detector.images import frame_index, read_mask, read_stereo_frame
@@ -107,10 +107,18 @@ class GeometryCache:
             self._frames.move_to_end(key)
             return self._frames[key]
         frame = read_stereo_frame(key, (self.calib.width, self.calib.height))
+        # a DoFP rig's Stokes from the raw; its synthetic views are rectified (no raw ZED maps) already
+        polarization = (
+            load_dofp_polarization(key, (self.calib.height, self.calib.width))
+            if self.calib.raw is None
+            else None
+        )
         self.computed += 1
         number = frame_index(key)
         try:
-            geometry = process_geometry(frame, self.calib, self.config, str(path), self._start(key, number))
+            geometry = process_geometry(
+                frame, self.calib, self.config, str(path), self._start(key, number), polarization
+            )
             processed = ProcessedFrame(Path(path), geometry)
             if number is not None:
                 self._planes.setdefault(key.parent, {})[number] = geometry.plane

@@ -6,11 +6,12 @@ class ``water`` / ``ground``, ``<class>_weights (K,)``, ``<class>_means (K, F)``
 ``calibration`` and ``pipeline`` (JSON text: the training data's calibration and the
 :class:`~polarwater_detector.config.PipelineConfig` the model was trained with, and must be scored with),
 ``water_fraction`` (the share of water among the training frames' ground pixels, the temporal filter's
-prior) and ``format_version`` (6; older files are refused: version 1 lacks ``pipeline``, version 2
-predates the plane refinement, so its settings would score it with another geometry than it was trained
-on, version 3 lacks ``water_fraction``, version 4 refined the plane in one round, which its settings
-do not record, version 5 judged the refinement on every block, water included, and had no far-road
-fallback seed).
+prior), ``rig`` (``films`` or ``dofp``: the rig that recorded the training data; a file without it, written
+before the DoFP rig existed, is a films model) and ``format_version`` (6; older files are refused:
+version 1 lacks ``pipeline``, version 2 predates the plane refinement, so its settings would score it
+with another geometry than it was trained on, version 3 lacks ``water_fraction``, version 4 refined the
+plane in one round, which its settings do not record, version 5 judged the refinement on every block,
+water included, and had no far-road fallback seed).
 Training is in :mod:`polarwater_detector.training`.
 """
 
@@ -28,8 +29,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from polarwater_detector.calibration import StereoCalibration, calibration_from_dict
 from polarwater_detector.config import DEFAULT_PIPELINE, PipelineConfig, pipeline_config_from_dict
-from polarwater_detector.errors import MissingFileError, ModelFormatError, TrainingDataError
-from polarwater_detector.features import parse_features
+from polarwater_detector.errors import ConfigError, MissingFileError, ModelFormatError, TrainingDataError
+from polarwater_detector.features import RIGS, feature_rig, parse_features
 from polarwater_detector.fileio import limit_message, write_npz
 
 if TYPE_CHECKING:  # scikit-learn is imported when a model is trained, not with the package
@@ -47,9 +48,10 @@ _OLD_FORMATS = {
 _CLASSES = ("water", "ground")
 _PARAMS = ("weights", "means", "covariances")
 _KEYS = frozenset(
-    {"format_version", "features", "calibration", "pipeline", "water_fraction"}
+    {"format_version", "features", "calibration", "pipeline", "water_fraction", "rig"}
     | {f"{c}_{p}" for c in _CLASSES for p in _PARAMS}
 )
+_OPTIONAL_KEYS = frozenset({"rig"})  # format 6 files of the films rig predate it
 
 
 @dataclass(frozen=True)
@@ -197,6 +199,11 @@ class WaterModel:
     water_fraction : float
         Share of water among the ground pixels of the training frames, in (0, 1) [-]: the prior of the
         temporal filter (:attr:`prior_log_odds`).
+    rig : {"films", "dofp"}
+        The rig that recorded the training data (:data:`~polarwater_detector.features.RIGS`); the model
+        scores that rig's data only (:meth:`check_rig`).
+    source : str
+        The file the model was read from ('' for a model made in memory); named by :meth:`check_rig`.
     """
 
     water: GaussianMixtureParams
@@ -205,8 +212,14 @@ class WaterModel:
     calibration: dict[str, Any]
     config: PipelineConfig = DEFAULT_PIPELINE
     water_fraction: float = 0.5
+    rig: str = "films"
+    source: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
+        if self.rig not in RIGS:
+            raise ModelFormatError(f"rig must be one of {', '.join(RIGS)}, got {self.rig!r}")
+        if feature_rig(self.features) not in (None, self.rig):
+            raise ModelFormatError(f"features {', '.join(self.features)} need the dofp rig, not {self.rig}")
         if not 0 < self.water_fraction < 1:
             raise ModelFormatError(f"water_fraction must lie in (0, 1), got {self.water_fraction}")
         object.__setattr__(self, "water_fraction", float(self.water_fraction))
@@ -222,6 +235,28 @@ class WaterModel:
     def prior_log_odds(self) -> float:
         """Prior log-odds of water ``log(p / (1 - p))`` of a ground pixel, ``p = water_fraction`` [nats]."""
         return float(np.log(self.water_fraction / (1.0 - self.water_fraction)))
+
+    def check_rig(self, data_rig: str, where: str) -> None:
+        """Refuse data of another rig than the model's, with one line naming the model and both rigs.
+
+        Parameters
+        ----------
+        data_rig : {"films", "dofp"}
+            The rig that recorded the data (:func:`~polarwater_detector.dataset.dataset_rig`).
+        where : str
+            The data, for the message (a dataset folder and its sequence).
+
+        Raises
+        ------
+        ConfigError
+            If ``data_rig`` is not :attr:`rig`.
+        """
+        if data_rig != self.rig:
+            model = f"model {self.source}" if self.source else "the model"
+            raise ConfigError(
+                f"{model} was trained on the {self.rig} rig, but {where} was recorded by the {data_rig} rig; "
+                f"score it with a model trained on {data_rig} data"
+            )
 
     def stereo_calibration(self) -> StereoCalibration:
         """Return the calibration stored with the model."""
@@ -248,6 +283,7 @@ class WaterModel:
             "calibration": np.array(json.dumps(self.calibration)),
             "pipeline": np.array(json.dumps(self.config.to_dict())),
             "water_fraction": np.array(self.water_fraction),
+            "rig": np.array(self.rig),
         }
         for cls, mixture in zip(_CLASSES, (self.water, self.ground), strict=False):
             for param in _PARAMS:
@@ -309,8 +345,11 @@ def load_model(path: str | Path) -> WaterModel:
         )
     if int(version) != FORMAT_VERSION:
         raise ModelFormatError(f"{path}: model format version {int(version)} is newer than {FORMAT_VERSION}")
-    if set(arrays) != _KEYS:
+    if not set(arrays) <= _KEYS or not _KEYS - _OPTIONAL_KEYS <= set(arrays):
         raise ModelFormatError(f"{path}: unexpected model contents {sorted(set(arrays) ^ _KEYS)}")
+    rig = arrays.get("rig", np.array("films"))
+    if rig.shape != () or rig.dtype.kind != "U" or str(rig) not in RIGS:
+        raise ModelFormatError(f"{path}: rig must be one of {', '.join(RIGS)}")
     features, calibration, pipeline = arrays["features"], arrays["calibration"], arrays["pipeline"]
     if (
         features.ndim != 1
@@ -335,6 +374,8 @@ def load_model(path: str | Path) -> WaterModel:
             calibration=calib,
             config=config,
             water_fraction=float(fraction),
+            rig=str(rig),
+            source=str(path),
         )
     except RecursionError as exc:
         raise ModelFormatError(f"{path}: model settings are {limit_message(exc)}") from None
@@ -355,6 +396,7 @@ def fit_water_model(
     seed: int = 0,
     config: PipelineConfig = DEFAULT_PIPELINE,
     water_fraction: float | None = None,
+    rig: str = "films",
 ) -> WaterModel:
     """Fit the two mixtures to labelled feature rows.
 
@@ -376,12 +418,18 @@ def fit_water_model(
         Pipeline settings that produced ``x``, stored with the model.
     water_fraction : float, optional
         Share of water among the training frames' ground pixels; by default that of the rows.
+    rig : {"films", "dofp"}
+        The rig that recorded the rows, stored with the model.
 
     Raises
     ------
     TrainingDataError
         If either class has fewer rows than ``n_components``.
+    ConfigError
+        If the features need another rig than ``rig`` (the DoFP features, films data).
     """
+    if feature_rig(features) not in (None, rig):
+        raise ConfigError(f"features {', '.join(features)} need data of the dofp rig, got the {rig} rig's")
     if x.ndim != 2 or is_water.shape != (x.shape[0],):
         raise ValueError(f"expected (N, F) features and (N,) labels, got {x.shape} and {is_water.shape}")
     counts = {"water": int(is_water.sum()), "not-water": int((~is_water).sum())}
@@ -401,4 +449,4 @@ def fit_water_model(
         for rows in (x[is_water], x[~is_water])
     )
     fraction = counts["water"] / x.shape[0] if water_fraction is None else water_fraction
-    return WaterModel(water, ground, tuple(features), calibration.to_dict(), config, fraction)
+    return WaterModel(water, ground, tuple(features), calibration.to_dict(), config, fraction, rig)

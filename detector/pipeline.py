@@ -20,7 +20,7 @@ from polarwater_detector.angles import horizon_angles
 from polarwater_detector.calibration import StereoCalibration
 from polarwater_detector.config import DEFAULT_PIPELINE, PipelineConfig
 from polarwater_detector.errors import DataError
-from polarwater_detector.features import extract_features, parse_features
+from polarwater_detector.features import Polarization, expected_aolp, extract_features, parse_features
 from polarwater_detector.ground import (
     GroundPlane,
     Horizon,
@@ -60,6 +60,10 @@ class FrameGeometry:
         ``(H, W)`` float32 reflection and azimuth angles [rad], NaN above the horizon.
     timings : dict of str to float
         Seconds spent per stage.
+    polarization : Polarization or None
+        A DoFP rig's left-view DoLP and AoLP from the raw mosaic (rectified grid); None for films.
+    focal_px, cx, cy : float
+        The rectified left camera [px], for the expected AoLP of water (0: unknown).
     """
 
     left: np.ndarray
@@ -70,6 +74,10 @@ class FrameGeometry:
     theta: np.ndarray
     psi: np.ndarray
     timings: dict[str, float] = field(default_factory=dict, compare=False)
+    polarization: Polarization | None = field(default=None, compare=False)
+    focal_px: float = 0.0
+    cx: float = 0.0
+    cy: float = 0.0
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -80,20 +88,35 @@ class FrameGeometry:
     def features(self, names: Sequence[str] | str) -> np.ndarray:
         """Return the ``(H, W, F)`` float32 features ``names`` on the ground rows (0 elsewhere).
 
-        See :func:`~polarwater_detector.features.extract_features`.
+        See :func:`~polarwater_detector.features.extract_features`; ``aolp_rel`` compares the
+        AoLP with :meth:`expected_aolp`.
         """
+        names = parse_features(names)
         return extract_features(
             self.left,
             self.warped_right,
             self.theta,
             self.psi,
-            parse_features(names),
+            names,
             rows=ground_rows(self.ground),
+            polarization=self.polarization,
+            expected=self.expected_aolp() if "aolp_rel" in names and self.polarization is not None else None,
         )
+
+    def expected_aolp(self) -> np.ndarray:
+        """``(H, W)`` float32 AoLP [rad] of a horizontal specular reflector under the fitted plane's horizon.
+
+        See :func:`~polarwater_detector.features.expected_aolp`.
+        """
+        if self.focal_px <= 0:
+            raise ValueError("this geometry does not record its camera (focal_px); the AoLP needs it")
+        return expected_aolp(self.horizon, self.shape, self.focal_px, self.cx, self.cy)
 
     def nbytes(self) -> int:
         """Memory held by the arrays [bytes]."""
-        return sum(a.nbytes for a in (self.left, self.warped_right, self.ground, self.theta, self.psi))
+        arrays = (self.left, self.warped_right, self.ground, self.theta, self.psi)
+        extra = 0 if self.polarization is None else self.polarization.nbytes()
+        return sum(a.nbytes for a in arrays) + extra
 
 
 @dataclass(frozen=True)
@@ -139,6 +162,7 @@ def process_geometry(
     config: PipelineConfig = DEFAULT_PIPELINE,
     name: str = "frame",
     start: GroundPlane | None = None,
+    polarization: Polarization | None = None,
 ) -> FrameGeometry:
     """Run steps 1-4 on one stereo frame: disparity, ground plane (fitted and refined), horizon, warp, angles.
 
@@ -157,6 +181,9 @@ def process_geometry(
         Plane to refine instead of an SGBM fit, e.g. the previous frame's (``config.track_plane``), with
         ``config.track_refine``; when the refinement does not trust its result from there, SGBM runs
         as without it.
+    polarization : Polarization, optional
+        A DoFP rig's left-view DoLP and AoLP (from its raw mosaic), kept with the geometry for the
+        DoFP features; in the rectified grid (the synthetic rig's views are rectified already).
 
     Returns
     -------
@@ -205,7 +232,22 @@ def process_geometry(
     watch.lap("warp")
     theta, psi = horizon_angles(horizon, ground, calib.fx, calib.cx, calib.cy)
     watch.lap("angles")
-    return FrameGeometry(left, warped_right, plane, horizon, ground, theta, psi, timings)
+    if polarization is not None and polarization.shape != shape:
+        raise DataError(f"{name}: polarization images {polarization.shape} do not match the views {shape}")
+    return FrameGeometry(
+        left,
+        warped_right,
+        plane,
+        horizon,
+        ground,
+        theta,
+        psi,
+        timings,
+        polarization,
+        calib.fx,
+        calib.cx,
+        calib.cy,
+    )
 
 
 def classify(geometry: FrameGeometry, model: WaterModel, step: int | None = None) -> Detection:

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 from polarwater_detector.calibration import StereoCalibration, load_calibration
 from polarwater_detector.config import DEFAULT_PIPELINE, PipelineConfig
-from polarwater_detector.dataset import Names
+from polarwater_detector.dataset import Names, dataset_rig
 from polarwater_detector.errors import ConfigError, TrainingDataError
-from polarwater_detector.features import DEFAULT_FEATURES, parse_features
+from polarwater_detector.features import DEFAULT_FEATURES, feature_rig, parse_features
 from polarwater_detector.frames import GeometryCache, split_frames
 from polarwater_detector.model import WaterModel, fit_water_model
 
@@ -97,12 +97,19 @@ def train(
     Raises
     ------
     ConfigError
-        If ``seed`` is not in ``[0, 2**32)`` (:func:`check_seed`).
+        If ``seed`` is not in ``[0, 2**32)`` (:func:`check_seed`), or the features need a DoFP rig's
+        data and ``seq`` was recorded by the films rig. The model records the data's rig.
     TrainingDataError
         If the split has no water or no not-water pixels below the horizon, or every frame was flagged.
     """
     seed = check_seed(seed)
     names = parse_features(features)
+    rig = dataset_rig(data_dir, seq)
+    if feature_rig(names) not in (None, rig):
+        raise ConfigError(
+            f"{data_dir}: features {', '.join(names)} need a DoFP rig's data, but {seq} was recorded by "
+            f"the {rig} rig (camera.polarizer.rig: dofp)"
+        )
     if cache is None:
         cache = GeometryCache(load_calibration(data_dir) if calib is None else calib, config)
     rng = np.random.default_rng(seed)
@@ -128,4 +135,5 @@ def train(
         seed,
         cache.config,
         water_fraction=min(max(water_pixels / ground_pixels, 1e-6), 1 - 1e-6),
+        rig=rig,
     )

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from polarwater_detector.features import DOFP_FEATURES
 from polarwater_detector.intrinsics import zed_focal_px
 from polarwater_scenes import path as scene_path
 from polarwater_simulator.generate import generate
@@ -25,6 +26,10 @@ from polarwater_simulator.scene_config import RenderConfig, SceneConfig, load_sc
 WITH_AZIMUTH = ("sat_l", "sat_r", "val_l", "theta", "psi")
 WITHOUT_AZIMUTH = ("sat_l", "sat_r", "val_l", "theta")
 LEFT_ONLY = ("sat_l", "val_l", "theta")
+DOFP = DOFP_FEATURES
+"""The DoFP rig's feature set (S0's saturation and value, DoLP, AoLP against water's, theta, psi)."""
+S0_ONLY = ("sat_l", "val_l", "theta", "psi")
+"""A DoFP rig's S0 image and the geometry alone: the baseline the polarization features are judged by."""
 
 
 @dataclass(frozen=True)

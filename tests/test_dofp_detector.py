@@ -1,0 +1,230 @@
+"""The detector on a DoFP rig: the expected AoLP of water, the DoFP feature set, and the model's rig."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from polarwater_detector import fileio, layout
+from polarwater_detector.angles import horizon_angles
+from polarwater_detector.dataset import dataset_rig, dofp_stokes_path
+from polarwater_detector.errors import ConfigError
+from polarwater_detector.evaluate import evaluate, pixel_metrics
+from polarwater_detector.features import (
+    DEFAULT_FEATURES,
+    DOFP_FEATURES,
+    Polarization,
+    aolp_match,
+    expected_aolp,
+    feature_rig,
+)
+from polarwater_detector.geometry import plane_from_pose
+from polarwater_detector.ground import Horizon
+from polarwater_detector.images import read_mask
+from polarwater_detector.intrinsics import Intrinsics
+from polarwater_detector.model import fit_water_model, load_model
+from polarwater_detector.pipeline import FrameGeometry, classify
+from polarwater_detector.testing import SyntheticCamera, write_dataset
+from polarwater_detector.training import sample_pixels, train
+
+S0_ONLY = ("sat_l", "val_l", "theta", "psi")  # the baseline: what the S0 image and the geometry give
+DOLP_ONLY = ("sat_l", "val_l", "dolp", "theta", "psi")  # DoLP without the angle
+
+
+def _wrapped(angle: np.ndarray) -> np.ndarray:
+    """An angle difference [rad] brought to [-pi/2, pi/2) (AoLP is defined mod pi)."""
+    return np.mod(angle + np.pi / 2, np.pi) - np.pi / 2
+
+
+@pytest.mark.parametrize("pitch_deg,roll_deg", [(5.0, 0.0), (8.0, 4.0), (2.0, -6.0)])
+def test_expected_aolp_is_the_s_polarization_of_a_horizontal_reflector(pitch_deg, roll_deg):
+    camera = SyntheticCamera(pitch_deg=pitch_deg, roll_deg=roll_deg)
+    calib = camera.calibration()
+    plane = plane_from_pose(calib, camera.height_m, pitch_deg, roll_deg)
+    horizon = Horizon(plane.a, plane.b, plane.c)
+    shape = (calib.height, calib.width)
+    phi = expected_aolp(horizon, shape, calib.fx, calib.cx, calib.cy)
+    # independently, in the world frame (X right, Y down, Z forward): s-polarization is normal to the
+    # plane of incidence through the vertical and the ray; a sensor-plane analyzer p passes (E . p)^2
+    rotation = camera.rotation()
+    rays_world = camera.rays() @ rotation.T
+    field_world = np.cross(np.array([0.0, 1.0, 0.0]), rays_world)
+    field_camera = field_world @ rotation
+    truth = np.arctan2(field_camera[..., 1], field_camera[..., 0])
+    below = horizon.below(shape)
+    assert np.abs(_wrapped(phi - truth))[below].max() < 1e-4
+    assert 0.0 <= phi.min() and phi.max() < np.pi
+    spread = np.degrees(np.ptp(_wrapped(phi[below] - phi[below].mean())))
+    assert spread > 2.0  # not one angle: it follows the plane of incidence across the view
+
+
+def _analytic_frame(seed: int, camera: SyntheticCamera) -> tuple[FrameGeometry, np.ndarray]:
+    """A DoFP frame whose S0 carries no water cue: only the polarization does.
+
+    Water (ellipses) is a specular reflector: DoLP ~ 0.6, AoLP the expected one + 4 deg noise. The
+    road is nearly unpolarized (DoLP ~ 0.05, any AoLP), but for a glossy confuser patch of water's
+    DoLP whose AoLP is 60 deg off water's. S0 (grey, so no saturation) has one distribution everywhere.
+    """
+    rng = np.random.default_rng(seed)
+    calib = camera.calibration()
+    shape = (calib.height, calib.width)
+    plane = plane_from_pose(calib, camera.height_m, camera.pitch_deg, camera.roll_deg)
+    horizon = Horizon(plane.a, plane.b, plane.c)
+    ground = horizon.below(shape)
+    theta, psi = horizon_angles(horizon, ground, calib.fx, calib.cx, calib.cy)
+    v, u = np.mgrid[0 : shape[0], 0 : shape[1]]
+    water = np.zeros(shape, bool)
+    for _ in range(3):
+        cu, cv = rng.uniform(20, shape[1] - 20), rng.uniform(0.55, 0.9) * shape[0]
+        water |= ((u - cu) / rng.uniform(10, 25)) ** 2 + ((v - cv) / rng.uniform(4, 8)) ** 2 < 1
+    water &= ground
+    confuser = np.zeros(shape, bool)
+    cu, cv = rng.uniform(20, shape[1] - 20), rng.uniform(0.6, 0.9) * shape[0]
+    confuser[int(cv) - 5 : int(cv) + 5, int(cu) - 15 : int(cu) + 15] = True
+    confuser &= ground & ~water
+    phi = expected_aolp(horizon, shape, calib.fx, calib.cx, calib.cy)
+    dolp = np.abs(rng.normal(0.05, 0.03, shape))
+    aolp = rng.uniform(0, np.pi, shape)
+    dolp[water] = rng.normal(0.6, 0.08, water.sum())
+    aolp[water] = phi[water] + np.radians(rng.normal(0.0, 4.0, water.sum()))
+    dolp[confuser] = rng.normal(0.6, 0.08, confuser.sum())
+    aolp[confuser] = phi[confuser] + np.radians(60.0 + rng.normal(0.0, 4.0, confuser.sum()))
+    grey = rng.integers(90, 170, shape).astype(np.uint8)
+    left = np.repeat(grey[..., None], 3, axis=-1)
+    polarization = Polarization(dolp.astype(np.float32), np.mod(aolp, np.pi).astype(np.float32))
+    geometry = FrameGeometry(
+        left, left, plane, horizon, ground, theta, psi, {}, polarization, calib.fx, calib.cx, calib.cy
+    )
+    return geometry, water
+
+
+def _score(features: tuple[str, ...], camera: SyntheticCamera) -> tuple[dict, np.ndarray, np.ndarray]:
+    train_geometry, train_water = _analytic_frame(0, camera)
+    x, y = sample_pixels(
+        train_geometry.features(features), train_geometry.ground, train_water, 3000, np.random.default_rng(0)
+    )
+    model = fit_water_model(x, y, features, camera.calibration(), n_components=3, rig="dofp")
+    test_geometry, test_water = _analytic_frame(1, camera)
+    llr = classify(test_geometry, model).log_likelihood_ratio
+    ground = test_geometry.ground
+    mask, truth = llr[ground] > 0, test_water[ground]
+    counts = (mask & truth).sum(), (mask & ~truth).sum(), (~mask & truth).sum(), (~mask & ~truth).sum()
+    return pixel_metrics(*map(int, counts)), llr[ground & test_water], llr[ground & ~test_water]
+
+
+def test_dofp_features_score_specular_water_above_the_road_and_beat_the_baselines():
+    camera = SyntheticCamera(intrinsics=Intrinsics.zed(160, 90))
+    dofp, water_llr, road_llr = _score(DOFP_FEATURES, camera)
+    s0_only, _, _ = _score(S0_ONLY, camera)
+    dolp_only, _, _ = _score(DOLP_ONLY, camera)
+    assert np.median(water_llr) > 0 > np.median(road_llr)
+    assert np.mean(water_llr > np.percentile(road_llr, 95)) > 0.9  # water above almost all of the road
+    assert dofp["f1"] > 0.9 and dofp["precision"] > 0.9
+    assert s0_only["f1"] is None or s0_only["f1"] < dofp["f1"] - 0.4  # S0 alone carries no water cue
+    # DoLP alone takes the glossy confuser for water; the angle against the ground's rejects it
+    assert dolp_only["precision"] < dofp["precision"] - 0.1
+
+
+def test_aolp_match_is_one_on_the_expected_angle_and_minus_one_across_it():
+    phi = np.array([0.1, 1.0, 3.0])
+    assert np.allclose(aolp_match(phi, phi), 1.0)
+    assert np.allclose(aolp_match(np.mod(phi + np.pi / 2, np.pi), phi), -1.0, atol=1e-6)
+    assert np.allclose(aolp_match(np.mod(phi + np.pi, np.pi), phi), 1.0, atol=1e-6)  # mod pi
+
+
+def test_polarization_from_stokes_sums_the_colour_bands():
+    stokes = np.zeros((1, 1, 3, 3))
+    stokes[0, 0, :, 0] = (1.0, 0.4, 0.0)  # red: 20 % horizontal
+    stokes[0, 0, :, 2] = (1.0, 0.0, 0.0)  # blue: unpolarized
+    p = Polarization.from_stokes(stokes)
+    assert np.isclose(p.dolp[0, 0], 0.2) and np.isclose(p.aolp[0, 0], 0.0)
+    assert Polarization.from_stokes(np.zeros((1, 1, 3, 1))).dolp[0, 0] == 0.0
+
+
+def _dofp_copy(films, out):
+    """The films dataset as a DoFP rig's: its scene record says so, its frames carry Stokes from the raw.
+
+    Water is polarized as a specular reflector (DoLP 0.7 at the expected AoLP), the road barely.
+    """
+    shutil.copytree(films, out)
+    fileio.write_json(out / layout.scene_path("synth"), {"camera": {"polarizer": {"rig": "dofp"}}})
+    camera = SyntheticCamera()
+    calib = camera.calibration()
+    plane = plane_from_pose(calib, camera.height_m, camera.pitch_deg)
+    phi = expected_aolp(Horizon(plane.a, plane.b, plane.c), (180, 320), calib.fx, calib.cx, calib.cy)
+    rng = np.random.default_rng(3)
+    for mask_path in sorted((out / "masks" / "synth").glob("left_mask_*.png")):
+        number = int(mask_path.stem.split("_")[-1])
+        water = read_mask(mask_path, (180, 320))
+        dolp = np.where(water, 0.7, 0.03) + rng.normal(0, 0.02, water.shape)
+        aolp = np.where(water, phi, rng.uniform(0, np.pi, water.shape))
+        s0 = np.full(water.shape, 0.3)
+        stokes = np.stack([s0, s0 * dolp * np.cos(2 * aolp), s0 * dolp * np.sin(2 * aolp)], axis=-1)
+        fileio.write_npy(out / layout.gt_path("synth", "dofp_stokes_left", number), stokes[..., None])
+    return out
+
+
+@pytest.fixture(scope="module")
+def rigs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("rigs")
+    films = write_dataset(root / "films", frames=6)
+    return films, _dofp_copy(films, root / "dofp")
+
+
+def test_training_records_the_rig_and_refuses_the_other_rigs_data(rigs, tmp_path):
+    films, dofp = rigs
+    assert dataset_rig(films, "synth") == "films" and dataset_rig(dofp, "synth") == "dofp"
+    assert dofp_stokes_path(dofp / layout.image_path("synth", 0, "png")) is not None
+    assert dofp_stokes_path(films / layout.image_path("synth", 0, "png")) is None
+    assert feature_rig(DOFP_FEATURES) == "dofp" and feature_rig(DEFAULT_FEATURES) is None
+    with pytest.raises(ConfigError, match="need a DoFP rig's data, but synth was recorded by the films rig"):
+        train(films, "synth", features=DOFP_FEATURES)
+    model = train(dofp, "synth", features=DOFP_FEATURES, n_components=2, pixels_per_class=1000)
+    assert model.rig == "dofp"
+    path = model.save(tmp_path / "dofp.npz")
+    loaded = load_model(path)
+    assert loaded.rig == "dofp" and loaded.source == str(path)
+    report = evaluate(loaded, dofp, "synth")
+    assert report["recall"] > 0.8 and report["precision"] > 0.8  # it reads the frames' Stokes layers
+    with pytest.raises(ConfigError) as error:
+        evaluate(loaded, films, "synth")
+    message = str(error.value)
+    assert str(path) in message and "dofp rig" in message and "films rig" in message
+    assert "\n" not in message
+    films_model = train(films, "synth", n_components=2, pixels_per_class=1000)
+    assert films_model.rig == "films"
+    with pytest.raises(ConfigError, match="trained on the films rig, but .* recorded by the dofp rig"):
+        evaluate(films_model, dofp, "synth")
+
+
+def test_the_command_line_refuses_a_model_of_the_other_rig_in_one_line(rigs, tmp_path, capsys):
+    from polarwater_experiments.cli import main
+
+    films, dofp = rigs
+    model = tmp_path / "dofp.npz"
+    assert (
+        main(
+            ["train", str(dofp), "--seq", "synth", "--features", ",".join(DOFP_FEATURES), "--out", str(model)]
+        )
+        == 0
+    )
+    capsys.readouterr()
+    assert main(["evaluate", str(model), str(films), "--seq", "synth"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(model) in err and "dofp rig" in err and "films rig" in err
+
+
+def test_a_format_6_model_without_a_rig_is_a_films_model(rigs, tmp_path):
+    films, _ = rigs
+    path = train(films, "synth", n_components=2, pixels_per_class=500).save(tmp_path / "films.npz")
+    with np.load(path) as archive:
+        arrays = {k: archive[k] for k in archive.files if k != "rig"}
+    fileio.write_npz(tmp_path / "old.npz", arrays)
+    assert load_model(tmp_path / "old.npz").rig == "films"
+    arrays["rig"] = np.array("prism")
+    fileio.write_npz(tmp_path / "bad.npz", arrays)
+    with pytest.raises(Exception, match="rig must be one of films, dofp"):
+        load_model(tmp_path / "bad.npz")
+    assert json.loads(json.dumps({"rig": load_model(path).rig})) == {"rig": "films"}
