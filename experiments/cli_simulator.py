@@ -255,6 +255,10 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         result = run_generalization(args.out, variant, size=size, scenario=args.scenario, data=args.data)
         print(format_generalization(result))
         print("\n".join(f"finding: {line}" for line in findings(result)))
+    elif args.name == "rig_comparison":
+        from polarwater_experiments.rig_comparison import format_rig_comparison, run_rig_comparison
+
+        print(format_rig_comparison(run_rig_comparison(args.out, variant, size=size)))
     elif args.name == "range":
         from polarwater_experiments.range_study import key_points, run_range
 
@@ -274,6 +278,7 @@ EXPERIMENT_SIZES = {  # experiment -> its sizes, the default first
     "ablations": ("full_resolution", "full", "quick"),
     "budget": ("full", "quick"),
     "generalization": ("reduced", "paper", "quick"),
+    "rig_comparison": ("reduced", "quick"),
 }
 
 
@@ -310,7 +315,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the simulator and experiment subcommands to the root parser's subparsers."""
     p = sub.add_parser(
-        "experiment", help="run an experiment: table1, range, realism, ablations, budget or generalization"
+        "experiment",
+        help="run an experiment: table1, range, realism, ablations, budget, generalization or rig_comparison",
     )
     p.add_argument("name", choices=tuple(EXPERIMENT_SIZES))
     p.add_argument("--out", required=True)

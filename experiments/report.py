@@ -501,6 +501,24 @@ def sections(out: Path) -> list[Section]:
             figures=(Figure(figure, RANGE_CAPTION), Figure(card, CARD_CAPTION)),
         )
 
+    def rig_section(result: dict[str, Any]) -> Section:
+        from polarwater_experiments.rig_comparison import (
+            RIG_CAPTION,
+            VIEWS_CAPTION,
+            findings,
+            plot_rig_comparison,
+            rig_tables,
+        )
+
+        figure = plot_rig_comparison(result, out / "rig_comparison" / "rig_comparison.png")
+        views = out / "rig_comparison" / "dofp_views.png"
+        return Section(
+            "Rig comparison: the paper's films against a DoFP camera on the same worlds",
+            "\n".join(f"- {f}" for f in findings(result)),
+            tables=rig_tables(result),
+            figures=(Figure(views, VIEWS_CAPTION), Figure(figure, RIG_CAPTION)),
+        )
+
     def ablation_section(ablations: dict[str, Any]) -> Section:
         findings = "\n".join(f"- {f}" for f in ablations["findings"])
         return Section("Ablations", findings, tables=(ablation_table(ablations),))
@@ -545,6 +563,7 @@ def sections(out: Path) -> list[Section]:
         _from_file(
             out / "generalization" / "generalization.json", "generalization result", generalization_section
         ),
+        _from_file(out / "rig_comparison" / "rig_comparison.json", "rig comparison result", rig_section),
         _from_file(out / "ablations" / "ablations.json", "ablation result", ablation_section),
         _from_file(
             out / "run.json",
@@ -630,6 +649,8 @@ DOCS_RESULTS = {  # docs/results file -> where `polarwater report` looks for it 
     "ablations_1280x720.json": "ablations/ablations.json",
     "generalization.json": "generalization/generalization.json",
     "dataset_card.png": "generalization/dataset_card.png",
+    "rig_comparison.json": "rig_comparison/rig_comparison.json",
+    "dofp_views.png": "rig_comparison/dofp_views.png",
     "run.json": "run.json",
 }
 
