@@ -13,6 +13,7 @@ from polarwater_detector.calibration import (
     frame_view_size,
     load_calibration,
 )
+from polarwater_detector.dataset import dofp_stokes_path, load_dofp_polarization
 from polarwater_detector.errors import CalibrationError, DataError, NoGroundError
 from polarwater_detector.fileio import ensure_folder, write_image
 from polarwater_detector.ground import GroundPlane
@@ -99,9 +100,12 @@ def predict(
                 f"({calib.source}) is for {2 * calib.width}x{calib.height}; give the frames' calibration "
                 "with --calib"
             )
+        polarization = _frame_polarization(model, origin, calib)
         try:
             start = previous if config.track_plane else None
-            geometry = process_geometry(frame, calib, config, name=origin, start=start)
+            geometry = process_geometry(
+                frame, calib, config, name=origin, start=start, polarization=polarization
+            )
         except NoGroundError as exc:
             previous = None
             history.update(None, None)
@@ -120,6 +124,19 @@ def predict(
             write_image(out_dir / f"rectified_ratio_{name}.png", ratio)
         written += 1
     return {"frames": written, "flagged": flagged, "calibration": provenance}
+
+
+def _frame_polarization(model: WaterModel, origin: str, calib: Any) -> Any:
+    """A DoFP frame's polarization for a DoFP model; refuses a frame of the other rig (one line).
+
+    A frame is a DoFP rig's when its dataset holds its ``dofp_stokes_left`` layer
+    (:func:`~polarwater_detector.dataset.dofp_stokes_path`).
+    """
+    frame_rig = "dofp" if calib.raw is None and dofp_stokes_path(origin) is not None else "films"
+    model.check_rig(frame_rig, origin)
+    if model.rig != "dofp":
+        return None
+    return load_dofp_polarization(origin, (calib.height, calib.width))
 
 
 def _check_nearby_calibration(source: str | Path, model_calib: StereoCalibration) -> None:

@@ -228,3 +228,17 @@ def test_a_format_6_model_without_a_rig_is_a_films_model(rigs, tmp_path):
     with pytest.raises(Exception, match="rig must be one of films, dofp"):
         load_model(tmp_path / "bad.npz")
     assert json.loads(json.dumps({"rig": load_model(path).rig})) == {"rig": "films"}
+
+
+def test_predict_reads_the_dofp_layers_and_refuses_the_other_rigs_frames(rigs, tmp_path):
+    from polarwater_detector.predict import predict
+
+    films, dofp = rigs
+    model = train(dofp, "synth", features=DOFP_FEATURES, n_components=2, pixels_per_class=1000)
+    summary = predict(model, dofp / "video_synth", tmp_path / "masks")
+    assert summary["frames"] == 6 and len(list((tmp_path / "masks").glob("mask_*.png"))) == 6
+    with pytest.raises(ConfigError, match="trained on the dofp rig, but .* recorded by the films rig"):
+        predict(model, films / "video_synth", tmp_path / "films_masks")
+    films_model = train(films, "synth", n_components=2, pixels_per_class=1000)
+    with pytest.raises(ConfigError, match="trained on the films rig, but .* recorded by the dofp rig"):
+        predict(films_model, dofp / "video_synth", tmp_path / "dofp_masks")
