@@ -5,7 +5,8 @@ images kept (float32, ``render.stokes_layers``); the renderer's own images are t
 (the ZED with H/V films in the lens plane). :func:`recapture_dofp` records the same Stokes images
 again with a DoFP sensor (:mod:`polarwater_simulator.dofp`: mosaic, polanalyser demosaic, Stokes from
 the raw), so only the sensor differs; the Monte-Carlo denoiser is off for both (the DoFP capture has
-none). Sensors (:data:`SENSORS`) separate what the extinction ratio and the angle defects cost.
+none) and each records with its own sensor's shot and read noise (:data:`RENDER`). Sensors
+(:data:`SENSORS`) separate what the extinction ratio and the angle defects cost.
 
 Table I is scored under the held-out-world protocol: for each world, train on the other worlds'
 training frames and score its test frames, for each training seed; every cell is one (held-out world,
@@ -86,8 +87,13 @@ SIZES = {
     ),
 }
 
-RENDER = {"render": {"stokes_layers": True, "stokes_precision": "float", "denoise": False}}
-"""What the study renders: float32 Stokes for the recapture, no denoiser (the DoFP capture has none)."""
+RENDER = {
+    "render": {"stokes_layers": True, "stokes_precision": "float", "denoise": False},
+    "camera": {"noise": {"enabled": True, "stripes": False}},
+}
+"""What the study renders: float32 Stokes for the recapture, no denoiser (the DoFP capture has none), and
+the films camera's shot and read noise on (ZED-like, :class:`~polarwater_simulator.scene_config.NoiseConfig`),
+as the DoFP sensor's are (its own well and read noise): each rig records with its own sensor's noise."""
 
 
 def world_names(size: StudySize) -> list[str]:
@@ -472,20 +478,24 @@ def plot_dofp_views(folder: Path, seq: str, path: str | Path, crop: int = 16) ->
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from polarwater_detector.errors import DataError, MissingFileError
+    from polarwater_detector.images import read_mask
     from polarwater_experiments.figures import save_figure
     from polarwater_simulator import dofp
 
     config = json.loads((folder / layout.scene_path(seq)).read_text())
     frames = sorted((folder / "gt" / seq).glob("dofp_raw_left_*.png"))
     if not frames:
-        raise FileNotFoundError(f"{folder}: no DoFP raw mosaic of {seq}")
+        raise MissingFileError(f"{folder}: no DoFP raw mosaic of {seq} (gt/{seq}/dofp_raw_left_*.png)")
     number = int(frames[len(frames) // 2].stem.rsplit("_", 1)[1])
     raw = cv2.imread(str(frames[len(frames) // 2]), cv2.IMREAD_UNCHANGED)
+    if raw is None or raw.ndim != 2:
+        raise DataError(f"{frames[len(frames) // 2]}: not a raw mosaic (uint16 PNG, one channel)")
     measured = np.load(folder / layout.gt_path(seq, "dofp_polarization_left", number))
     truth_stokes = np.load(folder / layout.gt_path(seq, "dofp_truth_left", number))
     truth_dolp, truth_aolp = dofp.polarization_products(truth_stokes)
-    mask = cv2.imread(str(folder / layout.mask_path(seq, number)), cv2.IMREAD_GRAYSCALE) > 0
     height, width = raw.shape
+    mask = read_mask(folder / layout.mask_path(seq, number), (height, width))
     rows, cols = np.nonzero(mask)
     r0 = int(rows.mean()) - crop // 2 if rows.size else height * 3 // 4
     c0 = int(cols.mean()) - crop // 2 if cols.size else width // 2
