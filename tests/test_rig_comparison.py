@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 from polarwater_detector import layout
@@ -81,11 +82,16 @@ def test_quick_rig_comparison_captures_the_same_stokes_twice_and_scores_both_rig
     )  # the noise-free truth is the sensor's axes, whatever its extinction
     assert (films / layout.gt_path("world_a", "stokes_float_left", frame)).is_file()
     measured = np.load(datasheet / layout.gt_path("world_a", "dofp_stokes_left", frame))[..., 0]
-    s0_truth = (truth[:, :, 0] * np.asarray((0.2126, 0.7152, 0.0722))).sum(axis=-1)
+    weights = np.asarray((0.2126, 0.7152, 0.0722))  # the mono sensor's (dofp.MONO_WEIGHTS)
+    s0_truth, s1_truth = ((truth[:, :, k] * weights).sum(axis=-1) for k in (0, 1))
+    # S0 and S1 from the raw are the truth's up to noise and demosaicing: equal means, and within a few
+    # per cent once both are averaged over 4x4 pixels (the demosaic interpolates over 2x2 super-pixels)
+    assert measured[:, :, 0].mean() == pytest.approx(s0_truth.mean(), rel=0.02)
+    assert measured[:, :, 1].mean() == pytest.approx(s1_truth.mean(), rel=0.05, abs=0.002)
     bright = s0_truth > np.percentile(s0_truth, 50)
-    assert (
-        np.median(np.abs(measured[:, :, 0] - s0_truth)[bright] / s0_truth[bright]) < 0.05
-    )  # S0 from the raw
+    blurred, blurred_truth = (cv2.blur(x.astype(np.float32), (4, 4)) for x in (measured[:, :, 0], s0_truth))
+    error = np.abs(blurred - blurred_truth)[bright] / blurred_truth[bright]
+    assert np.median(error) < 0.05
     scene = json.loads((datasheet / layout.scene_path("world_a")).read_text())
     assert scene["camera"]["polarizer"]["rig"] == "dofp"
     assert "rig" not in json.loads((films / layout.scene_path("world_a")).read_text())["camera"]["polarizer"]
