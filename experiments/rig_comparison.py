@@ -265,6 +265,9 @@ def summarize_row(cells: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
     out["per_world"] = {
         world: {m: _mean_se([c[m] for c in seeds])[0] for m in METRICS} for world, seeds in cells.items()
     }
+    # the test frames scored and those flagged (no usable ground plane): the rig's stereo decides them
+    out["frames"] = sum(seeds[0].get("frames", 0) for seeds in cells.values())
+    out["skipped"] = sum(seeds[0].get("skipped", 0) for seeds in cells.values())
     return out
 
 
@@ -403,11 +406,14 @@ def format_rig_comparison(result: dict[str, Any]) -> str:
         f"Rig comparison ({result['size']}: {p['width']}x{p['height']}, {p['spp']} spp; {worlds}; "
         f"{result['study']['seeds']} training seeds; held-out worlds)",
         "",
-        "| row | precision | recall | F1 |",
-        "| :--- | ---: | ---: | ---: |",
+        "| row | test frames scored / flagged | precision | recall | F1 |",
+        "| :--- | ---: | ---: | ---: | ---: |",
     ]
     for name, row in result["rows"].items():
-        lines.append(f"| {name} | " + " | ".join(_pm(row[m], row["se"][m]) for m in METRICS) + " |")
+        counts = f"{row.get('frames', 'n/a')} / {row.get('skipped', 'n/a')}"
+        lines.append(
+            f"| {name} | {counts} | " + " | ".join(_pm(row[m], row["se"][m]) for m in METRICS) + " |"
+        )
     lines += ["", "Detection rate per distance (mean +- SE over held-out worlds)", ""]
     first = next(iter(result["rows"].values()))["per_distance"]
     lines.append("| row | " + " | ".join(f"{b['min_m']:g}-{b['max_m']:g} m" for b in first) + " |")
@@ -552,6 +558,8 @@ def rig_tables(result: dict[str, Any]) -> tuple[Any, ...]:
         "held-out worlds.",
         (
             Column("row"),
+            Column("scored", unit="frames", fmt="{:d}"),
+            Column("flagged", unit="frames", fmt="{:d}"),
             *(
                 c
                 for m in METRICS
@@ -561,7 +569,15 @@ def rig_tables(result: dict[str, Any]) -> tuple[Any, ...]:
                 )
             ),
         ),
-        [(name, *(v for m in METRICS for v in (row[m], row["se"][m]))) for name, row in rows.items()],
+        [
+            (
+                name,
+                row.get("frames"),
+                row.get("skipped"),
+                *(v for m in METRICS for v in (row[m], row["se"][m])),
+            )
+            for name, row in rows.items()
+        ],
     )
     first = next(iter(rows.values()))["per_distance"]
     bins = Table(
