@@ -395,6 +395,16 @@ def findings(result: dict[str, Any]) -> list[str]:
                 + ("" if se is None else f" +- {se:.3f}")
             )
         notes.append(f"{label}: " + ", ".join(cells) + f" ({len(rows[a]['per_world'])} held-out worlds)")
+    counts = [
+        f"{name} {row['frames']}/{row['frames'] + row['skipped']}"
+        for name, row in rows.items()
+        if "frames" in row
+    ]
+    if counts:
+        notes.append(
+            "test frames scored (the others flagged: no usable ground plane from the row's own stereo pair, "
+            "so the rows' pixel metrics are over somewhat different frames): " + ", ".join(counts)
+        )
     return notes
 
 
