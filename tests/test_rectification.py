@@ -15,6 +15,7 @@ from polarwater_detector.config import PipelineConfig
 from polarwater_detector.evaluate import evaluate
 from polarwater_detector.ground import GroundPlane, Horizon
 from polarwater_detector.images import read_mask
+from polarwater_detector.model import WaterModel
 from polarwater_detector.pipeline import Detection, FrameGeometry
 from polarwater_detector.predict import predict
 
@@ -79,12 +80,14 @@ class _PerfectModel:
     features = ("sat_l",)
     config = PipelineConfig()
     prior_log_odds = 0.0  # the WaterModel interface the temporal filter reads (no prior)
+    rig, source = "films", ""  # and the rig check of evaluate and predict
+    check_rig = WaterModel.check_rig
 
 
 def _perfect(monkeypatch, module, calib, truth):
     """Replace the pipeline's two stages in ``module``: the prediction is the rectified ground truth."""
 
-    def process_geometry(frame, calib_, config=None, name="frame", start=None):
+    def process_geometry(frame, calib_, config=None, name="frame", start=None, polarization=None):
         views = frame if isinstance(frame, tuple) else (frame[:, :W], frame[:, W:])
         left, right = calib_.rectify(*views)
         angles = np.zeros((H, W), np.float32)
