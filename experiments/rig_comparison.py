@@ -211,10 +211,38 @@ def _recaptured(out: Path, source: dict[str, Any]) -> bool:
     return all((out / n).is_file() and sha256_file(out / n) == d for n, d in record["images"].items())
 
 
-def _cell(model: Any, folder: Path, world: str, cache: Any) -> dict[str, Any]:
+COMMON_SPLIT = "common"
+"""The split list ``<world>_common.txt`` of the test frames every capture keeps (:func:`common_frames`)."""
+
+
+def common_frames(
+    folders: dict[str, Path], worlds: list[str], caches: dict[str, Any]
+) -> dict[str, list[str]]:
+    """Each world's test frames that no capture flags, written as ``<world>_common.txt`` in every folder.
+
+    A frame is flagged where its capture's stereo pair gives no usable ground plane; the rigs' pairs
+    differ (H/V films, two S0 views), so each row's own test frames differ. Returns the common
+    frames' image paths (relative to the dataset) per world.
+    """
+    common: dict[str, list[str]] = {}
+    for world in worlds:
+        text = (next(iter(folders.values())) / layout.list_name(world, "test")).read_text()
+        lines = [line for line in text.splitlines() if line.strip() and not line.startswith("#")]
+        keep = []
+        for line in lines:
+            image = line.split()[0]
+            if all(caches[c].get(folder / image).flagged is None for c, folder in folders.items()):
+                keep.append(line)
+        common[world] = [line.split()[0] for line in keep]
+        for folder in folders.values():
+            write_text(folder / layout.list_name(world, COMMON_SPLIT), layout.list_text(keep))
+    return common
+
+
+def _cell(model: Any, folder: Path, world: str, cache: Any, split: str = "test") -> dict[str, Any]:
     from polarwater_detector.evaluate import evaluate
 
-    report = evaluate(model, folder, world, "test", cache=cache)
+    report = evaluate(model, folder, world, split, cache=cache)
     return {
         **{m: report[m] for m in METRICS},
         "per_distance": [
@@ -276,8 +304,11 @@ def run_rig_comparison(
 ) -> dict[str, Any]:
     """Render the worlds, capture them twice (films, DoFP per sensor), score Table I; ``rig_comparison.json``.
 
-    Resumable: the renders and the recaptures keep what is complete (:func:`render`,
-    :func:`recapture_dofp`), and the scores of each row are kept in ``scores/<capture>.json``.
+    Each row is scored on its world's test frames (those its own stereo keeps) and, as ``common``, on
+    the test frames that every capture keeps (:func:`common_frames`), so that the rows' pixel metrics
+    compare the same frames. Resumable: the renders and the recaptures keep what is complete
+    (:func:`render`, :func:`recapture_dofp`), and the scores of each row are kept in
+    ``scores/<row>.json``.
     """
     from polarwater_detector.training import train
 
@@ -292,28 +323,34 @@ def run_rig_comparison(
     folders = {"films": films}
     for sensor in study.sensors:
         folders[f"dofp_{sensor}"] = recapture_dofp(films, out / f"dofp_{sensor}", names, SENSORS[sensor])
+    caches = {capture: geometry_cache(folder) for capture, folder in folders.items()}
+    common = common_frames(folders, names, caches)
     rows: dict[str, Any] = {}
-    caches: dict[str, Any] = {}
     for row, (capture, features) in ROWS.items():
         if capture not in folders:
             continue
         scores = out / "scores" / f"{_slug(row)}.json"
         digest = sha256_file(folders[capture] / (RECAPTURE_FILE if capture != "films" else "manifest.json"))
-        if scores.is_file() and json.loads(scores.read_text()).get("source") == digest:
-            cells = json.loads(scores.read_text())["cells"]
-        else:
-            cache = caches.setdefault(capture, geometry_cache(folders[capture]))
-            cells = {}
+        record = json.loads(scores.read_text()) if scores.is_file() else {}
+        if record.get("source") != digest or record.get("common") != common:
+            cache = caches[capture]
+            record = {"source": digest, "common": common, "cells": {}, "common_cells": {}}
             for held_out in names:
                 training = [n for n in names if n != held_out]
-                cells[held_out] = []
+                record["cells"][held_out], shared = [], []
                 for seed in range(study.seeds):
                     model = train(
                         folders[capture], training, "train", features=features, seed=seed, cache=cache
                     )
-                    cells[held_out].append(_cell(model, folders[capture], held_out, cache))
-            write_json(scores, {"source": digest, "cells": cells}, sort_keys=False, allow_nan=True)
-        rows[row] = {"capture": capture, "features": list(features), **summarize_row(cells)}
+                    record["cells"][held_out].append(_cell(model, folders[capture], held_out, cache))
+                    if common[held_out]:
+                        shared.append(_cell(model, folders[capture], held_out, cache, COMMON_SPLIT))
+                if shared:
+                    record["common_cells"][held_out] = shared
+            write_json(scores, record, sort_keys=False, allow_nan=True)
+        rows[row] = {"capture": capture, "features": list(features), **summarize_row(record["cells"])}
+        if record["common_cells"]:
+            rows[row]["common"] = summarize_row(record["common_cells"])
     result = {
         "size": size,
         "study": {**asdict(study), "preset": asdict(study.preset)},
@@ -379,22 +416,25 @@ def findings(result: dict[str, Any]) -> list[str]:
         ),
     }
     notes = []
-    for label, (a, b) in pairs.items():
-        if a not in rows or b not in rows:
-            continue
+    films, dofp = "films / paper features", "dofp datasheet / dofp features"
+    views = {label: (rows[a], rows[b]) for label, (a, b) in pairs.items() if a in rows and b in rows}
+    if films in rows and dofp in rows and "common" in rows[films] and "common" in rows[dofp]:
+        views["DoFP - films on the test frames both keep"] = (rows[films]["common"], rows[dofp]["common"])
+    for label, (x_row, y_row) in views.items():
         cells = []
         for metric in METRICS:
+            worlds = [w for w in x_row["per_world"] if w in y_row["per_world"]]
             diffs = [
-                y[metric] - x[metric]
-                for x, y in zip(rows[a]["per_world"].values(), rows[b]["per_world"].values(), strict=True)
-                if x[metric] is not None and y[metric] is not None
+                y_row["per_world"][w][metric] - x_row["per_world"][w][metric]
+                for w in worlds
+                if x_row["per_world"][w][metric] is not None and y_row["per_world"][w][metric] is not None
             ]
             mean, se = _mean_se(diffs)
             cells.append(
                 f"{metric} {'n/a' if mean is None else f'{mean:+.3f}'}"
                 + ("" if se is None else f" +- {se:.3f}")
             )
-        notes.append(f"{label}: " + ", ".join(cells) + f" ({len(rows[a]['per_world'])} held-out worlds)")
+        notes.append(f"{label}: " + ", ".join(cells) + f" ({len(worlds)} held-out worlds)")
     counts = [
         f"{name} {row['frames']}/{row['frames'] + row['skipped']}"
         for name, row in rows.items()
@@ -424,6 +464,15 @@ def format_rig_comparison(result: dict[str, Any]) -> str:
         lines.append(
             f"| {name} | {counts} | " + " | ".join(_pm(row[m], row["se"][m]) for m in METRICS) + " |"
         )
+    if any("common" in row for row in result["rows"].values()):
+        lines += ["", "The same on the test frames every capture keeps", ""]
+        lines += ["| row | test frames | precision | recall | F1 |", "| :--- | ---: | ---: | ---: | ---: |"]
+        for name, row in result["rows"].items():
+            if "common" in row:
+                c = row["common"]
+                lines.append(
+                    f"| {name} | {c['frames']} | " + " | ".join(_pm(c[m], c["se"][m]) for m in METRICS) + " |"
+                )
     lines += ["", "Detection rate per distance (mean +- SE over held-out worlds)", ""]
     first = next(iter(result["rows"].values()))["per_distance"]
     lines.append("| row | " + " | ".join(f"{b['min_m']:g}-{b['max_m']:g} m" for b in first) + " |")
@@ -589,6 +638,31 @@ def rig_tables(result: dict[str, Any]) -> tuple[Any, ...]:
             for name, row in rows.items()
         ],
     )
+    shared = Table(
+        f"Table I as above on the test frames that every capture keeps (its stereo pair gives a ground plane "
+        f"in all of them; {size}): mean and standard error over the held-out worlds.",
+        (
+            Column("row"),
+            Column("scored", unit="frames", fmt="{:d}"),
+            *(
+                c
+                for m in METRICS
+                for c in (
+                    Column(m, unit="fraction", fmt="{:.3f}"),
+                    Column(f"{m} SE", unit="fraction", fmt="{:.3f}"),
+                )
+            ),
+        ),
+        [
+            (
+                name,
+                row["common"]["frames"],
+                *(v for m in METRICS for v in (row["common"][m], row["common"]["se"][m])),
+            )
+            for name, row in rows.items()
+            if "common" in row
+        ],
+    )
     first = next(iter(rows.values()))["per_distance"]
     bins = Table(
         f"Detection rate per distance bin, films against DoFP ({size}): mean over held-out worlds and seeds.",
@@ -601,4 +675,4 @@ def rig_tables(result: dict[str, Any]) -> tuple[Any, ...]:
         ),
         [(name, *(b["detection_rate"] for b in row["per_distance"])) for name, row in rows.items()],
     )
-    return table, bins
+    return (table, shared, bins) if any("common" in row for row in rows.values()) else (table, bins)
