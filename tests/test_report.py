@@ -61,9 +61,9 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     assert "pre" not in page.tags
     captions = [t["caption"] for t in page.tables]
     # sweep, Table I + ground-truth check, 2 range, 2 budget, 2 detector bench, tracking, 2 realism
-    # (Table I and the range curve), 3 generalization (protocols, range, stress axes), 2 rig comparison
-    # (Table I and the range bins), ablations, 3 run
-    assert len(page.tables) == 21, captions
+    # (Table I and the range curve), 3 generalization (protocols, range, stress axes), 3 rig comparison
+    # (Table I, Table I on the frames every capture keeps, the range bins), ablations, 3 run
+    assert len(page.tables) == 22, captions
     for table in page.tables:
         assert table["caption"].strip(), table
         numbers = [(cls, text) for cls, text in table["body"] if NUMBER.match(text)]
@@ -82,7 +82,7 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
 
     md = md_path.read_text()
     assert "```" not in md
-    assert md.count("Table: ") == 21
+    assert md.count("Table: ") == 22
     assert "| sequence | source | train [frames] | test [frames] | accuracy without ψ [fraction] |" in md
     assert "| :--- | :--- | ---: | ---: | ---: |" in md
     assert md.count("![") == 11

@@ -90,7 +90,7 @@ def test_report_in_chromium_images_decode_and_nothing_overflows(results_folder, 
     page, _ = write_report(results_folder)
     found = measure(page)
     assert found["innerWidth"] == WIDTH
-    assert found["tables"] == 21
+    assert found["tables"] == 22
     assert len(found["images"]) == 11
     for image in found["images"]:
         assert "error" not in image and image["width"] > 100 and image["height"] > 100, image
