@@ -14,6 +14,7 @@ from polarwater_detector.calibration import (
     frame_view_size,
     load_calibration,
 )
+from polarwater_detector.dataset import dofp_stokes_path, load_dofp_polarization
 from polarwater_detector.errors import CalibrationError, DataError, NoGroundError
 from polarwater_detector.fileio import ensure_folder, write_image
 from polarwater_detector.ground import GroundPlane
@@ -102,9 +103,12 @@ def predict(
     for name, origin, frame in tqdm(frames, total=count_frames(source), disable=not progress, unit="frame"):
         if not given:
             _check_frame_size((name, origin, frame), calib)
+        polarization = _frame_polarization(model, origin, calib)
         try:
             start = previous if config.track_plane else None
-            geometry = process_geometry(frame, calib, config, name=origin, start=start)
+            geometry = process_geometry(
+                frame, calib, config, name=origin, start=start, polarization=polarization
+            )
         except NoGroundError as exc:
             previous = None
             history.update(None, None)
@@ -134,6 +138,19 @@ def _check_frame_size(item: tuple[str, str, np.ndarray], calib: StereoCalibratio
             f"({calib.source}) is for {2 * calib.width}x{calib.height}; give the frames' calibration "
             "with --calib"
         )
+
+
+def _frame_polarization(model: WaterModel, origin: str, calib: Any) -> Any:
+    """A DoFP frame's polarization for a DoFP model; refuses a frame of the other rig (one line).
+
+    A frame is a DoFP rig's when its dataset holds its ``dofp_stokes_left`` layer
+    (:func:`~polarwater_detector.dataset.dofp_stokes_path`).
+    """
+    frame_rig = "dofp" if calib.raw is None and dofp_stokes_path(origin) is not None else "films"
+    model.check_rig(frame_rig, origin)
+    if model.rig != "dofp":
+        return None
+    return load_dofp_polarization(origin, (calib.height, calib.width))
 
 
 def _check_nearby_calibration(source: str | Path, model_calib: StereoCalibration) -> None:
