@@ -9,6 +9,7 @@ same number, next to the listed image, and one warning counts the lines affected
 from __future__ import annotations
 
 import logging
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -202,14 +203,14 @@ def load_gt_depth(path: Path, shape: tuple[int, int]) -> np.ndarray:
     DataError
         If the array does not have shape ``shape``.
     """
-    depth = _load_array(path, shape).astype(np.float32)
+    depth = load_gt_float(path, shape).astype(np.float32)
     depth[~np.isfinite(depth) | (depth <= 0)] = np.nan
     return depth
 
 
 def load_gt_angles(path: Path, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """Load ground-truth reflection angle theta and azimuth psi [rad], each ``shape``."""
-    angles = _load_array(path, (2, *shape))
+    angles = load_gt_float(path, (2, *shape))
     return angles[0].astype(np.float32), angles[1].astype(np.float32)
 
 
@@ -229,16 +230,116 @@ def half_scale(peak: float) -> np.float32:
     return np.float32(1.0 if peak == 0 else 2.0 ** np.floor(np.log2(HALF_MAX / peak)))
 
 
+def byte_planes(array: np.ndarray) -> np.ndarray:
+    """Split an array's little-endian values into byte planes, ``(itemsize, *shape)`` uint8.
+
+    The bytes of one significance lie together, so deflate finds the slowly varying high bytes'
+    runs (a "shuffle" filter, as Blosc's and HDF5's); :func:`from_byte_planes` inverts it exactly.
+
+    >>> byte_planes(np.array([1, 258], "<u2")).tolist()
+    [[1, 2], [0, 1]]
+    """
+    array = np.ascontiguousarray(array, dtype=np.asarray(array).dtype.newbyteorder("<"))
+    return np.ascontiguousarray(np.moveaxis(array.view(np.uint8).reshape(*array.shape, -1), -1, 0))
+
+
+def from_byte_planes(planes: np.ndarray, dtype: np.dtype | type) -> np.ndarray:
+    """Join the byte planes of :func:`byte_planes` back into values of ``dtype`` (little-endian)."""
+    dtype = np.dtype(dtype).newbyteorder("<")
+    if planes.dtype != np.uint8 or planes.ndim < 1 or planes.shape[0] != dtype.itemsize:
+        raise ValueError(
+            f"byte planes of {dtype} must be uint8 ({dtype.itemsize}, ...), got {planes.dtype} {planes.shape}"
+        )
+    values = np.ascontiguousarray(np.moveaxis(planes, 0, -1)).view(dtype)[..., 0]
+    return values.astype(dtype.newbyteorder("="))
+
+
+def _archive(path: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
+    """The arrays of a ground-truth ``.npz``, which must be exactly ``names``; DataError naming ``path``."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            if not isinstance(archive, np.lib.npyio.NpzFile):
+                raise DataError(f"{path}: expected an .npz archive, got one .npy array")
+            found = sorted(archive.files)
+            if found != sorted(names):
+                raise DataError(f"{path}: expected the arrays {sorted(names)}, got {found}")
+            return {name: archive[name] for name in names}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise DataError(f"unreadable ground-truth archive {path}: {exc}") from exc
+
+
+def write_gt_float(path: Path, array: np.ndarray, delta: bool | None = None) -> str:
+    """Write a float32 ground-truth layer (depth, angles) losslessly as a compressed ``.npz``; its SHA-256.
+
+    The archive holds the values' byte planes (:func:`byte_planes`), with ``delta`` the float32
+    bit patterns' differences along rows (modulo 2**32: smooth angles give small integers) taken
+    first, and the shape; every value, inf and NaN included, reads back bit for bit
+    (:func:`load_gt_float`). ``delta`` None takes the layer's
+    (:data:`~polarwater_detector.layout.DELTA_LAYERS`).
+    """
+    path = Path(path)
+    if path.suffix != ".npz":
+        raise ValueError(f"{path}: a float ground-truth layer is an .npz")
+    values = np.ascontiguousarray(array, dtype=np.float32)
+    if values.ndim < 1:
+        raise ValueError(f"{path}: expected an array of at least one axis, got a scalar")
+    if delta is None:
+        delta = any(path.name.startswith(f"{kind}_") for kind in layout.DELTA_LAYERS)
+    bits = values.view(np.uint32)
+    if delta:
+        bits = np.diff(bits, axis=-1, prepend=np.uint32(0))  # wraps modulo 2**32
+    arrays = {
+        layout.FLOAT_BYTES: byte_planes(bits),
+        layout.FLOAT_DELTA: np.asarray(bool(delta)),
+    }
+    return write_bytes(path, npz_bytes(arrays))
+
+
+def load_gt_float(path: Path, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    """Load a float32 ground-truth layer written by :func:`write_gt_float` (float32, exact).
+
+    Raises
+    ------
+    DataError
+        If the file is unreadable, not the layer's format, or not of ``shape`` (any when None).
+    """
+    arrays = _archive(Path(path), (layout.FLOAT_BYTES, layout.FLOAT_DELTA))
+    planes, delta = arrays[layout.FLOAT_BYTES], arrays[layout.FLOAT_DELTA]
+    try:
+        bits = from_byte_planes(planes, np.uint32)
+    except ValueError as exc:
+        raise DataError(f"{path}: {exc}") from None
+    if delta.shape != () or delta.dtype != bool:
+        raise DataError(f"{path}: the delta flag must be one bool, got {delta.dtype} {delta.shape}")
+    if delta:
+        bits = np.cumsum(bits, axis=-1, dtype=np.uint32)  # wraps modulo 2**32, as the writer's diff
+    if shape is not None and bits.shape != tuple(shape):
+        raise DataError(f"{path} has shape {bits.shape}, expected {tuple(shape)}")
+    return bits.view(np.float32)
+
+
 def write_gt_stokes(path: Path, stokes: np.ndarray) -> str:
     """Write one view's Stokes ground truth in its layer's format (by suffix); returns its SHA-256.
 
     ``.npz`` (:data:`~polarwater_detector.layout.STOKES_LAYERS`): a compressed archive, the same
-    bytes for the same Stokes (:func:`~polarwater_detector.fileio.npz_bytes`), of the float16
-    Stokes times a power of two (:data:`~polarwater_detector.layout.STOKES_ARRAY`) and that power
-    (:data:`~polarwater_detector.layout.STOKES_SCALE`), the largest that keeps the peak within
-    float16's range: so the scaling is exact, and small values stay clear of float16's subnormals.
-    float16 keeps 11 significant bits, so DoLP and AoLP are within about 1e-3 of float32's. ``.npy``
-    (:data:`~polarwater_detector.layout.FLOAT_STOKES_LAYERS`): float32.
+    bytes for the same Stokes (:func:`~polarwater_detector.fileio.npz_bytes`), of each pixel and
+    channel's S0, DoLP and AoLP (:data:`~polarwater_detector.layout.STOKES_ARRAYS`):
+
+    * S0 as float16 times a power of two (``scale``), the largest that keeps the peak within
+      float16's range: so the scaling is exact, and small values stay clear of float16's
+      subnormals (11 significant bits);
+    * DoLP = hypot(S1, S2) / S0 as uint16 multiples of :data:`~polarwater_detector.layout.DOLP_STEP`
+      (2**-12: within 1.2e-4 of float32's; within one step where a DoLP below half a step is
+      stored as one step, so that a polarized pixel keeps its AoLP);
+    * AoLP = atan2(S2, S1) / 2 in [0, pi) as uint16 multiples of pi /
+      :data:`~polarwater_detector.layout.AOLP_LEVELS` (8192: within 1.9e-4 rad, at any DoLP);
+    * the pixels these cannot hold (S0 <= 0 or among float16's subnormals, DoLP beyond 65535 steps)
+      exactly, as float32 S0, S1, S2 (``exact``) at their flat indices into (H, W, 3)
+      (``exact_index``).
+
+    Each uint16 or float16 array is stored as its byte planes (:func:`byte_planes`), channel
+    first. So DoLP and AoLP computed from the stored Stokes are within 1e-3 of float32's in
+    every pixel. ``.npy`` (:data:`~polarwater_detector.layout.FLOAT_STOKES_LAYERS`): float32.
 
     Parameters
     ----------
@@ -259,19 +360,70 @@ def write_gt_stokes(path: Path, stokes: np.ndarray) -> str:
     if not np.all(np.isfinite(planes)):
         raise ValueError(f"{path}: Stokes images with non-finite values")
     if path.suffix == ".npz":
-        scale = half_scale(float(np.abs(planes).max(initial=0.0)))
-        arrays: dict[str, np.ndarray] = {
-            layout.STOKES_ARRAY: (planes * scale).astype(np.float16),
-            layout.STOKES_SCALE: np.asarray(scale),
-        }
-        return write_bytes(path, npz_bytes(arrays))
+        return write_bytes(path, npz_bytes(encode_stokes(planes)))
     if path.suffix == ".npy":
         return write_npy(path, planes, dtype=np.float32)
-    raise ValueError(f"{path}: a Stokes layer is .npz (half) or .npy (float)")
+    raise ValueError(f"{path}: a Stokes layer is .npz (quantized) or .npy (float)")
+
+
+def encode_stokes(planes: np.ndarray) -> dict[str, np.ndarray]:
+    """The arrays of a quantized Stokes layer (:func:`write_gt_stokes`) of finite (H, W, 3, 3) Stokes."""
+    s = np.asarray(planes, dtype=np.float64)
+    s0, s1, s2 = s[:, :, 0], s[:, :, 1], s[:, :, 2]  # (H, W, 3) each
+    scale = half_scale(float(np.abs(s0).max(initial=0.0)))
+    half = (s0 * scale).astype(np.float16)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dolp = np.hypot(s1, s2) / s0
+    steps = np.round(dolp / layout.DOLP_STEP)
+    steps[(steps == 0) & (dolp > 0)] = 1  # a faint polarization keeps its angle
+    normal = half >= np.finfo(np.float16).tiny  # float16's 11 bits: no subnormal, no S0 <= 0
+    exact = ~normal | ~(steps <= np.iinfo(np.uint16).max)  # and a DoLP of 65535 steps at most
+    steps[exact], half[exact] = 0, 0
+    levels = layout.AOLP_LEVELS
+    aolp = np.round(np.mod(0.5 * np.arctan2(s2, s1), np.pi) * (levels / np.pi)).astype(np.int64) % levels
+    aolp[exact] = 0
+    index = np.flatnonzero(exact)
+    return {
+        layout.STOKES_S0: byte_planes(np.moveaxis(half, -1, 0)),
+        layout.STOKES_SCALE: np.asarray(scale, dtype=np.float32),
+        layout.STOKES_DOLP: byte_planes(np.moveaxis(steps.astype(np.uint16), -1, 0)),
+        layout.STOKES_AOLP: byte_planes(np.moveaxis(aolp.astype(np.uint16), -1, 0)),
+        layout.STOKES_EXACT_INDEX: index.astype(np.int64),
+        layout.STOKES_EXACT: np.moveaxis(planes, 2, -1).reshape(-1, STOKES_PLANES)[index].astype(np.float32),
+    }
+
+
+def decode_stokes(arrays: dict[str, np.ndarray], source: str) -> np.ndarray:
+    """The float32 (H, W, 3, 3) Stokes of a quantized layer's arrays (:func:`encode_stokes`)."""
+    scale = arrays[layout.STOKES_SCALE]
+    if scale.shape != () or not (np.isfinite(scale) and scale > 0):
+        raise DataError(f"{source}: quantized Stokes layer with scale {scale!r}")
+    try:
+        half = from_byte_planes(arrays[layout.STOKES_S0], np.float16)
+        steps = from_byte_planes(arrays[layout.STOKES_DOLP], np.uint16)
+        aolp = from_byte_planes(arrays[layout.STOKES_AOLP], np.uint16)
+    except ValueError as exc:
+        raise DataError(f"{source}: {exc}") from None
+    if half.ndim != 3 or half.shape[0] != 3 or steps.shape != half.shape or aolp.shape != half.shape:
+        shapes = f"{half.shape}, {steps.shape}, {aolp.shape}"
+        raise DataError(f"{source}: S0, DoLP and AoLP planes of shapes {shapes}, expected (3, H, W) each")
+    s0 = np.moveaxis(half, 0, -1).astype(np.float32) / np.float32(scale)
+    dolp = np.moveaxis(steps, 0, -1).astype(np.float32) * np.float32(layout.DOLP_STEP)
+    angle = np.moveaxis(aolp, 0, -1).astype(np.float64) * (2.0 * np.pi / layout.AOLP_LEVELS)
+    polarized = s0 * dolp
+    cos, sin = np.cos(angle).astype(np.float32), np.sin(angle).astype(np.float32)
+    stokes = np.stack([s0, polarized * cos, polarized * sin], axis=2)
+    index, exact = arrays[layout.STOKES_EXACT_INDEX], arrays[layout.STOKES_EXACT]
+    size = s0.size
+    if index.ndim != 1 or exact.shape != (index.size, STOKES_PLANES) or np.any((index < 0) | (index >= size)):
+        raise DataError(f"{source}: exact pixels of shapes {index.shape}, {exact.shape} out of {size}")
+    flat = np.moveaxis(stokes, 2, -1).reshape(-1, STOKES_PLANES)  # (H W 3, S) view order
+    flat[index] = exact
+    return np.ascontiguousarray(np.moveaxis(flat.reshape(*s0.shape, STOKES_PLANES), -1, 2))
 
 
 def load_gt_stokes(path: Path, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """Load one view's Stokes ground truth: half-float ``.npz`` or float32 ``.npy`` (:func:`write_gt_stokes`).
+    """Load one view's Stokes ground truth: quantized ``.npz`` or float32 ``.npy`` (:func:`write_gt_stokes`).
 
     Parameters
     ----------
@@ -292,20 +444,7 @@ def load_gt_stokes(path: Path, shape: tuple[int, int] | None = None) -> np.ndarr
     """
     path = Path(path)
     if path.suffix == ".npz":
-        try:
-            with np.load(path, allow_pickle=False) as archive:
-                names, expected_names = (
-                    sorted(archive.files),
-                    sorted((layout.STOKES_ARRAY, layout.STOKES_SCALE)),
-                )
-                if names != expected_names:
-                    raise DataError(f"{path}: expected the arrays {expected_names}, got {names}")
-                array, scale = archive[layout.STOKES_ARRAY], archive[layout.STOKES_SCALE]
-        except (OSError, ValueError, EOFError) as exc:
-            raise DataError(f"unreadable Stokes archive {path}: {exc}") from exc
-        if array.dtype != np.float16 or scale.shape != () or not (np.isfinite(scale) and scale > 0):
-            raise DataError(f"{path}: half-float Stokes layer holds {array.dtype} and scale {scale!r}")
-        array = array.astype(np.float32) / np.float32(scale)
+        array = decode_stokes(_archive(path, layout.STOKES_ARRAYS), str(path))
     else:
         array = _load_array(path, None)
     expected = None if shape is None else (*shape, STOKES_PLANES, 3)

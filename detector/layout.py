@@ -17,7 +17,7 @@ lists of ``Cow911/SingleImageWaterHazardDetectionWithRAU``)::
 and, for synthetic data only::
 
     gt/<seq>/stokes_left_%09d.npz  ...     exact ground truth (see :data:`GT_FILES`; the Stokes
-                                           images as half floats, float32 on request)
+                                           images as S0, DoLP, AoLP quantized, float32 on request)
     gt/<seq>/dofp_raw_left_%09d.png ...    a DoFP rig's raw mosaics, angle images, Stokes from
                                            the raw and noise-free Stokes (:data:`DOFP_LAYERS`)
     meta/<seq>/img_%09d.json               per-frame metadata, written last
@@ -45,10 +45,12 @@ import numpy as np
 from polarwater_detector.errors import CalibrationError, ConfigError, DataError
 from polarwater_detector.intrinsics import ZED_HEIGHT, ZED_WIDTH, Intrinsics
 
-FORMAT_VERSION = 3
-"""Version of the layout. 3: the Stokes layers ``stokes_*`` are float16 ``.npz`` (were float32 ``.npy``,
-now ``stokes_float_*`` on request) and the guides are written on request only; a reader of version 2
-would find no Stokes file in a version-3 dataset, and the reverse, so neither reads the other."""
+FORMAT_VERSION = 4
+"""Version of the layout. 4: the Stokes layers ``stokes_*`` hold S0 (float16), DoLP and AoLP (uint16
+steps) as byte planes (were float16 S0, S1, S2), and ``depth`` and ``angles`` are lossless compressed
+``.npz`` (were ``.npy``); 3: the Stokes layers became ``.npz`` (were float32 ``.npy``, now
+``stokes_float_*`` on request). A reader of another version finds other files or other arrays, so
+each version reads its own only (:func:`read_dataset_record`)."""
 Layout = Literal["real", "compact"]
 ImageFormat = Literal["ppm", "png"]
 LAYOUTS: tuple[Layout, ...] = ("real", "compact")
@@ -67,16 +69,16 @@ ZED_RESOLUTIONS = {"2K": (2208, 1242), "FHD": (1920, 1080), "HD": (ZED_WIDTH, ZE
 ZED_SECTION_ZOOM = {"2K": 2.0, "FHD": 2.0, "HD": 1.0, "VGA": 0.5}
 """Each ``SN*.conf`` section's focal length over HD's, as in the real ZED files (their images centred)."""
 GT_FILES = {
-    "stokes_left": "npz",  # float16 (H, W, 3, 3) S0, S1, S2 x RGB times STOKES_SCALE, compressed .npz
+    "stokes_left": "npz",  # S0, DoLP, AoLP x RGB, quantized (STOKES_ARRAYS), compressed .npz
     "stokes_right": "npz",
     "stokes_float_left": "npy",  # float32 (H, W, 3, 3), on request (render.stokes_precision: float)
     "stokes_float_right": "npy",
     "guides_left": "npy",  # float16 (H, W, 6): OIDN's albedo and normal guides (render.guides: true)
     "guides_right": "npy",
-    "depth": "npy",  # float32 [m], inf where nothing is hit
+    "depth": "npz",  # float32 [m], inf where nothing is hit; lossless (FLOAT_BYTES, FLOAT_DELTA)
     "disparity": "png",  # uint16, KITTI: d * 256, 0 = invalid
     "instance": "png",  # uint16 puddle ids, 0 = not water
-    "angles": "npy",  # float32 (2, H, W): theta, psi [rad]
+    "angles": "npz",  # float32 (2, H, W): theta, psi [rad]; lossless, delta along rows
     # a DoFP rig only (camera.polarizer.rig: dofp); camera frame: x image-right, y image-down
     "dofp_raw_left": "png",  # uint16 (H, W): the raw mosaic in DN (0 .. 2^adc_bits - 1)
     "dofp_raw_right": "png",
@@ -134,13 +136,33 @@ def meta_path(seq: str, frame: int) -> str:
 
 
 STOKES_LAYERS = ("stokes_left", "stokes_right")
-"""The default Stokes layers: a compressed ``.npz`` of :data:`STOKES_ARRAY` and :data:`STOKES_SCALE`."""
+"""The default Stokes layers: a compressed ``.npz`` of :data:`STOKES_ARRAYS` (S0, DoLP, AoLP quantized)."""
 FLOAT_STOKES_LAYERS = ("stokes_float_left", "stokes_float_right")
 """The float32 Stokes layers (``.npy``), written instead of :data:`STOKES_LAYERS` on request."""
-STOKES_ARRAY = "stokes"
-"""The half-float Stokes ``.npz``'s float16 (H, W, 3, 3) array: the Stokes images times the scale."""
+STOKES_S0 = "s0"
+"""The quantized Stokes ``.npz``'s uint8 (2, 3, H, W): byte planes of float16 S0 x RGB times the scale."""
 STOKES_SCALE = "scale"
-"""The half-float Stokes ``.npz``'s float32 scalar, a power of two: Stokes = stokes / scale."""
+"""The quantized Stokes ``.npz``'s float32 scalar, a power of two: S0 = s0 / scale."""
+STOKES_DOLP = "dolp"
+"""The quantized Stokes ``.npz``'s uint8 (2, 3, H, W): byte planes of uint16 DoLP / :data:`DOLP_STEP`."""
+STOKES_AOLP = "aolp"
+"""The quantized Stokes ``.npz``'s uint8 (2, 3, H, W): byte planes of uint16 AoLP [rad] x AOLP_LEVELS / pi."""
+STOKES_EXACT_INDEX = "exact_index"
+"""The quantized Stokes ``.npz``'s int64 (N,): flat indices into (H, W, 3) of the pixels stored exactly."""
+STOKES_EXACT = "exact"
+"""The quantized Stokes ``.npz``'s float32 (N, 3): S0, S1, S2 of those pixels (S0 <= 0, DoLP out of range)."""
+STOKES_ARRAYS = (STOKES_S0, STOKES_SCALE, STOKES_DOLP, STOKES_AOLP, STOKES_EXACT_INDEX, STOKES_EXACT)
+DOLP_STEP = 2.0**-12
+"""The DoLP step of the quantized Stokes layer [-]: within half a step (1.2e-4) of float32's, within one
+step below half a step; fine enough for the luminance's AoLP to be within 1e-3 rad where its DoLP >= 0.05."""
+AOLP_LEVELS = 8192
+"""AoLP steps over [0, pi) of the quantized Stokes layer: within pi / 16384 = 1.9e-4 rad of float32's."""
+FLOAT_BYTES = "bytes"
+"""A float ground-truth ``.npz``'s uint8 (4, ...): byte planes of the float32 bits (after the delta)."""
+FLOAT_DELTA = "delta"
+"""A float ground-truth ``.npz``'s bool: the bits are differences along the last axis (modulo 2**32)."""
+DELTA_LAYERS = ("angles",)
+"""The float layers written as differences along rows: smooth angles compress 2.4x better so, depth worse."""
 STOKES_PRECISIONS = {"half": STOKES_LAYERS, "float": FLOAT_STOKES_LAYERS}
 """The Stokes layers of each ``render.stokes_precision``."""
 GUIDE_LAYERS = ("guides_left", "guides_right")

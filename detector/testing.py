@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 from polarwater_detector import fileio, layout
 from polarwater_detector.calibration import StereoCalibration
+from polarwater_detector.dataset import write_gt_float
 from polarwater_detector.intrinsics import ZED_BASELINE_M, ZED_HEIGHT_M, Intrinsics
 
 _TEXTURE_EXTENT_M = (40.0, 160.0)  # lateral [-20, 20] m, forward [-10, 150] m
@@ -238,8 +239,8 @@ def write_dataset(
         frame = render(camera, puddles, forward_m=i * step_m, texture=texture, seed=seed + i)
         fileio.write_image(paths["image"], frame.side_by_side())
         fileio.write_image(paths["mask"], frame.water.astype(np.uint8) * 255)
-        fileio.write_npy(paths["depth"], frame.depth)
-        fileio.write_npy(paths["angles"], np.stack([theta, psi]).astype(np.float32))
+        write_gt_float(paths["depth"], frame.depth)
+        write_gt_float(paths["angles"], np.stack([theta, psi]).astype(np.float32))
     for split, parity in (("train", 0), ("test", 1)):
         lines = [sequence.split_line(i) for i in sequence.listed_frames if i % 2 == parity]
         fileio.write_text(out / layout.list_name(seq, split), layout.list_text(lines))

@@ -206,8 +206,9 @@ class BudgetRun:
         self.renderer = SequenceRenderer.create(self.config, mi)
         self.world, self.scene = self.renderer.world, self.renderer.scene
         self.ids = shape_ids(self.scene)
+        cam, quality = self.config.camera, self.config.render.denoise_quality
         self.settings = {
-            dn: CaptureSettings.of(self.config.camera, dn, self.renderer.light) for dn in (False, True)
+            dn: CaptureSettings.of(cam, dn, self.renderer.light, quality) for dn in (False, True)
         }
         top, bottom = band_rows(plan)
         camera = self.world.cameras(0)[0]

@@ -24,7 +24,7 @@ from typing import Any
 import cv2
 import numpy as np
 from polarwater_detector import layout
-from polarwater_detector.dataset import load_gt_stokes, load_split
+from polarwater_detector.dataset import load_gt_float, load_gt_stokes, load_split
 from polarwater_detector.errors import DataError
 from polarwater_detector.fileio import read_json
 
@@ -149,7 +149,7 @@ def _add_world(card: dict[str, Any], data: Path, world: str, rng: np.random.Gene
         else:
             continue
         card["dolp_source"] = card["dolp_source"] or source
-        ground = np.isfinite(np.load(angles)[0]) if angles is not None else np.ones_like(mask)
+        ground = np.isfinite(load_gt_float(angles)[0]) if angles is not None else np.ones_like(mask)
         card["water_dolp"] += _sample(dolp[mask], rng)
         card["road_dolp"] += _sample(dolp[ground & ~mask], rng)
 

@@ -145,6 +145,7 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
             float(meta["exposure"]),
             config.render.denoise,
             cam.noise,
+            denoise_quality=config.render.denoise_quality,
         )
         rng = stream(config.seed, "noise", frame)
         views = []

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from polarwater_simulator import dofp, sensor_model
@@ -25,6 +26,8 @@ from polarwater_simulator.ray_cache import film_angles
 from polarwater_simulator.render import Guides, StereoStokes
 from polarwater_simulator.scene_config import CameraConfig, NoiseConfig
 from polarwater_simulator.world import stream
+
+DenoiseQuality = Literal["high", "balanced", "fast"]  # sensor_model.DENOISE_QUALITIES
 
 
 def exposure_scale(
@@ -67,21 +70,43 @@ class CaptureSettings:
     denoise: bool
     noise: NoiseConfig
     dofp: DofpSensor | None = None  # a DoFP rig's sensor (its own noise and ADC); None: the films rig
+    denoise_quality: DenoiseQuality = "high"  # OIDN's filter quality (render.denoise_quality)
 
     @classmethod
-    def of(cls, camera: CameraConfig, denoise: bool, light: Illumination) -> CaptureSettings:
-        """Collect the settings from the camera configuration, the denoise switch and the light levels."""
+    def of(
+        cls,
+        camera: CameraConfig,
+        denoise: bool,
+        light: Illumination,
+        denoise_quality: DenoiseQuality = "high",
+    ) -> CaptureSettings:
+        """Collect the settings from the camera, the denoiser's switch and quality, and the light."""
         pol = camera.polarizer
         if pol.rig == "dofp":
             sensor = pol.dofp.sensor()
             scale = diffuser_exposure(camera.exposure, sensor.transmittance / 2, light.global_horizontal)
             return cls(
-                pol.max_transmittance, pol.efficiency, camera.response, scale, denoise, camera.noise, sensor
+                pol.max_transmittance,
+                pol.efficiency,
+                camera.response,
+                scale,
+                denoise,
+                camera.noise,
+                sensor,
+                denoise_quality,
             )
         scale = exposure_scale(
             camera.exposure, pol.max_transmittance, pol.efficiency, light.global_horizontal
         )
-        return cls(pol.max_transmittance, pol.efficiency, camera.response, scale, denoise, camera.noise)
+        return cls(
+            pol.max_transmittance,
+            pol.efficiency,
+            camera.response,
+            scale,
+            denoise,
+            camera.noise,
+            denoise_quality=denoise_quality,
+        )
 
 
 def polarizer_image(
@@ -98,7 +123,8 @@ def polarizer_image(
     s = settings
     linear = sensor_model.filtered_intensity(stokes, angle_deg, s.max_transmittance, s.efficiency)
     if s.denoise:
-        linear = sensor_model.denoise(linear, *((guides.albedo, guides.normal) if guides else ()))
+        albedo, normal = (guides.albedo, guides.normal) if guides else (None, None)
+        linear = sensor_model.denoise(linear, albedo, normal, quality=s.denoise_quality)
     return linear
 
 

@@ -16,7 +16,7 @@ from typing import Any
 import cv2
 import numpy as np
 from polarwater_detector import fileio
-from polarwater_detector.dataset import write_gt_stokes
+from polarwater_detector.dataset import write_gt_float, write_gt_stokes
 from polarwater_detector.layout import (
     DOFP_LAYERS,
     FLOAT_STOKES_LAYERS,
@@ -46,10 +46,10 @@ LAYER_WRITERS: dict[str, Callable[[Path, np.ndarray], object]] = {
     **{kind: _guides_npy for kind in GUIDE_LAYERS},
     "image": _rgb_image,
     "mask": write_png,
-    "depth": write_npy,
+    "depth": write_gt_float,  # lossless compressed .npz
     "disparity": _kitti_png,
     "instance": write_png,
-    "angles": write_npy,
+    "angles": write_gt_float,
     **{f"dofp_raw_{side}": write_png for side in ("left", "right")},  # uint16 PNG
     **{kind: write_npy for kind in DOFP_LAYERS if not kind.startswith("dofp_raw_")},
 }

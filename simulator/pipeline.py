@@ -81,7 +81,8 @@ class SequenceRenderer:
         scene = builder.load_scene(mi, world, world.cameras(0)[0], light)
         ids = shape_ids(scene)
         water = {ids[f"water_{p.instance}"]: p.instance for p in world.puddles}
-        settings = CaptureSettings.of(config.camera, config.render.denoise, light)
+        render = config.render
+        settings = CaptureSettings.of(config.camera, render.denoise, light, render.denoise_quality)
         angles = None
         if settings.dofp is not None:
             angles = dofp_angle_maps(settings.dofp, (config.camera.height, config.camera.width), config.seed)

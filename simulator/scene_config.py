@@ -431,9 +431,12 @@ class RenderConfig(Strict):
     # 8 bounces lose 0.01 % of the light on water and nothing on the road against 16 (same file)
     max_depth: Annotated[int, Field(ge=2, le=64)] = 8
     denoise: bool = True
-    # gt/<seq>/stokes_*: half floats, a compressed .npz (26 MB a frame at 1280x720, DoLP and AoLP
-    # within 1e-3 of float32's), or float32 .npy (66 MB); `recapture` reproduces the generator's
-    # images byte for byte from float32 Stokes and, when denoised, OIDN's guides
+    # OIDN's filter quality: `high` unless docs/results/denoise_quality.md shows a cheaper one within
+    # the budget rule (water (H-V)/(H+V) error <= 0.02)
+    denoise_quality: Literal["high", "balanced", "fast"] = "high"
+    # gt/<seq>/stokes_*: S0 half float, DoLP and AoLP quantized, a compressed .npz (14.9 MB a frame
+    # at 1280x720, DoLP and AoLP within 1e-3 of float32's), or float32 .npy (66 MB); `recapture`
+    # reproduces the generator's images byte for byte from float32 Stokes and, when denoised, OIDN's guides
     # gt/<seq>/guides_*.npy (22 MB, `guides: true`)
     stokes_layers: bool = True
     stokes_precision: Literal["half", "float"] = "half"

@@ -162,10 +162,17 @@ def film_intensity(
     return filtered_intensity(stokes, angles, max_transmittance, efficiency)
 
 
+DENOISE_QUALITIES = ("high", "balanced", "fast")
+"""OIDN's filter qualities (``render.denoise_quality``), slowest and best first."""
+
+
 def denoise(
-    linear: np.ndarray, albedo: np.ndarray | None = None, normal: np.ndarray | None = None
+    linear: np.ndarray,
+    albedo: np.ndarray | None = None,
+    normal: np.ndarray | None = None,
+    quality: str = "high",
 ) -> np.ndarray:
-    """Intel Open Image Denoise (HDR mode) on an (H, W, 3) linear radiance image.
+    """Intel Open Image Denoise (HDR mode, filter ``quality``) on an (H, W, 3) linear radiance image.
 
     ``albedo`` [0, 1] and ``normal`` [-1, 1], (H, W, 3) each, are OIDN's
     auxiliary guides: with them it keeps texture and edges that the noise
@@ -173,6 +180,8 @@ def denoise(
     """
     import pyoidn
 
+    if quality not in DENOISE_QUALITIES:
+        raise ValueError(f"denoise quality must be one of {', '.join(DENOISE_QUALITIES)}, got {quality!r}")
     image = np.ascontiguousarray(np.clip(linear, 0.0, None), dtype=np.float32)
     scale = float(np.percentile(image, 99)) or 1.0  # OIDN's HDR mode expects values around 1
     guides = [albedo, normal]
@@ -182,7 +191,8 @@ def denoise(
         if albedo.shape != image.shape or normal.shape != image.shape:
             raise ValueError(f"guides must have the image's shape {image.shape}")
         guides = [np.ascontiguousarray(g, dtype=np.float32) for g in (np.clip(albedo, 0, 1), normal)]
-    return pyoidn.denoise(image / scale, guides[0], guides[1], hdr=True).astype(np.float64) * scale
+    denoised = pyoidn.denoise(image / scale, guides[0], guides[1], hdr=True, quality=quality)
+    return denoised.astype(np.float64) * scale
 
 
 @cache

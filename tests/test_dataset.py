@@ -10,7 +10,8 @@ import cv2
 import numpy as np
 import pytest
 import yaml
-from polarwater_detector.dataset import half_scale, load_gt_stokes
+from polarwater_detector import layout
+from polarwater_detector.dataset import half_scale, load_gt_float, load_gt_stokes
 from polarwater_simulator import generate, manifest
 from polarwater_simulator.scene_config import parse_scene
 
@@ -51,11 +52,11 @@ def test_layout_matches_the_real_data(tiny):
         assert image.shape == (H, 2 * W, 3)
         mask = cv2.imread(str(out / paths["mask"]), cv2.IMREAD_UNCHANGED)
         assert mask.shape == (H, W) and mask.dtype == np.uint8 and set(np.unique(mask)) <= {0, 255}
-        with np.load(out / paths["stokes_left"]) as stored:  # the default: float16, compressed .npz
-            assert sorted(stored.files) == ["scale", "stokes"] and stored["stokes"].dtype == np.float16
+        with np.load(out / paths["stokes_left"]) as stored:  # the default: quantized, compressed .npz
+            assert sorted(stored.files) == sorted(layout.STOKES_ARRAYS)
         stokes = load_gt_stokes(out / paths["stokes_left"], (H, W))
         assert stokes.shape == (H, W, 3, 3) and stokes.dtype == np.float32
-        assert np.load(out / paths["angles"]).shape == (2, H, W)
+        assert load_gt_float(out / paths["angles"]).shape == (2, H, W)
         meta = json.loads((out / paths["meta"]).read_text())
         assert {
             "intrinsics",
@@ -98,7 +99,7 @@ def test_first_frame_sees_water_and_the_polarizers_differ_on_it(tiny):
 def test_disparity_agrees_with_depth(tiny):
     out, _ = tiny
     paths = PATHS(1)
-    depth = np.load(out / paths["depth"])
+    depth = load_gt_float(out / paths["depth"], (H, W))
     kitti = cv2.imread(str(out / paths["disparity"]), cv2.IMREAD_UNCHANGED)
     assert kitti.dtype == np.uint16
     calib = json.loads((out / "calibration.json").read_text())
@@ -261,9 +262,10 @@ def test_denoised_frames_store_the_guides_and_stokes_layers_can_be_left_out(tiny
     exact = np.load(tmp_path / "kept" / paths["stokes_float_left"])
     assert exact.shape == (H, W, 3, 3) and exact.dtype == np.float32
     half = load_gt_stokes(out / PATHS(0)["stokes_left"])
-    scale = half_scale(float(np.abs(exact).max()))  # the same render, scaled by a power of two, rounded
-    np.testing.assert_array_equal(half, (exact * scale).astype(np.float16).astype(np.float32) / scale)
+    scale = half_scale(float(np.abs(exact[:, :, 0]).max()))  # the same render: S0 scaled, rounded
     lit = exact[:, :, 0] > 0
+    rounded = (exact[:, :, 0] * scale).astype(np.float16).astype(np.float32) / scale
+    np.testing.assert_array_equal(half[:, :, 0][lit], rounded[lit])
     (dolp, aolp), (dolp_half, aolp_half) = _polarization(exact), _polarization(half)
     assert np.abs(dolp_half - dolp)[lit].max() <= 1e-3
     assert np.abs((aolp_half - aolp + np.pi / 2) % np.pi - np.pi / 2)[lit & (dolp > 0)].max() <= 1e-3

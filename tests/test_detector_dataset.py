@@ -3,7 +3,15 @@
 import cv2
 import numpy as np
 import pytest
-from polarwater_detector.dataset import FrameRecord, load_gt_angles, load_gt_depth, load_split, parse_remap
+from polarwater_detector import layout
+from polarwater_detector.dataset import (
+    FrameRecord,
+    load_gt_angles,
+    load_gt_depth,
+    load_split,
+    parse_remap,
+    write_gt_float,
+)
 from polarwater_detector.errors import DataError, MissingFileError
 from polarwater_detector.images import (
     frame_index,
@@ -127,8 +135,8 @@ def test_ground_truth_files(tmp_path):
     depth = np.full((H, W), 7.5, np.float32)
     depth[:10] = np.inf
     depth[10, 0] = 0
-    np.save(tmp_path / "gt/s/depth_000000004.npy", depth)
-    np.save(tmp_path / "gt/s/angles_000000004.npy", np.ones((2, H, W), np.float32))
+    write_gt_float(tmp_path / layout.gt_path("s", "depth", 4), depth)
+    write_gt_float(tmp_path / layout.gt_path("s", "angles", 4), np.ones((2, H, W), np.float32))
     rec = FrameRecord(tmp_path / "video_s/img_000000004.png", tmp_path / "m.png", (), "s", tmp_path)
     loaded = load_gt_depth(rec.gt_path("depth"), (H, W))
     assert np.isnan(loaded[:10]).all() and np.isnan(loaded[10, 0]) and loaded[20, 20] == 7.5

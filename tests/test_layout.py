@@ -255,9 +255,11 @@ def test_remap_can_be_given_more_than_once():
 
 def test_another_format_version_is_refused(written):
     record = json.loads((written / "dataset.json").read_text())
-    (written / "dataset.json").write_text(json.dumps({**record, "format_version": 2}))
-    with pytest.raises(DataError, match="dataset format version 2, this polarwater reads 3"):
-        load_split(written, "on_road", "train")
+    for old in (2, 3):  # 3: half-float S0, S1, S2 and .npy depth and angles; 2: float32 Stokes .npy
+        (written / "dataset.json").write_text(json.dumps({**record, "format_version": old}))
+        reads = f"dataset format version {old}, this polarwater reads {layout.FORMAT_VERSION}; render"
+        with pytest.raises(DataError, match=reads):
+            load_split(written, "on_road", "train")
 
 
 def test_the_data_contract_needs_no_renderer(written):

@@ -32,6 +32,8 @@ def test_capture_maps_a_white_diffuser_to_the_exposure():
     light = illumination.Illumination(sun_normal_irradiance=1.0, global_horizontal=7.0)
     camera = CameraConfig(response="srgb", exposure=0.5)
     settings = capture.CaptureSettings.of(camera, denoise=False, light=light)
+    assert settings.denoise_quality == "high"
+    assert capture.CaptureSettings.of(camera, True, light, "fast").denoise_quality == "fast"
     stokes = np.zeros((2, 3, 4, 3))
     stokes[:, :, 0] = 7.0 / np.pi
     image = capture.capture(stokes, 0.0, settings, np.random.default_rng(0))
@@ -62,7 +64,7 @@ def test_writer_refuses_a_frame_without_every_layer(tmp_path):
     assert not any(tmp_path.rglob("*"))
     del meta["files"]["depth"]
     frame_writer.write_frame(tmp_path, "s", 0, layers, meta)
-    assert not (tmp_path / "gt/s/depth_000000000.npy").exists()
-    assert (tmp_path / "gt/s/angles_000000000.npy").is_file() and (
+    assert not (tmp_path / "gt/s/depth_000000000.npz").exists()
+    assert (tmp_path / "gt/s/angles_000000000.npz").is_file() and (
         tmp_path / "meta/s/img_000000000.json"
     ).is_file()

@@ -10,8 +10,10 @@ import importlib
 import cv2
 import numpy as np
 import pytest
+from polarwater_detector import layout
 from polarwater_detector.calibration import load_calibration
 from polarwater_detector.config import PipelineConfig
+from polarwater_detector.dataset import write_gt_float
 from polarwater_detector.evaluate import evaluate
 from polarwater_detector.ground import GroundPlane, Horizon
 from polarwater_detector.images import read_mask
@@ -68,7 +70,7 @@ def data(tmp_path):
         str(tmp_path / "video_on_road/img_000000020.ppm"), rng.integers(0, 255, (H, 2 * W, 3), np.uint8)
     )
     cv2.imwrite(str(tmp_path / "masks/on_road/left_mask_000000020.png"), _truth())
-    np.save(tmp_path / "gt/on_road/depth_000000020.npy", np.full((H, W), 8.0, np.float32))
+    write_gt_float(tmp_path / layout.gt_path("on_road", "depth", 20), np.full((H, W), 8.0, np.float32))
     (tmp_path / "on_road_test.txt").write_text(
         "video_on_road/img_000000020.ppm masks/on_road/left_mask_000000020.png\n"
     )

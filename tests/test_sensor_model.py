@@ -78,6 +78,19 @@ def test_denoise_reduces_monte_carlo_noise_and_keeps_the_mean():
     np.testing.assert_array_equal(sm.denoise(noisy), out)  # deterministic
 
 
+def test_denoise_qualities_are_oidns_filters():
+    rng = np.random.default_rng(7)
+    clean = np.tile(np.linspace(0.1, 0.6, 64)[None, :, None], (48, 1, 3))
+    noisy = clean * rng.gamma(4.0, 0.25, clean.shape)
+    outs = {q: sm.denoise(noisy, quality=q) for q in sm.DENOISE_QUALITIES}
+    np.testing.assert_array_equal(outs["high"], sm.denoise(noisy))  # the default
+    for quality, out in outs.items():
+        assert np.abs(out - clean).mean() < 0.5 * np.abs(noisy - clean).mean(), quality
+    assert not np.array_equal(outs["fast"], outs["high"])  # another network
+    with pytest.raises(ValueError, match="denoise quality"):
+        sm.denoise(noisy, quality="default")
+
+
 # -- the dichroic film in the lens plane -------------------------------------------------------
 ZED = dict(width=1280, height=720, focal_px=720.0)
 
