@@ -71,7 +71,7 @@ def _constant_sky_scene(mi: Any, renderer: SequenceRenderer) -> Any:
     return mi.load_dict(entries)
 
 
-def storage_line(sizes: dict[str, float], width: int, height: int) -> str:
+def storage_line(sizes: dict[str, float], width: int, height: int, image_format: str = "") -> str:
     """One bench line: bytes per frame [MB] of each layer, largest first, and the total against the target.
 
     Parameters
@@ -81,6 +81,9 @@ def storage_line(sizes: dict[str, float], width: int, height: int) -> str:
     width, height : int
         The frames' view size [px]; the target holds at 1280x720, other sizes are scaled to it by
         pixel count.
+    image_format : str, optional
+        The frames' image format, named in the line (the real layout's PPM frames are 4.3 MB
+        larger at 1280x720 than the compact layout's PNG).
     """
     if "total" not in sizes or width < 1 or height < 1:
         raise ValueError("sizes must come from layer_bytes (with a 'total'), and the size be >= 1 px")
@@ -91,7 +94,8 @@ def storage_line(sizes: dict[str, float], width: int, height: int) -> str:
     scaled = "" if (width, height) == (1280, 720) else f", {at_hd:.1f} MB scaled to 1280x720"
     verdict = "OK" if at_hd <= TARGET_FRAME_MB else "MISSED"
     return (
-        f"[dataset] bytes per frame at {width}x{height} (MB): {parts}; total {total:.1f} MB{scaled} "
+        f"[dataset] bytes per frame at {width}x{height}{f' ({image_format} frames)' if image_format else ''} "
+        f"(MB): {parts}; total {total:.1f} MB{scaled} "
         f"(target <= {TARGET_FRAME_MB:.0f} MB at 1280x720) {verdict}"
     )
 
@@ -162,7 +166,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         f"Python polarized sky {python_sky:.1f} s vs built-in constant emitter {builtin_sky:.1f} s per pair "
         f"({python_sky / builtin_sky:.2f}x)"
     )
-    print(storage_line(sizes, args.width, args.height))
+    print(storage_line(sizes, args.width, args.height, renderer.config.sequence.image_format))
     figures = {"pair_s": med["total_s"], "bare_s": bare_s, "overhead": ratio, **med}
     figures.update({f"bytes_{layer}": size for layer, size in sizes.items()})
     figures.update(bare_cpu_s=bare_cpu, cpu_overhead=cpu_ratio)

@@ -200,5 +200,6 @@ def test_the_bench_line_scales_to_1280x720_and_judges_the_target():
     line = storage_line(sizes, 320, 180)
     assert "stokes_left 3.00, image 1.00" in line and "64.0 MB scaled to 1280x720" in line
     assert line.endswith("MISSED") and storage_line(sizes, 1280, 720).endswith("OK")
+    assert "at 1280x720 (png frames) (MB)" in storage_line(sizes, 1280, 720, "png")
     with pytest.raises(ValueError, match="layer_bytes"):
         storage_line({"image": 1.0}, 1280, 720)
