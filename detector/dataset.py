@@ -70,7 +70,7 @@ class FrameRecord:
         return path if path.is_file() else None
 
     def gt_stokes_path(self, view: str = "left") -> Path | None:
-        """Return the frame's Stokes file of ``view``: float32 when stored, else half-float, else None."""
+        """Return the frame's Stokes file of ``view``: float32 when stored, else quantized, else None."""
         if view not in VIEWS:
             raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
         return self.gt_path(f"stokes_float_{view}") or self.gt_path(f"stokes_{view}")

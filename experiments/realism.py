@@ -109,7 +109,7 @@ def recapture(data: Path, out: Path, film: str, seq: str) -> Path:
     render's albedo and normal guides, ``gt/<seq>/guides_*.npy``) is the
     generator's, so the two differ only by the film, and ``lens_plane``
     reproduces the generator's images byte for byte when the dataset keeps
-    float32 Stokes and the guides (:data:`RECAPTURE_RENDER`). From half-float
+    float32 Stokes and the guides (:data:`RECAPTURE_RENDER`). From quantized
     Stokes (the default) the images are recorded from those instead (logged),
     and a denoised dataset without the guides is denoised without them (logged).
     The copy leaves out the Stokes and guide layers: its images no longer come
@@ -181,12 +181,12 @@ def _recaptured(out: Path, source: dict[str, str]) -> bool:
 
 
 def _stored_stokes(data: Path, paths: dict[str, str], view: str) -> np.ndarray:
-    """One view's stored Stokes truth (H, W, 3, 3), float32 when kept, else half floats (logged)."""
+    """One view's stored Stokes truth (H, W, 3, 3), float32 when kept, else the quantized layer (logged)."""
     from polarwater_detector.dataset import load_gt_stokes
 
     exact = paths.get(f"stokes_float_{view}")
     if exact is None:
-        logger.warning("%s: half-float Stokes; the images recorded again may differ by a level", data)
+        logger.warning("%s: quantized Stokes; the images recorded again may differ by a level", data)
     return load_gt_stokes(data / (exact or paths[f"stokes_{view}"]))
 
 
