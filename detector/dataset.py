@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import zipfile
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -264,7 +265,7 @@ def _archive(path: Path, names: Sequence[str]) -> dict[str, np.ndarray]:
             if found != sorted(names):
                 raise DataError(f"{path}: expected the arrays {sorted(names)}, got {found}")
             return {name: archive[name] for name in names}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
         raise DataError(f"unreadable ground-truth archive {path}: {exc}") from exc
 
 

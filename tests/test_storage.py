@@ -138,6 +138,14 @@ def test_the_quantized_layer_refuses_bad_input_and_the_reader_another_archive(tm
     path.write_bytes(b"not a zip")
     with pytest.raises(DataError, match="unreadable"):
         load_gt_stokes(path)
+    write_gt_stokes(path, _stokes(shape=(40, 50)))
+    data = bytearray(path.read_bytes())
+    for at in (100, len(data) // 2):  # a broken deflate stream; a payload that fails its CRC
+        broken = data.copy()
+        broken[at] ^= 0x40
+        path.write_bytes(bytes(broken))
+        with pytest.raises(DataError, match="unreadable"):
+            load_gt_stokes(path)
 
 
 def test_float_layers_are_lossless_and_compress(tmp_path):
