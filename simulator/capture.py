@@ -82,22 +82,13 @@ class CaptureSettings:
     ) -> CaptureSettings:
         """Collect the settings from the camera, the denoiser's switch and quality, and the light."""
         pol = camera.polarizer
-        if pol.rig == "dofp":
-            sensor = pol.dofp.sensor()
+        sensor = pol.dofp.sensor() if pol.rig == "dofp" else None
+        if sensor is not None:
             scale = diffuser_exposure(camera.exposure, sensor.transmittance / 2, light.global_horizontal)
-            return cls(
-                pol.max_transmittance,
-                pol.efficiency,
-                camera.response,
-                scale,
-                denoise,
-                camera.noise,
-                sensor,
-                denoise_quality,
+        else:
+            scale = exposure_scale(
+                camera.exposure, pol.max_transmittance, pol.efficiency, light.global_horizontal
             )
-        scale = exposure_scale(
-            camera.exposure, pol.max_transmittance, pol.efficiency, light.global_horizontal
-        )
         return cls(
             pol.max_transmittance,
             pol.efficiency,
@@ -105,7 +96,8 @@ class CaptureSettings:
             scale,
             denoise,
             camera.noise,
-            denoise_quality=denoise_quality,
+            sensor,
+            denoise_quality,
         )
 
 
