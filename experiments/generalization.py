@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from polarwater_detector.dataset import load_split
 from polarwater_detector.evaluate import DISTANCE_EDGES_M
-from polarwater_detector.fileio import ensure_folder, write_json
+from polarwater_detector.fileio import ensure_folder, write_json, write_text
 from polarwater_detector.intrinsics import zed_focal_px
 from polarwater_experiments.dataset_card import dataset_card, plot_dataset_card
 from polarwater_experiments.dataset_card import summary as card_summary
@@ -680,6 +680,7 @@ def run_generalization(
         result["stretch"] = stretch_row(out, variant, scenario_obj, world_set, progress)
         result["seconds"]["stretch"] = time.perf_counter() - begin
     write_json(out / "generalization.json", result, sort_keys=False, allow_nan=True)
+    write_text(out / "generalization.md", markdown(result))
     return result
 
 
@@ -723,6 +724,13 @@ def format_generalization(result: dict[str, Any]) -> str:
             f"{rate['frames_per_hour']:.0f} frames per hour (local backend, each world's set-up included)."
         )
     return "\n".join(lines)
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """The study's page: the tables and timings, then the findings generated from them."""
+    lines = [format_generalization(result), "", "## Findings (generated from the numbers above)", ""]
+    lines += [f"- {f}" for f in findings(result)]
+    return "\n".join(lines) + "\n"
 
 
 def _num(value: float | None) -> str:

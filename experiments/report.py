@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import base64
 import dataclasses
+import functools
 import html
 import logging
 import os
@@ -569,7 +570,7 @@ def sections(out: Path) -> list[Section]:
             _from_file(
                 out / folder / "generalization.json",
                 "generalization result",
-                lambda g, folder=folder: generalization_section(g, folder),
+                functools.partial(generalization_section, folder=folder),
             )
             for folder in GENERALIZATION_FOLDERS
         ),
