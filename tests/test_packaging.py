@@ -134,7 +134,7 @@ def test_shipped_scenes_resolve_by_name_and_an_existing_path_wins(tmp_path, monk
     own.write_text("name: mine\n")
     monkeypatch.chdir(tmp_path)
     assert polarwater_scenes.resolve("on_road") == Path("on_road")
-    with pytest.raises(FileNotFoundError, match="off_road, on_road, range"):
+    with pytest.raises(FileNotFoundError, match="off_road, off_road_dofp, on_road, on_road_dofp, range"):
         polarwater_scenes.resolve("no_such_scene")
     with pytest.raises(FileNotFoundError, match="scene file not found"):
         polarwater_scenes.resolve("missing.yaml")

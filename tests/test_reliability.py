@@ -1412,7 +1412,7 @@ def test_memory_estimate_refuses_a_frame_larger_than_the_limit(
     assert not out.exists()
 
 
-def test_split_lists_appear_only_with_their_frames(mi, tmp_path, monkeypatch):
+def test_split_lists_appear_only_with_their_frames(tiny_config, mi, tmp_path, monkeypatch):
     from polarwater_simulator import generate as gen
     from polarwater_simulator.pipeline import SequenceRenderer
 
@@ -1429,7 +1429,7 @@ def test_split_lists_appear_only_with_their_frames(mi, tmp_path, monkeypatch):
     assert sorted(p.name for p in tmp_path.glob("*.txt")) == ["tiny_test.txt", "tiny_train.txt"]
 
 
-def test_a_stale_dataset_json_is_named_and_the_rerun_works(pristine, copy, caplog):
+def test_a_stale_dataset_json_is_named_and_the_rerun_works(tiny_config, pristine, copy, caplog):
     from polarwater_simulator.generate import generate
     from polarwater_simulator.manifest import verify
 
@@ -1444,7 +1444,7 @@ def test_a_stale_dataset_json_is_named_and_the_rerun_works(pristine, copy, caplo
     assert verify(copy) == {"missing": [], "corrupted": [], "unlisted": []}
 
 
-def test_list_prefix_is_kept_by_a_rerun_and_read_back(mi, tmp_path):
+def test_list_prefix_is_kept_by_a_rerun_and_read_back(tiny_config, mi, tmp_path):
     from polarwater_detector.dataset import load_split
     from polarwater_simulator.generate import generate
     from polarwater_simulator.manifest import verify
