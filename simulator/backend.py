@@ -120,11 +120,12 @@ def load_mitsuba(variant: str | None = None) -> ModuleType:
     import mitsuba as mi
 
     mi.set_variant(chosen)
-    from polarwater_simulator import emitters, lobe_bsdf, phase
+    from polarwater_simulator import emitters, lobe_bsdf, phase, stochastic_texture
 
     emitters.register()
     lobe_bsdf.register()
     phase.register()
+    stochastic_texture.register()
     return mi
 
 

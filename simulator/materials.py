@@ -7,8 +7,13 @@ polarization. Dry asphalt, wet ground, paint and car bodies therefore use
 ``pplastic``, so that they polarize a little in the render, as they do in the
 real data and where the detector's false positives come from.
 
-Texture coordinates of the ground meshes are world (x, y) in metres; each
-bitmap's ``to_uv`` sets its tile size.
+Texture coordinates of the ground meshes are world (x, y) in metres. Each
+ground texture (asphalt, gravel, grass) is a scalar :func:`pattern` in [0, 1]
+times a base colour, ``albedo = base (1 + spread (2 p - 1))``, laid over the
+ground by ``tiling``: ``"stochastic"`` (default: Heitz & Neyret's
+tiling-and-blending, :mod:`polarwater_simulator.stochastic_texture`, so no
+tile repeats) or ``"repeat"`` (the former plain ``repeat`` bitmaps, whose
+tile shows again every ``tile_m``).
 """
 
 from __future__ import annotations
@@ -28,15 +33,36 @@ STONE_SPACING_MM = 9.0  # mean distance between aggregate centres: stones of abo
 
 @dataclass(frozen=True)
 class TextureSeeds:
-    """Seeds of the procedural textures of one scene (drawn from its ``textures`` stream).
+    """Seeds of the procedural textures of one scene (drawn from its ``textures`` stream), and their tiling.
 
-    The defaults are the fixed seeds textures used before they had a stream of their own; a scene
-    gets its own from :func:`polarwater_simulator.world.texture_seeds`.
+    The default seeds are the fixed ones textures used before they had a stream of their own; a
+    scene gets its own from :func:`polarwater_simulator.world.texture_seeds`. ``tiling`` is one of
+    :data:`polarwater_simulator.stochastic_texture.TILINGS` (``ground.tiling`` of a scene).
     """
 
     asphalt: int = 11
     gravel: int = 12
     grass: int = 13
+    tiling: str = "stochastic"
+
+
+SEED_FIELDS = ("asphalt", "gravel", "grass")
+
+
+@dataclass(frozen=True)
+class GroundTexture:
+    """A ground texture: base colour [-], relative swing of its pattern [-] and tile size [m]."""
+
+    base: tuple[float, float, float]
+    spread: float
+    tile_m: float
+
+
+GROUND_TEXTURES = {
+    "asphalt": GroundTexture((0.10, 0.10, 0.095), 0.6, ASPHALT_TILE_M),
+    "gravel": GroundTexture((0.24, 0.20, 0.15), 0.7, 1.0),
+    "grass": GroundTexture((0.06, 0.14, 0.04), 0.6, 1.5),
+}
 
 
 FIXED_TEXTURES = TextureSeeds()
@@ -105,6 +131,40 @@ def aggregate(
     return np.clip((field - low) / max(high - low, 1e-9), 0.0, 1.0)
 
 
+def pattern(kind: str, seed: int) -> np.ndarray:
+    """The scalar pattern in [0, 1] of a ground texture (``asphalt``, ``gravel``, ``grass``), one tile.
+
+    Asphalt: 70 % :func:`aggregate` stones, 30 % soft blotches (2 m tile of 1024 texels); gravel
+    (1 m) and grass (1.5 m): grain over blotches (:func:`_noise`, 256 texels).
+    """
+    if kind == "asphalt":
+        return 0.7 * aggregate(seed) + 0.3 * _noise(seed, size=ASPHALT_TEXTURE_PX, grain=0.0)
+    if kind in ("gravel", "grass"):
+        return _noise(seed)
+    raise ValueError(f"unknown ground texture {kind!r}; choose one of {', '.join(GROUND_TEXTURES)}")
+
+
+def _albedo_rgb(kind: str, seed: int, darken: float = 1.0) -> np.ndarray:
+    """The former ``repeat`` bitmap of a ground texture: ``base (1 + spread (2 p - 1))`` per texel."""
+    texture = GROUND_TEXTURES[kind]
+    if kind == "asphalt":
+        return _asphalt_albedo(seed) * darken
+    return _textured(texture.base, texture.spread, seed=seed) * darken
+
+
+def ground_texture(kind: str, seeds: TextureSeeds, darken: float = 1.0) -> dict[str, Any]:
+    """The albedo texture of a ground kind (``asphalt``, ``gravel``, ``grass``), tiled by ``seeds.tiling``."""
+    from polarwater_simulator import stochastic_texture
+
+    texture = GROUND_TEXTURES[kind]
+    seed = int(getattr(seeds, kind))
+    if stochastic_texture.validate_tiling(seeds.tiling) == "repeat":
+        return _bitmap(_albedo_rgb(kind, seed, darken), texture.tile_m)
+    base = tuple(float(c) * darken for c in texture.base)
+    tile = stochastic_texture.gaussian_tile((kind, seed))
+    return stochastic_texture.texture_dict(tile, base, texture.spread, texture.tile_m, seed)  # type: ignore[arg-type]
+
+
 def _bitmap(rgb: np.ndarray, tile_m: float) -> dict[str, Any]:
     import mitsuba as mi
 
@@ -130,26 +190,25 @@ def asphalt(darken: float = 1.0, alpha: float = 0.35, seeds: TextureSeeds = FIXE
     The albedo is the :func:`aggregate` pattern (stones of 4 to 20 mm) over
     soft patches and stains at the scale of metres.
     """
-    albedo = _asphalt_albedo(seeds.asphalt) * darken
-    return {"type": "pplastic", "diffuse_reflectance": _bitmap(albedo, ASPHALT_TILE_M), "alpha": alpha}
+    albedo = ground_texture("asphalt", seeds, darken)
+    return {"type": "pplastic", "diffuse_reflectance": albedo, "alpha": alpha}
 
 
 @cache
 def _asphalt_albedo(seed: int) -> np.ndarray:
     """The dry asphalt albedo of one texture seed (computed once: every road patch and rim shares it)."""
-    stones = aggregate(seed)
-    blotches = _noise(seed, size=ASPHALT_TEXTURE_PX, grain=0.0)
-    pattern = (0.7 * stones + 0.3 * blotches)[..., None]
-    base = np.asarray((0.10, 0.10, 0.095))
-    albedo = np.clip(base * (1.0 + 0.6 * (pattern - 0.5) * 2.0), 0.0, 1.0)
+    texture = GROUND_TEXTURES["asphalt"]
+    base = np.asarray(texture.base)
+    stones = pattern("asphalt", seed)[..., None]
+    albedo = np.clip(base * (1.0 + texture.spread * (stones - 0.5) * 2.0), 0.0, 1.0)
     albedo.setflags(write=False)
     return albedo
 
 
 def gravel(darken: float = 1.0, alpha: float = 0.5, seeds: TextureSeeds = FIXED_TEXTURES) -> dict[str, Any]:
     """Brown, rough, textured gravel (``pplastic``); ``darken`` < 1 and low alpha make it wet."""
-    albedo = _textured((0.24, 0.20, 0.15), 0.7, seed=seeds.gravel) * darken
-    return {"type": "pplastic", "diffuse_reflectance": _bitmap(albedo, 1.0), "alpha": alpha}
+    albedo = ground_texture("gravel", seeds, darken)
+    return {"type": "pplastic", "diffuse_reflectance": albedo, "alpha": alpha}
 
 
 def ground(kind: str, wet: bool = False, seeds: TextureSeeds = FIXED_TEXTURES) -> dict[str, Any]:
@@ -198,8 +257,7 @@ def lane_markings(
 
 def grass(seeds: TextureSeeds = FIXED_TEXTURES) -> dict[str, Any]:
     """Green, textured, matte verges (``diffuse``: grass depolarizes)."""
-    texture = _textured((0.06, 0.14, 0.04), 0.6, seed=seeds.grass)
-    return {"type": "diffuse", "reflectance": _bitmap(texture, 1.5)}
+    return {"type": "diffuse", "reflectance": ground_texture("grass", seeds)}
 
 
 def water() -> dict[str, Any]:

@@ -335,9 +335,15 @@ class CameraConfig(Strict):
 
 
 class GroundConfig(Strict):
-    """The ground surface and road layout [m]."""
+    """The ground surface and road layout [m].
+
+    ``tiling`` lays the ground textures: ``stochastic`` (Heitz & Neyret's tiling and blending, no
+    tile repeats; ``polarwater_simulator.stochastic_texture``) or ``repeat`` (the former plain
+    tiles, a visible checkerboard at 1280x720).
+    """
 
     kind: Literal["asphalt", "gravel"] = "asphalt"
+    tiling: Literal["stochastic", "repeat"] = "stochastic"
     road_width_m: Annotated[float, Field(ge=2.0, le=40.0)] = 7.0
     markings: bool = True
     verges: bool = True

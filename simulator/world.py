@@ -16,14 +16,14 @@ no puddle either.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, replace
 from datetime import datetime
 from typing import Any
 
 import numpy as np
 from polarwater_detector.intrinsics import Intrinsics
 from polarwater_simulator.camera import PinholeCamera, StereoRig
-from polarwater_simulator.materials import TextureSeeds
+from polarwater_simulator.materials import SEED_FIELDS, TextureSeeds
 from polarwater_simulator.scene_config import SceneConfig, SunAngles
 from polarwater_simulator.shapes import polygon_area, puddle_outline
 from polarwater_simulator.sun import SunPosition, sun_from_site
@@ -63,7 +63,8 @@ def texture_seeds(seed: int) -> TextureSeeds:
     (True, False)
     """
     rng = stream(seed, "textures")
-    return TextureSeeds(*(int(rng.integers(2**31)) for _ in fields(TextureSeeds)))
+    asphalt, gravel, grass = (int(rng.integers(2**31)) for _ in SEED_FIELDS)
+    return TextureSeeds(asphalt, gravel, grass)
 
 
 @dataclass(frozen=True)
@@ -144,8 +145,8 @@ class World:
 
     @property
     def textures(self) -> TextureSeeds:
-        """Seeds of the scene's procedural textures (:func:`texture_seeds`)."""
-        return texture_seeds(self.config.seed)
+        """Seeds of the scene's procedural textures (:func:`texture_seeds`), with its ``ground.tiling``."""
+        return replace(texture_seeds(self.config.seed), tiling=self.config.ground.tiling)
 
     def rig_x(self, frame: int) -> float:
         """Rig position along the road [m]; the first listed frame stands at ``drive.start_m``."""

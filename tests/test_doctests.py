@@ -27,6 +27,7 @@ DOCTEST_MODULES = [
     "shapes",
     "sky",
     "sky_polarization",
+    "stochastic_texture",
     "sun",
     "world",
 ]

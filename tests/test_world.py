@@ -106,17 +106,17 @@ def test_confuser_patches_become_upward_meshes(mi):
 
 
 def test_textures_draw_from_their_own_stream_and_follow_the_seed(mi, monkeypatch):
-    from polarwater_simulator import builder, materials
+    from polarwater_simulator import builder, materials, stochastic_texture
     from polarwater_simulator.pipeline import illumination
 
     def stone_seeds(config):  # the seeds the builder makes the scene's asphalt stones with
         world = build_world(config)
         used = []
-        real = materials._asphalt_albedo  # cached per seed: spy on the calls, not on the work
-        monkeypatch.setattr(materials, "_asphalt_albedo", lambda seed: used.append(seed) or real(seed))
+        real = stochastic_texture.gaussian_tile  # cached per seed: spy on the calls, not on the work
+        monkeypatch.setattr(stochastic_texture, "gaussian_tile", lambda key: (used.append(key) or real(key)))
         builder.scene_dict(mi, world, world.cameras(0)[0], illumination(world))
-        monkeypatch.setattr(materials, "_asphalt_albedo", real)
-        return set(used), world.textures
+        monkeypatch.setattr(stochastic_texture, "gaussian_tile", real)
+        return {seed for kind, seed in used if kind == "asphalt"}, world.textures
 
     small = {"puddles": {"count": 1}, "objects": {"poles": 0, "cars": 0, "kerbs": False}}
     base = scene("on_road", small)
