@@ -42,6 +42,10 @@ def _emitters(mi: Any, world: World, light: Illumination) -> dict[str, Any]:
             "spectrum": cfg.spectrum,
             "scale": 1.0,
             "tau_550": cfg.tau_550,
+            "cie_type": cfg.cie_type,
+            "turbidity": cfg.turbidity,
+            "colour": cfg.colour,
+            "cloud_polarization": cfg.cloud_polarization,
         },
         "sun": {
             "type": "directional",

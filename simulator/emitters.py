@@ -32,10 +32,26 @@ BOUNDING_RADIUS = 1.0e4  # [m] radius of the disk that sample_ray emits from
 MIN_NORM = 1e-9
 
 
+def _interp_regular(x: Any, start: float, step: float, table: tuple[float, ...]) -> Any:
+    """Linear interpolation in a table sampled at ``start + k step``, clamped at its ends (drjit)."""
+    values = mi.Float(np.asarray(table, dtype=np.float32))
+    last = len(table) - 1
+
+    def one(v: Any) -> Any:
+        position = dr.clip((v - start) * (1.0 / step), 0.0, float(last))
+        index = dr.minimum(mi.UInt32(dr.floor(position)), last - 1)
+        t = position - mi.Float(index)
+        return dr.lerp(dr.gather(mi.Float, values, index), dr.gather(mi.Float, values, index + 1), t)
+
+    if dr.depth_v(x) > 1:  # a spectrum: one lane per wavelength
+        return type(x)(*(one(x[k]) for k in range(len(x))))
+    return one(x)
+
+
 def _xp() -> SimpleNamespace:
-    return SimpleNamespace(
-        exp=dr.exp, maximum=dr.maximum, where=dr.select, sqrt=dr.safe_sqrt, cos=dr.cos, acos=dr.safe_acos
-    )
+    xp = SimpleNamespace(exp=dr.exp, maximum=dr.maximum, where=dr.select, sqrt=dr.safe_sqrt, cos=dr.cos)
+    xp.acos, xp.interp_regular = dr.safe_acos, _interp_regular
+    return xp
 
 
 def _get(props: mi.Properties, name: str, default: Any) -> Any:
@@ -186,6 +202,15 @@ class PolarizedSky(_Environment):
         Rayleigh optical depth at 550 nm (0.0966).
     spectrum : str
         ``"rayleigh"`` (blue sky, black-body sun) or ``"flat"``.
+    cie_type : int
+        CIE standard general sky of the ``"cie_general"`` model, 1 to 15 (12).
+    turbidity : float
+        Turbidity of the ``"preetham"`` colour, 2 to 10 (4).
+    colour : str
+        Colour model of ``"cie_general"``, :data:`polarwater_simulator.sky.SKY_COLOURS` (``"preetham"``).
+    cloud_polarization : str
+        :data:`polarwater_simulator.sky_polarization.CLOUD_DEPOLARIZATION` (``"hegedus2007"``): the
+        ``"cie_general"`` model lowers ``eta_max`` by its type's cloud share (eq ``cloudy_eta_max``).
 
     Sampling draws directions from a tabulated map of the 550 nm radiance
     times ``sin(theta)`` over the upper hemisphere (bilinear, Mitsuba's
@@ -210,6 +235,16 @@ class PolarizedSky(_Environment):
         )
         if self.scale < 0 or self.tau_550 <= 0:
             raise ValueError("scale must be >= 0 and tau_550 > 0")
+        self.options = sky.SkyOptions(
+            int(_get(props, "cie_type", sky.DEFAULT_OPTIONS.cie_type)),
+            float(_get(props, "turbidity", sky.DEFAULT_OPTIONS.turbidity)),
+            str(_get(props, "colour", sky.DEFAULT_OPTIONS.colour)),
+        )
+        cloud = self.options.cloud_fraction if self.model == "cie_general" else 0.0
+        self.cloud_polarization = str(
+            _get(props, "cloud_polarization", sky_polarization.DEFAULT_CLOUD_DEPOLARIZATION)
+        )
+        self.eta_max = sky_polarization.cloudy_eta_max(self.eta_max, cloud, self.cloud_polarization)
         self.cos_sun = float(np.dot(self.up, self.sun))
         self.frame = mi.Frame3f(_vec3(self.up))
         self.sun_local = self._local_to_world().T @ self.sun
@@ -232,6 +267,7 @@ class PolarizedSky(_Environment):
             tau_550=self.tau_550,
             spectrum=self.spectrum,
             model=self.model,
+            options=self.options,
         )
         return np.ascontiguousarray((lum * np.sin(t) + 1e-6 * np.sin(t)).astype(np.float32))
 
@@ -257,6 +293,7 @@ class PolarizedSky(_Environment):
             self.spectrum,
             _xp(),
             self.model,
+            self.options,
         )
         radiance = mi.UnpolarizedSpectrum(dr.select(active, radiance, 0.0))
         local = self.frame.to_local(direction)
@@ -292,7 +329,7 @@ class PolarizedSky(_Environment):
     def to_string(self) -> str:
         """Describe the emitter."""
         return (
-            f"PolarizedSky[sun_direction={self.sun.tolist()}, model={self.model!r}, "
+            f"PolarizedSky[sun_direction={self.sun.tolist()}, model={self.model!r}, options={self.options}, "
             f"polarization={self.polarization!r}, eta_max={self.eta_max}, scale={self.scale}, "
             f"spectrum={self.spectrum!r}]"
         )

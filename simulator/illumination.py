@@ -31,6 +31,7 @@ def sky_horizontal_irradiance(
     spectrum: str,
     samples: int = SKY_SAMPLES,
     model: str = sky.DEFAULT_MODEL,
+    options: sky.SkyOptions = sky.DEFAULT_OPTIONS,
 ) -> float:
     """Irradiance of the sky model on a horizontal plane at 550 nm, for zenith radiance 1 [sr].
 
@@ -46,6 +47,8 @@ def sky_horizontal_irradiance(
         Zenith cells of the midpoint quadrature (twice as many in azimuth).
     model : str
         Sky radiance model (:data:`polarwater_simulator.sky.SKY_MODELS`).
+    options : SkyOptions
+        CIE type, turbidity and colour of the ``"cie_general"`` model.
 
     Examples
     --------
@@ -60,7 +63,9 @@ def sky_horizontal_irradiance(
     if sun.shape != (3,):
         raise ValueError(f"sun_direction must be a 3-vector, got shape {sun.shape}")
     mu, d, d_omega = sky.hemisphere_quadrature(samples)
-    radiance = sky.sky_radiance(mu, d @ sun, float(sun[2]), tau_550=tau_550, spectrum=spectrum, model=model)
+    radiance = sky.sky_radiance(
+        mu, d @ sun, float(sun[2]), tau_550=tau_550, spectrum=spectrum, model=model, options=options
+    )
     return float(np.sum(radiance * mu * d_omega))
 
 
@@ -79,6 +84,7 @@ class Illumination:
         spectrum: str,
         diffuse_fraction: float,
         model: str = sky.DEFAULT_MODEL,
+        options: sky.SkyOptions = sky.DEFAULT_OPTIONS,
     ) -> Illumination:
         """Eq ``sun_normal`` for a sun direction and the sky's optical depth, spectrum and diffuse share.
 
@@ -91,7 +97,7 @@ class Illumination:
         """
         if not 0.0 < diffuse_fraction < 1.0:
             raise ValueError(f"diffuse_fraction must lie in (0, 1), got {diffuse_fraction}")
-        e_sky = sky_horizontal_irradiance(sun_direction, tau_550, spectrum, model=model)
+        e_sky = sky_horizontal_irradiance(sun_direction, tau_550, spectrum, model=model, options=options)
         cos_sun = float(np.asarray(sun_direction, dtype=float)[2])
         transmittance = float(sky.sun_transmittance(cos_sun, tau_550=tau_550, spectrum=spectrum))
         f = diffuse_fraction

@@ -36,7 +36,9 @@ from polarwater_simulator.world import World, build_world, stream
 def illumination(world: World) -> Illumination:
     """Compute the light levels of ``world``'s sun and sky."""
     sky = world.config.sky
-    return Illumination.of(world.sun_direction, sky.tau_550, sky.spectrum, sky.diffuse_fraction, sky.model)
+    return Illumination.of(
+        world.sun_direction, sky.tau_550, sky.spectrum, sky.diffuse_fraction, sky.model, sky.options()
+    )
 
 
 SAMPLER_SEEDS = 2**32

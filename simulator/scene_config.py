@@ -147,8 +147,12 @@ class SkyConfig(Strict):
     """The sky: sun position, radiance model, polarization pattern, spectrum and light levels.
 
     ``model`` names the radiance model of ``polarwater_simulator.sky.SKY_MODELS``
-    (``cie_clear``: CIE standard clear sky, type 12; ``rayleigh``: single
-    scattering); ``polarization`` the pattern of
+    (``cie_clear``: CIE standard clear sky, type 12, single-scattering colour; ``rayleigh``:
+    single scattering; ``cie_general``: the CIE standard general sky ``cie_type``, 1-15 from
+    overcast to clear, coloured by ``colour``, ``preetham`` with ``turbidity`` 2-10 or
+    ``single_scattering``, its degree of polarization lowered under cloud by
+    ``cloud_polarization``, ``hegedus2007`` or ``none``; these four keys need ``cie_general``
+    and the record leaves them out for the other models); ``polarization`` the pattern of
     ``polarwater_simulator.sky_polarization`` (``rayleigh``: the paper's eq 1;
     ``berry``: with the Arago, Babinet and Brewster neutral points, separated
     by ``neutral_point_separation_deg``).
@@ -158,7 +162,11 @@ class SkyConfig(Strict):
         Annotated[SunAngles, Tag("SunAngles")] | Annotated[SunSite, Tag("SunSite")],
         Discriminator(_sun_kind),
     ] = SunAngles()
-    model: Literal["cie_clear", "rayleigh"] = "cie_clear"
+    model: Literal["cie_clear", "rayleigh", "cie_general"] = "cie_clear"
+    cie_type: Annotated[int, Field(ge=1, le=15)] = 12
+    turbidity: Annotated[float, Field(ge=2.0, le=10.0)] = 4.0
+    colour: Literal["preetham", "single_scattering"] = "preetham"
+    cloud_polarization: Literal["hegedus2007", "none"] = "hegedus2007"
     polarization: Literal["rayleigh", "berry"] = "rayleigh"
     neutral_point_separation_deg: Annotated[float, Field(ge=0.0, le=90.0)] = 30.0
     eta_max: Fraction = 0.8
@@ -166,6 +174,29 @@ class SkyConfig(Strict):
     diffuse_fraction: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.15
     tau_550: Annotated[float, Field(gt=0.0, le=2.0)] = 0.0966
     heading_deg: Annotated[float, Field(ge=-360.0, le=360.0)] = 0.0
+
+    GENERAL_KEYS: ClassVar[tuple[str, ...]] = ("cie_type", "turbidity", "colour", "cloud_polarization")
+
+    @model_validator(mode="after")
+    def _general_keys(self) -> SkyConfig:
+        given = [key for key in self.GENERAL_KEYS if key in self.model_fields_set]
+        if given and self.model != "cie_general":
+            raise ValueError(f"{', '.join(given)} need model: cie_general (got model: {self.model})")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _general_record(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        record = handler(self)
+        if self.model != "cie_general":  # the record of a cie_clear or rayleigh sky keeps its bytes
+            for key in self.GENERAL_KEYS:
+                record.pop(key, None)
+        return record
+
+    def options(self) -> Any:
+        """The ``cie_general`` model's :class:`polarwater_simulator.sky.SkyOptions`."""
+        from polarwater_simulator.sky import SkyOptions
+
+        return SkyOptions(self.cie_type, self.turbidity, self.colour)
 
 
 class DofpConfig(Strict):

@@ -19,6 +19,30 @@ stays blue and the horizon whiter. With sun zenith 35 deg, 2 deg above the
 horizon, the CIE sky is 1.31x the zenith at 90 deg from the sun's azimuth and
 1.38x opposite it, where the single-scattering sky is 6.1x and 7.9x.
 
+``"cie_general"``: any of the 15 CIE standard general skies (``cie_type`` 1 to
+15 of :data:`CIE_SKY_TYPES`, ISO 15469 Table 1: 1-5 overcast, 6-10 partly
+cloudy, 11-15 clear; type 12 is :data:`CIE_CLEAR`), eq ``cie_general_sky``
+for its 550 nm radiance and a colour model of :data:`SKY_COLOURS` for the
+rest of the spectrum: ``"preetham"`` (default: Preetham et al.'s
+turbidity-dependent chromaticity as a CIE daylight spectrum,
+:mod:`polarwater_simulator.sky_colour`, turned towards overcast daylight by
+the type's :data:`CIE_CLOUD_FRACTION`) or ``"single_scattering"`` (the colour
+``"cie_clear"`` uses, so that type 12 with it is ``"cie_clear"`` exactly).
+
+Why the ``"cie_clear"`` horizon is orange-brown: its colour is the
+single-scattering ratio ``L(lambda) / L(550)``. Toward the horizon
+``1 - exp(-tau / mu)`` saturates at every wavelength (the optical path is many
+Rayleigh depths at 450 nm, about one at 650 nm), so the horizon takes the
+colour of the 5778 K sun after its own Rayleigh extinction: with the sun at
+zenith 40 deg, 2 deg above the horizon and 90 deg from the sun it is at
+x, y = 0.325, 0.347 (about 5700 K and above the daylight locus, a yellow-olive
+against the camera's D65 white, and dimmer than the sky above it). A real
+clear horizon is whitened by multiple scattering and aerosols, which
+Preetham's fit to a multiple-scattering, turbid atmosphere carries: 0.316,
+0.322 (about 6600 K, by the daylight locus) at the default T = 4, with the
+zenith at 0.252, 0.260 (tests/test_sky_colour.py checks these against the
+model and against measured clear skies).
+
 ``"rayleigh"``: single-scattering Rayleigh sky over a plane-parallel,
 optically thin atmosphere [1]_. For a view of zenith cosine ``mu`` and
 scattering angle ``gamma`` from the sun,
@@ -48,7 +72,8 @@ References
 .. [4] CIE S 011/E:2003 (ISO 15469:2004), *Spatial distribution of daylight -
    CIE standard general sky*; R. Kittler, R. Perez, S. Darula, "A set of
    standard skies characterizing daylight conditions for computer and energy
-   conscious design", US-SK project report, 1998.
+   conscious design", US-SK project report, 1998; S. Darula, R. Kittler,
+   "CIE general sky standard defining luminance distributions", eSim 2002.
 """
 
 from __future__ import annotations
@@ -59,6 +84,7 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
+from polarwater_simulator import sky_colour
 
 SKY_SPECTRA = ("rayleigh", "flat")
 DEFAULT_MODEL = "cie_clear"
@@ -68,6 +94,8 @@ SUN_TEMPERATURE_K = 5778.0
 REFERENCE_NM = 550.0
 
 NUMPY = SimpleNamespace(exp=np.exp, maximum=np.maximum, where=np.where, sqrt=np.sqrt)
+NUMPY.cos, NUMPY.acos = np.cos, lambda c: np.arccos(np.clip(c, -1.0, 1.0))
+NUMPY.interp_regular = sky_colour.interp_regular
 
 
 @dataclass(frozen=True)
@@ -82,6 +110,99 @@ class CieParameters:
 
 
 CIE_CLEAR = CieParameters(a=-1.0, b=-0.32, c=10.0, d=-3.0, e=0.45)  # type 12, ISO 15469 Table 1
+
+_GRADATIONS = {
+    1: (4.0, -0.70),
+    2: (1.1, -0.8),
+    3: (0.0, -1.0),
+    4: (-1.0, -0.55),
+    5: (-1.0, -0.32),
+    6: (-1.0, -0.15),
+}
+_INDICATRICES = {
+    1: (0.0, -1.0, 0.0),
+    2: (2.0, -1.5, 0.15),
+    3: (5.0, -2.5, 0.30),
+    4: (10.0, -3.0, 0.45),
+    5: (16.0, -3.0, 0.30),
+    6: (24.0, -2.8, 0.15),
+}
+# (gradation group, indicatrix group) of each standard sky, ISO 15469 / CIE S 011 Table 1
+_TYPE_GROUPS = {
+    1: (1, 1), 2: (1, 2), 3: (2, 1), 4: (2, 2), 5: (3, 1), 6: (3, 2), 7: (3, 3), 8: (3, 4),
+    9: (4, 2), 10: (4, 3), 11: (4, 4), 12: (5, 4), 13: (5, 5), 14: (6, 5), 15: (6, 6),
+}  # fmt: skip
+CIE_SKY_TYPES: dict[int, CieParameters] = {
+    number: CieParameters(*_GRADATIONS[g], *_INDICATRICES[i]) for number, (g, i) in _TYPE_GROUPS.items()
+}
+"""The 15 CIE standard general skies by number: 1-5 overcast, 6-10 partly cloudy, 11-15 clear."""
+
+CIE_SKY_DESCRIPTIONS = {
+    1: "CIE standard overcast sky, steep gradation towards the zenith, azimuthal uniformity",
+    2: "overcast, steep gradation and slight brightening towards the sun",
+    3: "overcast, moderately graded, azimuthal uniformity",
+    4: "overcast, moderately graded and slight brightening towards the sun",
+    5: "sky of uniform luminance",
+    6: "partly cloudy, no gradation towards the zenith, slight brightening towards the sun",
+    7: "partly cloudy, no gradation towards the zenith, brighter circumsolar region",
+    8: "partly cloudy, no gradation towards the zenith, distinct solar corona",
+    9: "partly cloudy, with the obscured sun",
+    10: "partly cloudy, with brighter circumsolar region",
+    11: "white-blue sky with distinct solar corona",
+    12: "CIE standard clear sky, low illuminance turbidity",
+    13: "CIE standard clear sky, polluted atmosphere",
+    14: "cloudless turbid sky with broad solar corona",
+    15: "white-blue turbid sky with broad solar corona",
+}
+CIE_CLOUD_FRACTION = {
+    number: 1.0 if number <= 5 else 0.5 if number <= 10 else 0.0 for number in CIE_SKY_TYPES
+}
+"""Share of the sky's light that comes through cloud [-], by the standard's three groups of types.
+
+Overcast (1-5): 1; partly cloudy (6-10): 0.5, the middle of the group (an assumption: the
+standard gives luminance shapes, not cover); clear (11-15): 0. It sets how far the colour turns
+to overcast daylight (:func:`polarwater_simulator.sky_colour.cloudy_chromaticity`) and the
+degree of polarization falls (:func:`polarwater_simulator.sky_polarization.cloudy_eta_max`).
+"""
+
+
+def cie_parameters(cie_type: int) -> CieParameters:
+    """The gradation and indicatrix parameters of CIE standard sky ``cie_type`` (1 to 15).
+
+    >>> cie_parameters(12) == CIE_CLEAR, cie_parameters(1)
+    (True, CieParameters(a=4.0, b=-0.7, c=0.0, d=-1.0, e=0.0))
+    """
+    if int(cie_type) not in CIE_SKY_TYPES or int(cie_type) != cie_type:
+        raise ValueError(f"cie_type must be an integer from 1 to 15, got {cie_type!r}")
+    return CIE_SKY_TYPES[int(cie_type)]
+
+
+SKY_COLOUR_NAMES = ("preetham", "single_scattering")  # the keys of SKY_COLOURS
+
+
+@dataclass(frozen=True)
+class SkyOptions:
+    """Parameters of the ``"cie_general"`` model: CIE type (1-15), turbidity [-] and colour model."""
+
+    cie_type: int = 12
+    turbidity: float = 4.0
+    colour: str = "preetham"
+
+    def __post_init__(self) -> None:
+        cie_parameters(self.cie_type)
+        sky_colour.validate_turbidity(self.turbidity)
+        if self.colour not in SKY_COLOUR_NAMES:
+            raise ValueError(
+                f"unknown sky colour {self.colour!r}; choose one of {', '.join(SKY_COLOUR_NAMES)}"
+            )
+
+    @property
+    def cloud_fraction(self) -> float:
+        """:data:`CIE_CLOUD_FRACTION` of the type [-]."""
+        return CIE_CLOUD_FRACTION[self.cie_type]
+
+
+DEFAULT_OPTIONS = SkyOptions()
 
 
 def cie_gradation(cos_zenith: Any, p: CieParameters = CIE_CLEAR, xp: Any = NUMPY) -> Any:
@@ -225,6 +346,18 @@ def rayleigh_spectral_radiance(
     )
 
 
+@dataclass(frozen=True)
+class SkyQuery:
+    """Where and in what atmosphere a colour model is evaluated: the arguments of :data:`SKY_MODELS`."""
+
+    cos_view: Any
+    cos_gamma: Any
+    cos_sun: float
+    tau_550: float
+    spectrum: str
+    xp: Any
+
+
 def cie_spectral_radiance(
     cos_view: Any, cos_gamma: Any, cos_sun: float, wavelength_nm: Any, tau_550: float, spectrum: str, xp: Any
 ) -> Any:
@@ -241,10 +374,59 @@ def cie_spectral_radiance(
     return luminance * coloured / xp.maximum(reference, 1e-30)
 
 
+def single_scattering_colour(q: SkyQuery, wavelength_nm: Any, options: SkyOptions) -> tuple[Any, Any]:
+    """Single-scattering radiance at ``wavelength_nm`` and at 550 nm, same direction [-]."""
+    geometry = (q.cos_view, q.cos_gamma, q.cos_sun)
+    coloured = rayleigh_spectral_radiance(*geometry, wavelength_nm, q.tau_550, q.spectrum, q.xp)
+    return coloured, rayleigh_spectral_radiance(*geometry, REFERENCE_NM, q.tau_550, q.spectrum, q.xp)
+
+
+def preetham_colour(q: SkyQuery, wavelength_nm: Any, options: SkyOptions) -> tuple[Any, Any]:
+    """Preetham's chromaticity as a daylight spectrum over its 550 nm value, and 1 [-]."""
+    turbid = (options.turbidity, options.cloud_fraction, REFERENCE_NM)
+    return sky_colour.preetham_colour(q.cos_view, q.cos_gamma, q.cos_sun, wavelength_nm, *turbid, q.xp), 1.0
+
+
+SKY_COLOURS: dict[str, Callable[[SkyQuery, Any, SkyOptions], tuple[Any, Any]]] = {
+    "preetham": preetham_colour,
+    "single_scattering": single_scattering_colour,
+}
+"""Colour models of ``"cie_general"``: a direction's radiance at a wavelength and at 550 nm (or 1
+with the ratio first), up to a common factor [-]."""
+
+
+def cie_general_spectral_radiance(
+    cos_view: Any,
+    cos_gamma: Any,
+    cos_sun: float,
+    wavelength_nm: Any,
+    tau_550: float,
+    spectrum: str,
+    xp: Any,
+    options: SkyOptions = DEFAULT_OPTIONS,
+) -> Any:
+    """CIE general sky ``options.cie_type`` with the colour ``options.colour`` (model ``"cie_general"``) [-].
+
+    >>> z, zs = np.cos(np.radians(60.0)), np.cos(np.radians(40.0))
+    >>> clear = cie_spectral_radiance(z, 0.3, zs, 450.0, TAU_550, "rayleigh", NUMPY)
+    >>> same = SkyOptions(12, colour="single_scattering")
+    >>> bool(cie_general_spectral_radiance(z, 0.3, zs, 450.0, TAU_550, "rayleigh", NUMPY, same) == clear)
+    True
+    """
+    luminance = cie_relative_luminance(cos_view, cos_gamma, cos_sun, cie_parameters(options.cie_type), xp)
+    if spectrum == "flat":
+        return luminance
+    query = SkyQuery(cos_view, cos_gamma, cos_sun, tau_550, spectrum, xp)
+    coloured, reference = SKY_COLOURS[options.colour](query, wavelength_nm, options)
+    return luminance * coloured / xp.maximum(reference, 1e-30)  # in cie_clear's order: the same bytes
+
+
 SKY_MODELS: dict[str, Callable[..., Any]] = {
     "cie_clear": cie_spectral_radiance,
     "rayleigh": rayleigh_spectral_radiance,
+    "cie_general": cie_general_spectral_radiance,
 }
+MODELS_WITH_OPTIONS = frozenset({"cie_general"})  # models that take a SkyOptions after xp
 
 
 def sky_radiance(
@@ -257,6 +439,7 @@ def sky_radiance(
     spectrum: str = "rayleigh",
     xp: Any = NUMPY,
     model: str = DEFAULT_MODEL,
+    options: SkyOptions = DEFAULT_OPTIONS,
 ) -> Any:
     """Spectral sky radiance, ``scale`` at the zenith at 550 nm [scale units].
 
@@ -278,8 +461,10 @@ def sky_radiance(
         Spectral model.
     xp : namespace
         Array functions (numpy or a drjit shim).
-    model : {"cie_clear", "rayleigh"}
+    model : {"cie_clear", "rayleigh", "cie_general"}
         Angular radiance model, see :data:`SKY_MODELS`.
+    options : SkyOptions
+        CIE type, turbidity and colour of ``"cie_general"`` (ignored by the others).
 
     Examples
     --------
@@ -289,8 +474,9 @@ def sky_radiance(
     True
     """
     radiance = SKY_MODELS[validate_model(model)]
-    zenith = radiance(1.0, cos_sun, cos_sun, REFERENCE_NM, tau_550, spectrum, NUMPY)
-    value = radiance(cos_view, cos_gamma, cos_sun, wavelength_nm, tau_550, spectrum, xp)
+    extra = (options,) if model in MODELS_WITH_OPTIONS else ()
+    zenith = radiance(1.0, cos_sun, cos_sun, REFERENCE_NM, tau_550, spectrum, NUMPY, *extra)
+    value = radiance(cos_view, cos_gamma, cos_sun, wavelength_nm, tau_550, spectrum, xp, *extra)
     return value * (scale / float(zenith))
 
 

@@ -32,6 +32,20 @@ and the pattern is exactly eq 1 (checked in ``tests/test_sky.py``).
 ``delta`` is the angular separation of the Babinet and Brewster points; 30 deg
 (each 15 deg from the sun) is typical of observations.
 
+Under cloud (eq ``cloudy_eta_max``): clouds scatter many times and send on
+light of low polarization, while the angle of polarization keeps the clear
+sky's pattern (Pomozi, Horvath & Wehner [2]_ for partly cloudy skies;
+Hegedus et al. [3]_ measured p < 16 % under totally overcast skies, with the
+same angle pattern). With a share ``cloud`` of the sky's light coming through
+cloud, each pattern's maximum degree becomes
+
+    eta_cloudy = (1 - cloud) eta_max + cloud min(eta_max, p_overcast)
+
+with ``p_overcast`` = :data:`OVERCAST_DOP` = 0.16, the upper end of their
+measurements (model ``"hegedus2007"`` of :data:`CLOUD_DEPOLARIZATION`;
+``"none"`` keeps ``eta_max``). The CIE sky types give ``cloud``
+(:data:`polarwater_simulator.sky.CIE_CLOUD_FRACTION`).
+
 All functions take an array namespace ``xp`` (numpy or the emitter's drjit
 shim, with ``sqrt``, ``maximum`` and ``where``) and use no complex numbers, so
 that the renderer and the analysis evaluate the same formulas.
@@ -40,6 +54,12 @@ References
 ----------
 .. [1] M. V. Berry, M. R. Dennis, R. L. Lee Jr, "Polarization singularities in
    the clear sky", New J. Phys. 6, 162 (2004).
+.. [2] I. Pomozi, G. Horvath, R. Wehner, "How the clear-sky angle of
+   polarization pattern continues underneath clouds: full-sky measurements
+   and implications for animal orientation", J. Exp. Biol. 204, 2933 (2001).
+.. [3] R. Hegedus, S. Akesson, G. Horvath, "Polarization patterns of thick
+   clouds: overcast skies have distribution of the angle of polarization
+   similar to that of clear skies", J. Opt. Soc. Am. A 24(8), 2347 (2007).
 """
 
 from __future__ import annotations
@@ -55,6 +75,39 @@ DEFAULT_POLARIZATION = "rayleigh"
 NEUTRAL_POINT_SEPARATION_DEG = 30.0
 NEUTRAL_POINTS = ("babinet", "brewster", "arago", "fourth")
 Vector = tuple[Any, Any, Any]
+OVERCAST_DOP = 0.16  # [-] Hegedus et al. 2007: degree of linear polarization under total overcast below 16 %
+CLOUD_DEPOLARIZATION = ("hegedus2007", "none")
+DEFAULT_CLOUD_DEPOLARIZATION = "hegedus2007"
+
+
+def cloudy_eta_max(eta_max: float, cloud: float, model: str = DEFAULT_CLOUD_DEPOLARIZATION) -> float:
+    """Maximum degree of polarization with a share ``cloud`` [-] of cloud light, eq ``cloudy_eta_max``.
+
+    Parameters
+    ----------
+    eta_max : float
+        The clear sky's maximum degree of polarization [-].
+    cloud : float
+        Share of the sky's light that comes through cloud, in [0, 1] [-].
+    model : {"hegedus2007", "none"}
+        See :data:`CLOUD_DEPOLARIZATION`.
+
+    Examples
+    --------
+    >>> cloudy_eta_max(0.8, 0.0), cloudy_eta_max(0.8, 1.0), round(cloudy_eta_max(0.8, 0.5), 6)
+    (0.8, 0.16, 0.48)
+    >>> cloudy_eta_max(0.8, 1.0, "none")
+    0.8
+    """
+    if model not in CLOUD_DEPOLARIZATION:
+        raise ValueError(
+            f"unknown cloud depolarization {model!r}; choose one of {', '.join(CLOUD_DEPOLARIZATION)}"
+        )
+    if not 0.0 <= cloud <= 1.0:
+        raise ValueError(f"cloud must lie in [0, 1], got {cloud}")
+    if model == "none" or cloud == 0.0:
+        return float(eta_max)
+    return float((1.0 - cloud) * eta_max + cloud * min(eta_max, OVERCAST_DOP))
 
 
 def validate_polarization(model: str) -> str:

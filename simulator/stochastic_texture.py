@@ -91,15 +91,9 @@ def gaussianize(pattern: np.ndarray, lut_size: int = LUT_SIZE) -> GaussianTile:
     return GaussianTile(gauss, lut)
 
 
-NUMPY = SimpleNamespace(
-    floor=np.floor,
-    where=np.where,
-    sqrt=np.sqrt,
-    sin=np.sin,
-    cos=np.cos,
-    uint=lambda x: np.asarray(x, dtype=np.float64).astype(np.uint32),
-    unit=lambda h: np.asarray(h, dtype=np.float64) / 4294967296.0,
-)
+NUMPY = SimpleNamespace(floor=np.floor, where=np.where, sqrt=np.sqrt, sin=np.sin, cos=np.cos)
+NUMPY.uint = lambda x: np.asarray(x, dtype=np.float64).astype(np.uint32)
+NUMPY.unit = lambda h: np.asarray(h, dtype=np.float64) / 4294967296.0
 
 
 def _mix(h: Any) -> Any:
@@ -200,8 +194,8 @@ def bilinear_repeat(tile: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarra
 
     Row ``r`` holds v in [r / n, (r + 1) / n), column ``c`` u likewise; texel centres at half steps.
 
-    >>> bilinear_repeat(np.arange(4.0).reshape(2, 2), np.array([0.25, 1.25]), np.array([0.25, 0.25]))
-    array([0., 0.])
+    >>> bilinear_repeat(np.arange(4.0).reshape(2, 2), np.array([0.25, 1.25]), np.array([0.25, 0.25])).tolist()
+    [0.0, 0.0]
     """
     n_rows, n_cols = tile.shape
     x = np.asarray(u) * n_cols - 0.5

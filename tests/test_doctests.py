@@ -26,6 +26,7 @@ DOCTEST_MODULES = [
     "sensor_model",
     "shapes",
     "sky",
+    "sky_colour",
     "sky_polarization",
     "stochastic_texture",
     "sun",
