@@ -179,6 +179,7 @@ def dataset_statistics(folder: Path) -> dict[str, Any]:
         "folder": str(folder),
         "frames": len(rows),
         "alpha": _mean_se([r.alpha for r in rows]),
+        "alpha_fit_se": float(np.mean([r.alpha_fit_se for r in rows])),
         "kurtosis": _mean_se([r.kurtosis for r in rows]),
         "per_frame": [vars(r) for r in rows],
     }
@@ -207,7 +208,9 @@ def markdown(result: dict[str, Any]) -> str:
         f"Left view's linear luminance. alpha: slope of the radially averaged power spectrum over "
         f"{result['fit_band_cycles_per_px'][0]:.3g}-{result['fit_band_cycles_per_px'][1]:g} cycles/px "
         "(Hann window); kurtosis of the horizontal and vertical luminance differences (Gaussian: 3). "
-        "Mean +- standard error over frames.",
+        "Mean over frames; alpha's uncertainty is the larger of its standard error over frames and "
+        "the mean standard error of the per-frame line fit (the spectrum's departure from a power "
+        "law), the kurtosis's its standard error over frames.",
         "",
         "| dataset | frames | alpha | gradient kurtosis |",
         "|---|---|---|---|",
@@ -215,7 +218,8 @@ def markdown(result: dict[str, Any]) -> str:
         "| heavy-tailed, >> 3 |",
     ]
     for name, row in result["datasets"].items():
-        alpha = round_to_uncertainty(row["alpha"]["mean"], row["alpha"]["se"])
+        spread = max(row["alpha"]["se"] or 0.0, row["alpha_fit_se"])
+        alpha = round_to_uncertainty(row["alpha"]["mean"], spread)
         kurtosis = round_to_uncertainty(row["kurtosis"]["mean"], row["kurtosis"]["se"])
         lines.append(f"| {name} | {row['frames']} | {alpha} | {kurtosis} |")
     notes = result.get("notes")
