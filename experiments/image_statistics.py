@@ -243,7 +243,7 @@ def run(datasets: dict[str, Path], notes: list[str] | None = None) -> dict[str, 
 
 
 def _named_folder(text: str) -> tuple[str, Path]:
-    name, sep, folder = text.partition("=")
+    name, sep, folder = text.rpartition("=")  # the name may hold "=", the folder seldom does
     if not sep or not name or not folder:
         raise argparse.ArgumentTypeError(f"expected NAME=FOLDER, got {text!r}")
     return name, Path(folder)
