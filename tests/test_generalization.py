@@ -17,6 +17,9 @@ PLAIN = {
     "scene": {
         "sky": {"sun": {"zenith_deg": {"min": 30.0, "max": 50.0}, "azimuth_deg": 30.0}},
         "objects": {"kerbs": False, "poles": 0, "cars": 0},
+        # the former repeat tiles: with stochastic tiling (issue 21) the stretch row's few training
+        # puddles fall to 47 water pixels below the fitted horizon, under the 50 the mixtures need
+        "ground": {"tiling": "repeat"},
         "puddles": {
             "count": {"min": 4, "max": 8},
             "spots": [
