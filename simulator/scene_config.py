@@ -16,14 +16,21 @@ what is allowed); a value set by a command-line option is blamed on the option.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from datetime import datetime
 from pathlib import Path
-from typing import Annotated, Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal, TypeAlias
 
 from polarwater_detector.errors import ConfigError
 from polarwater_detector.fileio import load_yaml_text, read_text
-from polarwater_detector.intrinsics import ZED_BASELINE_M, ZED_FOCAL_PX, ZED_HEIGHT, ZED_HEIGHT_M, ZED_WIDTH
+from polarwater_detector.intrinsics import (
+    ZED_BASELINE_M,
+    ZED_FOCAL_PX,
+    ZED_HEIGHT,
+    ZED_HEIGHT_M,
+    ZED_WIDTH,
+    Intrinsics,
+)
 from polarwater_detector.layout import (
     DEFAULT_IMAGE_FORMAT,
     DOFP_LAYERS,
@@ -33,6 +40,8 @@ from polarwater_detector.layout import (
     STOKES_PRECISIONS,
     SequenceLayout,
 )
+from polarwater_simulator import sky, sky_polarization
+from polarwater_simulator.camera import StereoRig
 from polarwater_simulator.dofp import ANGLES_DEG, DEFAULT_EXTINCTION_RATIO, IMX250_PATTERN, DofpSensor
 from pydantic import (
     BaseModel,
@@ -53,6 +62,29 @@ MAX_FOV_DEG, MIN_FOV_DEG = 170.0, 1.0
 """Horizontal field of view allowed for ``camera.focal_px`` [deg]."""
 
 ROAD_BEHIND_START_M = 20.0  # the ground extends this far behind drive.start_m [m]
+
+
+def names_of(registry: Iterable[str]) -> Any:
+    """The ``Literal`` of a registry's names, so that the schema spells none of them itself.
+
+    >>> names_of({"a": 1, "b": 2}) == Literal["a", "b"]
+    True
+    """
+    return Literal[tuple(registry)]
+
+
+if TYPE_CHECKING:  # the names are known when the registries are imported, not to mypy
+    SkyModelName: TypeAlias = str
+    SkyPolarizationName: TypeAlias = str
+    SkySpectrumName: TypeAlias = str
+    SkyColourName: TypeAlias = str
+    CloudPolarizationName: TypeAlias = str
+else:
+    SkyModelName = names_of(sky.SKY_MODELS)
+    SkyPolarizationName = names_of(sky_polarization.POLARIZATION_MODELS)
+    SkySpectrumName = names_of(sky.SKY_SPECTRA)
+    SkyColourName = names_of(sky.SKY_COLOURS)
+    CloudPolarizationName = names_of(sky_polarization.CLOUD_DEPOLARIZATION)
 
 
 class Strict(BaseModel):
@@ -146,31 +178,34 @@ def _sun_kind(value: Any) -> str:
 class SkyConfig(Strict):
     """The sky: sun position, radiance model, polarization pattern, spectrum and light levels.
 
-    ``model`` names the radiance model of ``polarwater_simulator.sky.SKY_MODELS``
-    (``cie_clear``: CIE standard clear sky, type 12, single-scattering colour; ``rayleigh``:
-    single scattering; ``cie_general``: the CIE standard general sky ``cie_type``, 1-15 from
-    overcast to clear, coloured by ``colour``, ``preetham`` with ``turbidity`` 2-10 or
-    ``single_scattering``, its degree of polarization lowered under cloud by
-    ``cloud_polarization``, ``hegedus2007`` or ``none``; these four keys need ``cie_general``
-    and the record leaves them out for the other models); ``polarization`` the pattern of
-    ``polarwater_simulator.sky_polarization`` (``rayleigh``: the paper's eq 1;
-    ``berry``: with the Arago, Babinet and Brewster neutral points, separated
-    by ``neutral_point_separation_deg``).
+    ``model`` names a radiance model of :data:`polarwater_simulator.sky.SKY_MODELS`;
+    ``polarization`` a pattern of :data:`polarwater_simulator.sky_polarization.POLARIZATION_MODELS`
+    (the Berry pattern's neutral points are ``neutral_point_separation_deg`` apart); ``spectrum``
+    one of :data:`polarwater_simulator.sky.SKY_SPECTRA`. The allowed names are those registries'
+    keys, read when this module is imported (:func:`names_of`).
+
+    ``cie_general`` is the CIE standard general sky ``cie_type``, 1-15 from overcast to clear,
+    coloured by ``colour`` (``preetham`` with ``turbidity`` 2-10, or ``single_scattering``), its
+    degree of polarization lowered under cloud by ``cloud_polarization`` (``hegedus2007`` or
+    ``none``); these four keys need ``cie_general``, and the record leaves them out for the
+    other models.
     """
 
     sun: Annotated[
         Annotated[SunAngles, Tag("SunAngles")] | Annotated[SunSite, Tag("SunSite")],
         Discriminator(_sun_kind),
     ] = SunAngles()
-    model: Literal["cie_clear", "rayleigh", "cie_general"] = "cie_clear"
+    model: SkyModelName = sky.DEFAULT_MODEL
     cie_type: Annotated[int, Field(ge=1, le=15)] = 12
     turbidity: Annotated[float, Field(ge=2.0, le=10.0)] = 4.0
-    colour: Literal["preetham", "single_scattering"] = "preetham"
-    cloud_polarization: Literal["hegedus2007", "none"] = "hegedus2007"
-    polarization: Literal["rayleigh", "berry"] = "rayleigh"
-    neutral_point_separation_deg: Annotated[float, Field(ge=0.0, le=90.0)] = 30.0
+    colour: SkyColourName = sky.DEFAULT_OPTIONS.colour
+    cloud_polarization: CloudPolarizationName = sky_polarization.DEFAULT_CLOUD_DEPOLARIZATION
+    polarization: SkyPolarizationName = sky_polarization.DEFAULT_POLARIZATION
+    neutral_point_separation_deg: Annotated[float, Field(ge=0.0, le=90.0)] = (
+        sky_polarization.NEUTRAL_POINT_SEPARATION_DEG
+    )
     eta_max: Fraction = 0.8
-    spectrum: Literal["rayleigh", "flat"] = "rayleigh"
+    spectrum: SkySpectrumName = sky.DEFAULT_SPECTRUM
     diffuse_fraction: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.15
     tau_550: Annotated[float, Field(gt=0.0, le=2.0)] = 0.0966
     heading_deg: Annotated[float, Field(ge=-360.0, le=360.0)] = 0.0
@@ -192,11 +227,9 @@ class SkyConfig(Strict):
                 record.pop(key, None)
         return record
 
-    def options(self) -> Any:
+    def options(self) -> sky.SkyOptions:
         """The ``cie_general`` model's :class:`polarwater_simulator.sky.SkyOptions`."""
-        from polarwater_simulator.sky import SkyOptions
-
-        return SkyOptions(self.cie_type, self.turbidity, self.colour)
+        return sky.SkyOptions(self.cie_type, self.turbidity, self.colour)
 
 
 class DofpConfig(Strict):
@@ -328,7 +361,12 @@ class NoiseConfig(Strict):
 
 
 class CameraConfig(Strict):
-    """The polarized stereo rig: intrinsics [px], pose [m, deg], film, response, exposure, noise."""
+    """The polarized stereo rig: intrinsics [px], pose [m, deg], film, response, exposure, noise.
+
+    :meth:`intrinsics` and :meth:`rig` are the one mapping onto the camera model's types
+    (:class:`~polarwater_detector.intrinsics.Intrinsics`,
+    :class:`~polarwater_simulator.camera.StereoRig`).
+    """
 
     width: Annotated[int, Field(ge=16, le=8192)] = ZED_WIDTH
     height: Annotated[int, Field(ge=16, le=8192)] = ZED_HEIGHT
@@ -363,6 +401,29 @@ class CameraConfig(Strict):
                 f"allowed [{low:.4g}, {high:.4g}] px for width {self.width}"
             )
         return self
+
+    def intrinsics(self) -> Intrinsics:
+        """Both views' pinhole model; an unset ``cx``/``cy`` is the image centre.
+
+        >>> CameraConfig(width=320, height=180, focal_px=180.0).intrinsics().cx
+        159.5
+        """
+        return Intrinsics.centred(self.width, self.height, self.focal_px, self.cx, self.cy)
+
+    def rig(self) -> StereoRig:
+        """The stereo rig: :meth:`intrinsics` on the baseline, at the mount's height, pitch and roll.
+
+        >>> rig = CameraConfig(pitch_deg=3.0).rig()
+        >>> rig.pitch_deg, rig.baseline_m == CameraConfig().baseline_m
+        (3.0, True)
+        """
+        return StereoRig(
+            self.intrinsics(),
+            baseline_m=self.baseline_m,
+            height_m=self.height_m,
+            pitch_deg=self.pitch_deg,
+            roll_deg=self.roll_deg,
+        )
 
 
 class GroundConfig(Strict):

@@ -87,6 +87,7 @@ import numpy as np
 from polarwater_simulator import sky_colour
 
 SKY_SPECTRA = ("rayleigh", "flat")
+DEFAULT_SPECTRUM = "rayleigh"
 DEFAULT_MODEL = "cie_clear"
 TAU_550 = 0.0966
 MU_MIN = 0.02
@@ -426,6 +427,7 @@ SKY_MODELS: dict[str, Callable[..., Any]] = {
     "rayleigh": rayleigh_spectral_radiance,
     "cie_general": cie_general_spectral_radiance,
 }
+"""The sky model registry: name -> radiance function; the scene schema's ``sky.model`` names."""
 MODELS_WITH_OPTIONS = frozenset({"cie_general"})  # models that take a SkyOptions after xp
 
 
@@ -436,7 +438,7 @@ def sky_radiance(
     wavelength_nm: Any = REFERENCE_NM,
     scale: float = 1.0,
     tau_550: float = TAU_550,
-    spectrum: str = "rayleigh",
+    spectrum: str = DEFAULT_SPECTRUM,
     xp: Any = NUMPY,
     model: str = DEFAULT_MODEL,
     options: SkyOptions = DEFAULT_OPTIONS,
@@ -457,12 +459,12 @@ def sky_radiance(
         Zenith radiance at 550 nm [any radiance unit].
     tau_550 : float
         Rayleigh optical depth at 550 nm [-].
-    spectrum : {"rayleigh", "flat"}
-        Spectral model.
+    spectrum : str
+        Spectral model, one of :data:`SKY_SPECTRA`.
     xp : namespace
         Array functions (numpy or a drjit shim).
-    model : {"cie_clear", "rayleigh", "cie_general"}
-        Angular radiance model, see :data:`SKY_MODELS`.
+    model : str
+        Angular radiance model, a name of :data:`SKY_MODELS`.
     options : SkyOptions
         CIE type, turbidity and colour of ``"cie_general"`` (ignored by the others).
 
@@ -484,7 +486,7 @@ def sun_transmittance(
     cos_sun: float,
     wavelength_nm: Any = REFERENCE_NM,
     tau_550: float = TAU_550,
-    spectrum: str = "rayleigh",
+    spectrum: str = DEFAULT_SPECTRUM,
     xp: Any = NUMPY,
 ) -> Any:
     """Direct-beam transmittance of the Rayleigh atmosphere [-].

@@ -399,35 +399,15 @@ def test_out_of_range_override_is_blamed_on_the_option(tmp_path, capsys):
     assert "--frames (sets drive.frames of" in line
 
 
-@pytest.mark.parametrize(
-    "module",
-    ["polarwater_detector.fileio", "polarwater_experiments.cli", "polarwater_simulator.scene_config"],
-)
-def test_module_examples(module):
-    import doctest
-    import importlib
-
-    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
-    assert result.failed == 0 and result.attempted > 0
-
-
 # --- resume checks hashes; nothing damaged or stray is blessed ---------------------------
 
-TINY = {
-    "name": "tiny",
-    "seed": 3,
-    "camera": {"width": 32, "height": 18, "focal_px": 18.0},
-    "ground": {"length_m": 60.0},
-    "puddles": {"count": 1, "spots": [{"distance_m": 4.0, "diameter_m": 2.0}]},
-    "drive": {"frames": 3, "speed_mps": 1.0, "fps": 1.0, "earlier_step": 1},
-    "render": {"spp": 1, "max_depth": 3, "denoise": False, "layout": "compact"},
-}
 
-
-def tiny_config(**changes):
+@pytest.fixture(scope="session")
+def tiny_config(tiny_scene):
+    """Parse the tiny scene with top-level ``changes``."""
     from polarwater_simulator.scene_config import parse_scene
 
-    return parse_scene({**TINY, **changes})
+    return lambda **changes: parse_scene(tiny_scene(**changes))
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:
@@ -438,7 +418,7 @@ def snapshot(folder: Path) -> dict[str, bytes]:
 
 
 @pytest.fixture(scope="module")
-def pristine(mi, tmp_path_factory):
+def pristine(tiny_config, mi, tmp_path_factory):
     from polarwater_simulator.generate import generate
 
     out = tmp_path_factory.mktemp("pristine")
@@ -456,7 +436,7 @@ def copy(pristine, tmp_path):
     return target
 
 
-def test_damaged_frames_are_rendered_again_and_strays_never_blessed(mi, pristine, copy, caplog):
+def test_damaged_frames_are_rendered_again_and_strays_never_blessed(tiny_config, mi, pristine, copy, caplog):
     from polarwater_simulator.dataset import frame_paths
     from polarwater_simulator.generate import generate
     from polarwater_simulator.manifest import read_manifest, verify
@@ -509,7 +489,7 @@ MANIFEST_VERSION = b'{"format_version": ' + str(FORMAT_VERSION).encode()  # the 
 
 
 @pytest.mark.parametrize("content", [b"[]", MANIFEST_VERSION + b', "files": []}', b'{"files": {', b"\xff"])
-def test_an_unusable_manifest_trusts_nothing(pristine, copy, content, caplog):
+def test_an_unusable_manifest_trusts_nothing(tiny_config, pristine, copy, content, caplog):
     from polarwater_simulator.generate import pending_frames
     from polarwater_simulator.manifest import Manifest
 
@@ -547,7 +527,7 @@ def test_verify_sees_dot_files_and_nested_manifests(pristine, copy):
     assert verify(copy)["unlisted"] == [".sneaky", "gt/tiny/timings.json"]
 
 
-def test_other_scene_is_refused_even_when_scene_json_is_damaged(pristine, copy):
+def test_other_scene_is_refused_even_when_scene_json_is_damaged(tiny_config, pristine, copy):
     from polarwater_simulator.generate import generate
 
     (copy / "meta/tiny/scene.json").write_bytes(b"{")
@@ -558,7 +538,7 @@ def test_other_scene_is_refused_even_when_scene_json_is_damaged(pristine, copy):
         generate(tiny_config(seed=4), copy, "llvm_ad_spectral_polarized", progress=False)
 
 
-def test_hand_edited_scene_json_does_not_make_old_frames_trusted(pristine, copy):
+def test_hand_edited_scene_json_does_not_make_old_frames_trusted(tiny_config, pristine, copy):
     from polarwater_simulator.generate import _check_same_scene
     from polarwater_simulator.manifest import read_manifest
 
@@ -572,7 +552,7 @@ def test_hand_edited_scene_json_does_not_make_old_frames_trusted(pristine, copy)
 # --- the output folder: lock, a file in the way, read-only, full ---------------------------
 
 
-def test_second_render_into_a_locked_folder_says_who_holds_it(tmp_path):
+def test_second_render_into_a_locked_folder_says_who_holds_it(tiny_config, tmp_path):
     from polarwater_simulator.generate import generate
 
     with fileio.folder_lock(tmp_path):
@@ -581,9 +561,9 @@ def test_second_render_into_a_locked_folder_says_who_holds_it(tmp_path):
     assert not (tmp_path / "meta").exists()  # nothing touched
 
 
-def test_render_out_that_is_a_file_is_exit_2(tmp_path, capsys):
+def test_render_out_that_is_a_file_is_exit_2(tiny_scene, tmp_path, capsys):
     scene = tmp_path / "tiny.yaml"
-    scene.write_text(json.dumps(TINY))
+    scene.write_text(json.dumps(tiny_scene()))
     target = tmp_path / "out"
     target.write_text("precious")
     assert run_cli(["render", str(scene), "--out", str(target)]) == 2
@@ -608,15 +588,15 @@ def read_only_folder(tmp_path):
     folder.chmod(0o700)
 
 
-def test_render_into_a_read_only_file_system_is_exit_2(read_only_folder, tmp_path, capsys):
+def test_render_into_a_read_only_file_system_is_exit_2(tiny_scene, read_only_folder, tmp_path, capsys):
     scene = tmp_path / "tiny.yaml"
-    scene.write_text(json.dumps(TINY))
+    scene.write_text(json.dumps(tiny_scene()))
     assert run_cli(["render", str(scene), "--out", str(read_only_folder / "data")]) == 2
     line = error_lines(capsys)[-1]
     assert str(read_only_folder / "data") in line and ("Read-only" in line or "Permission" in line)
 
 
-def test_render_on_a_full_disk_is_exit_2_and_leaves_no_fragment(mi, tmp_path, capsys):
+def test_render_on_a_full_disk_is_exit_2_and_leaves_no_fragment(tiny_scene, mi, tmp_path, capsys):
     from polarwater_simulator.manifest import read_manifest
 
     if os.geteuid() != 0:
@@ -627,7 +607,7 @@ def test_render_on_a_full_disk_is_exit_2_and_leaves_no_fragment(mi, tmp_path, ca
         pytest.skip("cannot mount a tmpfs")
     try:
         scene = tmp_path / "tiny.yaml"
-        scene.write_text(json.dumps(TINY))
+        scene.write_text(json.dumps(tiny_scene()))
         assert run_cli(["render", str(scene), "--out", str(mount)]) == 2
         line = error_lines(capsys)[-1]
         assert "No space left on device" in line and str(mount) in line
@@ -641,7 +621,7 @@ def test_render_on_a_full_disk_is_exit_2_and_leaves_no_fragment(mi, tmp_path, ca
 # --- Ray: an unreachable --address fails fast and names it --------------------------------
 
 
-def test_ray_address_that_refuses_is_named_within_seconds(tmp_path):
+def test_ray_address_that_refuses_is_named_within_seconds(tiny_config, tmp_path):
     import time
 
     pytest.importorskip("ray")
@@ -1074,7 +1054,7 @@ def test_view_seeds_fit_the_sampler_and_stay_distinct():
     assert len(starts) == len(range(0, 2**32, 2**32 // 5000 + 7))  # distinct scene seeds, distinct starts
 
 
-def test_scene_seed_wider_than_the_sampler_is_refused():
+def test_scene_seed_wider_than_the_sampler_is_refused(tiny_config):
     with pytest.raises(ConfigError, match="seed"):
         tiny_config(seed=2**32)
     assert tiny_config(seed=2**32 - 1).seed == 2**32 - 1
@@ -1097,7 +1077,7 @@ def test_train_library_refuses_a_negative_seed(detector_data):
         train(detector_data[0], "synth", seed=-1)
 
 
-def test_render_with_a_seed_whose_sampler_seeds_pass_2_32(mi, tmp_path):
+def test_render_with_a_seed_whose_sampler_seeds_pass_2_32(tiny_config, mi, tmp_path):
     from polarwater_simulator.generate import generate
 
     summary = generate(tiny_config(seed=2**32 - 1), tmp_path / "data", mi.variant(), progress=False)
@@ -1184,3 +1164,306 @@ def test_ctrl_c_is_exit_130_with_one_line(monkeypatch, capsys, raise_it):
     monkeypatch.setattr(cli.cli_simulator, "cmd_verify", lambda args: raise_it())
     assert run_cli(["verify", "anything"]) == 130
     assert error_lines(capsys) == ["polarwater: interrupted"]
+
+
+# --- issue 23, third round: the items left --------------------------------------------------
+
+
+def test_a_folder_named_like_a_frame_is_said_to_be_a_folder(detector_data, tmp_path, capsys):
+    from polarwater_detector.images import read_image
+
+    data, model = detector_data
+    folder = tmp_path / "img_000000005.png"
+    folder.mkdir()
+    with pytest.raises(DataError, match="a folder, not an image file"):
+        read_image(folder)
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    (frames / "img_000000001.png").write_bytes(_first_frame(data).read_bytes())
+    (frames / "img_000000002.png").mkdir()
+    assert run_cli(["predict", str(model), str(frames), "--out", str(tmp_path / "p")]) == 2
+    line = error_lines(capsys)[-1]
+    assert "img_000000002.png: a folder named like a frame" in line and "not found" not in line
+    assert not (tmp_path / "p").exists()
+
+
+def test_a_file_named_video_beside_the_sequences_is_no_traceback(detector_data, tmp_path):
+    import shutil
+
+    from polarwater_detector.calibration import frame_view_size, load_calibration
+
+    data = tmp_path / "data"
+    shutil.copytree(detector_data[0], data)
+    (data / "video_notes.txt").write_text("not a sequence")
+    (data / "video_synth" / "img_999999999.ppm").mkdir()  # a folder named like a frame, too
+    assert frame_view_size(data) == load_calibration(data).view_size
+
+
+def test_a_lone_surrogate_in_a_finding_is_written_escaped(results_folder, caplog):
+    from polarwater_experiments.report import write_report
+
+    path = results_folder / "ablations" / "ablations.json"
+    if not path.is_file():
+        path = next(p for p in results_folder.rglob("*.json") if '"findings"' in p.read_text())
+    text = path.read_text()
+    at = text.index('"findings": [') + len('"findings": [')
+    path.write_text(text[:at] + '"a lone \\ud800 surrogate", ' + text[at:])
+    with caplog.at_level("WARNING"):
+        html, md = write_report(results_folder)
+    assert "a lone \\ud800 surrogate" in md.read_text(encoding="utf-8")
+    assert "lone surrogate escape" in caplog.text
+
+
+def test_a_corrupt_video_is_our_one_line_only(detector_data, tmp_path, capfd):
+    video = tmp_path / "clip.mp4"
+    video.write_bytes(b"\x00\x00\x00\x18ftypmp42" + os.urandom(4096))
+    code = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "polarwater_experiments",
+            "predict",
+            str(detector_data[1]),
+            str(video),
+            "--out",
+            str(tmp_path / "p"),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    lines = [line for line in code.stderr.splitlines() if line.strip()]
+    assert code.returncode == 2
+    assert lines == [f"polarwater: error: unreadable video: {video}"]
+
+
+def test_predict_validates_before_its_progress_bar(detector_data, tmp_path, capfd):
+    import cv2
+    from polarwater_detector.model import load_model
+    from polarwater_detector.predict import predict
+
+    frame = tmp_path / "img_000000000.png"
+    image = cv2.imread(str(_first_frame(detector_data[0])))
+    cv2.imwrite(str(frame), cv2.resize(image, (image.shape[1] * 2, image.shape[0] * 2)))
+    capfd.readouterr()
+    with pytest.raises(DataError, match="give the frames' calibration with --calib"):
+        predict(load_model(detector_data[1]), frame, tmp_path / "p", progress=True)
+    err = capfd.readouterr().err
+    assert "%" not in err and "frame/s" not in err and "0/1" not in err
+    assert not (tmp_path / "p").exists()
+
+
+def test_grey_stored_as_colour_is_said_once_per_folder(detector_data, tmp_path, caplog):
+    import cv2
+    from polarwater_detector.images import read_image
+
+    grey = cv2.cvtColor(cv2.imread(str(_first_frame(detector_data[0]))), cv2.COLOR_BGR2GRAY)
+    for index in range(3):
+        cv2.imwrite(str(tmp_path / f"img_{index:09d}.png"), cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR))
+    with caplog.at_level("WARNING"):
+        for index in range(3):
+            read_image(tmp_path / f"img_{index:09d}.png")
+    assert caplog.text.count("B = G = R everywhere") == 1
+    assert "saturation features are 0" in caplog.text
+
+
+def _shifted_calibration(data: Path, tmp_path: Path, scale: float) -> Path:
+    record = json.loads((data / "calibration.json").read_text())
+    record["fx"] = record["fy"] = record["fx"] * scale
+    path = tmp_path / "other_calibration.json"
+    path.write_text(json.dumps(record))
+    return path
+
+
+_NO_GROUND = "only 11% of disparities lie on the fitted plane"
+
+
+def test_evaluate_that_scores_no_frame_names_the_calibration(
+    detector_data, tmp_path, capsys, caplog, monkeypatch
+):
+    from polarwater_experiments import cli_detector
+
+    data, model = detector_data
+    other = _shifted_calibration(data, tmp_path, 3.0)
+    flagged = [{"image": "img_000000016.png", "reason": _NO_GROUND}] * 2
+    monkeypatch.setattr(  # as the authors' SN1994.conf on synthetic frames: every frame without ground
+        cli_detector, "evaluate", lambda *a, **k: {"frames": 0, "skipped": 2, "flagged": flagged}
+    )
+    with caplog.at_level("WARNING"):
+        code = run_cli(["evaluate", str(model), str(data), "--seq", "synth", "--calib", str(other)])
+    assert code == 2
+    line = error_lines(capsys)[-1]
+    assert line.startswith("polarwater: error: ") and "no frame of synth_test scored (2 skipped)" in line
+    assert "--calib differs from the model's calibration" in line
+    assert f"--calib {other} (320x180, fx 540" in caplog.text
+    assert "differs from the model's calibration" in caplog.text and "fx 180" in caplog.text
+    assert run_cli(["evaluate", str(model), str(data), "--seq", "synth"]) == 2  # without --calib
+    assert "likely cause: no frame has a usable ground plane (the first: only 11%" in error_lines(capsys)[-1]
+
+
+def test_predict_that_writes_no_frame_is_exit_2(detector_data, tmp_path, capsys, monkeypatch):
+    from polarwater_experiments import cli_detector
+
+    data, model = detector_data
+    other = _shifted_calibration(data, tmp_path, 3.0)
+    summary = {"frames": 0, "flagged": [{"frame": "img_000000000", "reason": _NO_GROUND}], "calibration": "x"}
+    monkeypatch.setattr(cli_detector, "predict", lambda *a, **k: summary)
+    out = tmp_path / "p"
+    argv = ["predict", str(model), str(_first_frame(data)), "--calib", str(other), "--out", str(out)]
+    assert run_cli(argv) == 2
+    line = error_lines(capsys)[-1]
+    assert "no frame written (1 skipped)" in line and "--calib differs from the model's calibration" in line
+
+
+def test_calibration_messages_say_rectified_and_name_calib(detector_data, tmp_path):
+    import shutil
+
+    from polarwater_detector import layout
+    from polarwater_detector.calibration import load_calibration
+    from polarwater_detector.intrinsics import Intrinsics
+
+    data = tmp_path / "data"
+    shutil.copytree(detector_data[0], data)
+    record = json.loads((data / "calibration.json").read_text())
+    view = Intrinsics.centred(int(record["width"]), int(record["height"]), float(record["fx"]) * 1.1)
+    conf = layout.zed_conf_text(view, 0.12).replace("k1=0\n", "k1=-0.17\n")
+    (data / "SN7.conf").write_text(conf)
+    with pytest.raises(DataError, match=r"rectified fx .* \(the file's raw left fx .*\) disagree"):
+        load_calibration(data)
+    (data / "SN8.conf").write_text(conf)
+    with pytest.raises(DataError, match=r"several ZED calibration files .*--calib"):
+        load_calibration(data)
+
+
+def test_ray_address_that_accepts_but_never_answers_fails_fast():
+    import socket
+    import time
+
+    from polarwater_detector.errors import ClusterError
+    from polarwater_simulator.generate import check_ray_address
+
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        address = f"127.0.0.1:{server.getsockname()[1]}"
+        start = time.monotonic()
+        with pytest.raises(ClusterError, match=f"--address {address}: .*does not answer as a Ray cluster"):
+            check_ray_address(address)
+        assert time.monotonic() - start < 8
+
+
+def test_ray_handshake_accepts_a_grpc_server():
+    grpc = pytest.importorskip("grpc")
+    from concurrent import futures
+
+    from polarwater_simulator.generate import check_ray_address
+
+    server = grpc.server(futures.ThreadPoolExecutor(max_workers=1))
+    port = server.add_insecure_port("127.0.0.1:0")
+    server.start()
+    try:
+        check_ray_address(f"127.0.0.1:{port}")
+    finally:
+        server.stop(0)
+
+
+def test_the_scalar_variant_is_refused_in_one_line(capsys, monkeypatch):
+    from polarwater_simulator import backend
+
+    with pytest.raises(ConfigError, match="vectorized variant only"):
+        backend.validate_variant("scalar_spectral_polarized")
+    monkeypatch.setattr(backend, "accelerated_variant", lambda: None)
+    monkeypatch.delenv("POLARWATER_VARIANT", raising=False)
+    with pytest.raises(ConfigError, match="no CUDA device and no libLLVM >= 16: .*libllvm19"):
+        backend.choose_variant()
+    assert run_cli(["--variant", "scalar_spectral_polarized", "sky", "--out", "/nonexistent/never"]) == 2
+    line = error_lines(capsys)[-1]
+    assert line.startswith("polarwater: error: variant 'scalar_spectral_polarized'")
+
+
+def test_memory_estimate_refuses_a_frame_larger_than_the_limit(
+    tiny_config, tiny_scene, tmp_path, capsys, monkeypatch
+):
+    from polarwater_simulator import memory
+
+    meminfo = tmp_path / "meminfo"
+    meminfo.write_text("MemTotal: 8000000 kB\nMemAvailable: 4000000 kB\n")
+    cgroup = tmp_path / "cgroup"
+    cgroup.mkdir()
+    (cgroup / "memory.max").write_text(f"{2 * 2**30}\n")  # a 2 GiB container, 0.5 GiB used
+    (cgroup / "memory.current").write_text(f"{2**29}\n")
+    assert memory.available_bytes(meminfo, cgroup) == int(1.5 * 2**30)
+    (cgroup / "memory.max").write_text("max\n")
+    assert memory.available_bytes(meminfo, cgroup) == 4000000 * 1024
+    small, large = tiny_config(), tiny_config(camera={"width": 8192, "height": 4608, "focal_px": 4608.0})
+    assert memory.frame_bytes(small) < memory.frame_bytes(large)
+    memory.check_memory([small], available=2**30)
+    with pytest.raises(
+        ConfigError, match=r"tiny: a 8192x4608 frame needs about .* GiB, .* 1.0 GiB available"
+    ):
+        memory.check_memory([large], available=2**30)
+    monkeypatch.setattr(memory, "MEMINFO", meminfo)
+    monkeypatch.setattr(memory, "CGROUP", tmp_path / "no_cgroup")
+    scene = tmp_path / "tiny.yaml"
+    scene.write_text(json.dumps(tiny_scene()))
+    out = tmp_path / "never"
+    code = run_cli(["render", str(scene), "--resolution", "8192x4608", "--out", str(out)])
+    assert code == 2
+    assert "8192x4608 frame needs about" in error_lines(capsys)[-1]
+    assert not out.exists()
+
+
+def test_split_lists_appear_only_with_their_frames(mi, tmp_path, monkeypatch):
+    from polarwater_simulator import generate as gen
+    from polarwater_simulator.pipeline import SequenceRenderer
+
+    seen = []
+    real = SequenceRenderer.render_frame
+
+    def spy(self, frame, out, variant):
+        seen.append(sorted(p.name for p in Path(out).glob("*.txt")))
+        return real(self, frame, out, variant)
+
+    monkeypatch.setattr(SequenceRenderer, "render_frame", spy)
+    gen.generate(tiny_config(), tmp_path, mi.variant(), progress=False)
+    assert seen == [[], [], []]  # no list while its frames are rendered
+    assert sorted(p.name for p in tmp_path.glob("*.txt")) == ["tiny_test.txt", "tiny_train.txt"]
+
+
+def test_a_stale_dataset_json_is_named_and_the_rerun_works(pristine, copy, caplog):
+    from polarwater_simulator.generate import generate
+    from polarwater_simulator.manifest import verify
+
+    record = json.loads((copy / "dataset.json").read_text())
+    record["sequences"]["ghost"] = record["sequences"]["tiny"]
+    (copy / "dataset.json").write_text(json.dumps(record))
+    with caplog.at_level("WARNING"):
+        generate(tiny_config(), copy, os.environ["POLARWATER_VARIANT"], progress=False)
+    assert "dataset.json names sequences whose split lists are not on disk (ghost_train.txt" in caplog.text
+    assert "render their scenes into" in caplog.text
+    assert "ghost" not in (copy / "both_road_train.txt").read_text()
+    assert verify(copy) == {"missing": [], "corrupted": [], "unlisted": []}
+
+
+def test_list_prefix_is_kept_by_a_rerun_and_read_back(mi, tmp_path):
+    from polarwater_detector.dataset import load_split
+    from polarwater_simulator.generate import generate
+    from polarwater_simulator.manifest import verify
+
+    generate(tiny_config(), tmp_path, mi.variant(), progress=False, list_prefix="../Dataset/")
+    second = tiny_config(name="tiny2")
+    generate(second, tmp_path, mi.variant(), progress=False)  # no --list-prefix: the recorded one
+    generate(tiny_config(), tmp_path, mi.variant(), progress=False)
+    assert json.loads((tmp_path / "dataset.json").read_text())["list_prefix"] == "../Dataset/"
+    for name in ("tiny_train.txt", "tiny2_test.txt", "both_road_train.txt", "both_road_test.txt"):
+        fields = [f for line in (tmp_path / name).read_text().splitlines() for f in line.split()]
+        assert fields and all(
+            f.startswith("../Dataset/") and not f.startswith("../Dataset/../") for f in fields
+        )
+    both = (tmp_path / "both_road_test.txt").read_text()
+    assert "video_tiny/" in both and "video_tiny2/" in both
+    assert verify(tmp_path) == {"missing": [], "corrupted": [], "unlisted": []}
+    records = load_split(tmp_path, "both_road", "train")
+    assert all(r.image.is_file() and r.image.is_relative_to(tmp_path) for r in records)
+    generate(second, tmp_path, mi.variant(), progress=False, list_prefix="")  # '' takes it off every list
+    assert (tmp_path / "both_road_train.txt").read_text().startswith("video_tiny/")
+    assert verify(tmp_path)["corrupted"] == []
