@@ -77,10 +77,14 @@ if TYPE_CHECKING:  # the names are known when the registries are imported, not t
     SkyModelName: TypeAlias = str
     SkyPolarizationName: TypeAlias = str
     SkySpectrumName: TypeAlias = str
+    SkyColourName: TypeAlias = str
+    CloudPolarizationName: TypeAlias = str
 else:
     SkyModelName = names_of(sky.SKY_MODELS)
     SkyPolarizationName = names_of(sky_polarization.POLARIZATION_MODELS)
     SkySpectrumName = names_of(sky.SKY_SPECTRA)
+    SkyColourName = names_of(sky.SKY_COLOURS)
+    CloudPolarizationName = names_of(sky_polarization.CLOUD_DEPOLARIZATION)
 
 
 class Strict(BaseModel):
@@ -179,6 +183,12 @@ class SkyConfig(Strict):
     (the Berry pattern's neutral points are ``neutral_point_separation_deg`` apart); ``spectrum``
     one of :data:`polarwater_simulator.sky.SKY_SPECTRA`. The allowed names are those registries'
     keys, read when this module is imported (:func:`names_of`).
+
+    ``cie_general`` is the CIE standard general sky ``cie_type``, 1-15 from overcast to clear,
+    coloured by ``colour`` (``preetham`` with ``turbidity`` 2-10, or ``single_scattering``), its
+    degree of polarization lowered under cloud by ``cloud_polarization`` (``hegedus2007`` or
+    ``none``); these four keys need ``cie_general``, and the record leaves them out for the
+    other models.
     """
 
     sun: Annotated[
@@ -186,6 +196,10 @@ class SkyConfig(Strict):
         Discriminator(_sun_kind),
     ] = SunAngles()
     model: SkyModelName = sky.DEFAULT_MODEL
+    cie_type: Annotated[int, Field(ge=1, le=15)] = 12
+    turbidity: Annotated[float, Field(ge=2.0, le=10.0)] = 4.0
+    colour: SkyColourName = sky.DEFAULT_OPTIONS.colour
+    cloud_polarization: CloudPolarizationName = sky_polarization.DEFAULT_CLOUD_DEPOLARIZATION
     polarization: SkyPolarizationName = sky_polarization.DEFAULT_POLARIZATION
     neutral_point_separation_deg: Annotated[float, Field(ge=0.0, le=90.0)] = (
         sky_polarization.NEUTRAL_POINT_SEPARATION_DEG
@@ -195,6 +209,27 @@ class SkyConfig(Strict):
     diffuse_fraction: Annotated[float, Field(gt=0.0, lt=1.0)] = 0.15
     tau_550: Annotated[float, Field(gt=0.0, le=2.0)] = 0.0966
     heading_deg: Annotated[float, Field(ge=-360.0, le=360.0)] = 0.0
+
+    GENERAL_KEYS: ClassVar[tuple[str, ...]] = ("cie_type", "turbidity", "colour", "cloud_polarization")
+
+    @model_validator(mode="after")
+    def _general_keys(self) -> SkyConfig:
+        given = [key for key in self.GENERAL_KEYS if key in self.model_fields_set]
+        if given and self.model != "cie_general":
+            raise ValueError(f"{', '.join(given)} need model: cie_general (got model: {self.model})")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _general_record(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        record = handler(self)
+        if self.model != "cie_general":  # the record of a cie_clear or rayleigh sky keeps its bytes
+            for key in self.GENERAL_KEYS:
+                record.pop(key, None)
+        return record
+
+    def options(self) -> sky.SkyOptions:
+        """The ``cie_general`` model's :class:`polarwater_simulator.sky.SkyOptions`."""
+        return sky.SkyOptions(self.cie_type, self.turbidity, self.colour)
 
 
 class DofpConfig(Strict):
@@ -392,9 +427,15 @@ class CameraConfig(Strict):
 
 
 class GroundConfig(Strict):
-    """The ground surface and road layout [m]."""
+    """The ground surface and road layout [m].
+
+    ``tiling`` lays the ground textures: ``stochastic`` (Heitz & Neyret's tiling and blending, no
+    tile repeats; ``polarwater_simulator.stochastic_texture``) or ``repeat`` (the former plain
+    tiles, a visible checkerboard at 1280x720).
+    """
 
     kind: Literal["asphalt", "gravel"] = "asphalt"
+    tiling: Literal["stochastic", "repeat"] = "stochastic"
     road_width_m: Annotated[float, Field(ge=2.0, le=40.0)] = 7.0
     markings: bool = True
     verges: bool = True

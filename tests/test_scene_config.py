@@ -74,7 +74,7 @@ def test_sky_names_come_from_the_registries():
     assert get_args(fields["model"].annotation) == tuple(sky.SKY_MODELS)
     assert get_args(fields["polarization"].annotation) == tuple(sky_polarization.POLARIZATION_MODELS)
     assert get_args(fields["spectrum"].annotation) == sky.SKY_SPECTRA
-    with pytest.raises(ValueError, match="sky.model: Input should be 'cie_clear' or 'rayleigh'"):
+    with pytest.raises(ValueError, match="sky.model: Input should be 'cie_clear', 'rayleigh' or 'cie_gen"):
         parse_scene({"name": "x", "sky": {"model": "prague"}}, "scene.yaml")
 
 
