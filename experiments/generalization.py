@@ -693,13 +693,12 @@ def fmt(summary: dict[str, Any] | None) -> str:
     >>> fmt({"mean": 0.81234, "se": 0.0234}), fmt({"mean": 0.81234, "se": 0.0123}), fmt({"mean": None})
     ('0.81 +- 0.02', '0.812 +- 0.012', 'n/a')
     """
+    from polarwater_experiments.tables import round_to_uncertainty
+
     if not summary or summary.get("mean") is None:
         return "n/a"
     mean, se = float(summary["mean"]), summary.get("se")
-    if not se:
-        return f"{mean:.3f}"
-    digits = max(0, -math.floor(math.log10(se)) + (1 if f"{se:.1e}".startswith("1") else 0))
-    return f"{mean:.{digits}f} +- {se:.{digits}f}"
+    return round_to_uncertainty(mean, se) if se else f"{mean:.3f}"
 
 
 def format_generalization(result: dict[str, Any]) -> str:

@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from polarwater_experiments.tables import round_to_uncertainty
 
 NATURAL_ALPHA = (1.88, 0.43)  # mean, s.d. over images (van der Schaaf & van Hateren 1996)
 FIT_BAND = (8.0 / 360.0, 0.25)  # [cycles/px]: 8 cycles per 360 px view height to half the Nyquist 0.5
@@ -185,23 +186,38 @@ def dataset_statistics(folder: Path) -> dict[str, Any]:
     }
 
 
-def round_to_uncertainty(value: float, uncertainty: float | None) -> str:
-    """``value +- uncertainty`` with the uncertainty to one significant digit (two if it starts with 1).
+def statistics_rows(result: dict[str, Any]) -> list[tuple[str, int | str, str, str]]:
+    """(dataset, frames, alpha, kurtosis) rows, the natural-image reference first, rounded to the errors.
 
-    >>> round_to_uncertainty(1.8763, 0.0432), round_to_uncertainty(12.345, 1.42)
-    ('1.88 +- 0.04', '12.3 +- 1.4')
+    alpha's uncertainty is the larger of its standard error over frames and the per-frame fit's.
     """
-    if uncertainty is None or not math.isfinite(uncertainty) or uncertainty <= 0.0:
-        return f"{value:.3g}"
-    exponent = math.floor(math.log10(uncertainty))
-    digits = 2 if f"{uncertainty:e}".startswith("1") else 1
-    decimals = max(0, digits - 1 - exponent)
-    return f"{value:.{decimals}f} +- {uncertainty:.{decimals}f}"
+    mean, sd = result["reference"]["alpha"]
+    rows: list[tuple[str, int | str, str, str]] = [
+        ("natural images (van der Schaaf & van Hateren 1996)", 276, f"{mean} (s.d. {sd})", ">> 3")
+    ]
+    for name, row in result["datasets"].items():
+        spread = max(row["alpha"]["se"] or 0.0, row["alpha_fit_se"])
+        alpha = round_to_uncertainty(row["alpha"]["mean"], spread)
+        kurtosis = round_to_uncertainty(row["kurtosis"]["mean"], row["kurtosis"]["se"])
+        rows.append((name, row["frames"], alpha, kurtosis))
+    return rows
+
+
+def statistics_table(result: dict[str, Any]) -> Any:
+    """The report's table of :func:`statistics_rows`."""
+    from polarwater_experiments.tables import Column, Table
+
+    return Table(
+        "Image statistics of the left view's linear luminance against natural images: alpha, the slope "
+        "of the radially averaged power spectrum, and the kurtosis of the luminance differences "
+        "(Gaussian: 3); means over frames, rounded to their uncertainty.",
+        (Column("dataset"), Column("frames"), Column("alpha"), Column("gradient kurtosis")),
+        statistics_rows(result),
+    )
 
 
 def markdown(result: dict[str, Any]) -> str:
     """The results as a Markdown table, rounded to their uncertainties."""
-    mean, sd = result["reference"]["alpha"]
     lines = [
         "# Image statistics of rendered frames against natural images",
         "",
@@ -214,14 +230,8 @@ def markdown(result: dict[str, Any]) -> str:
         "",
         "| dataset | frames | alpha | gradient kurtosis |",
         "|---|---|---|---|",
-        f"| natural images (van der Schaaf & van Hateren 1996) | 276 | {mean} (s.d. {sd}) "
-        "| heavy-tailed, >> 3 |",
     ]
-    for name, row in result["datasets"].items():
-        spread = max(row["alpha"]["se"] or 0.0, row["alpha_fit_se"])
-        alpha = round_to_uncertainty(row["alpha"]["mean"], spread)
-        kurtosis = round_to_uncertainty(row["kurtosis"]["mean"], row["kurtosis"]["se"])
-        lines.append(f"| {name} | {row['frames']} | {alpha} | {kurtosis} |")
+    lines += [f"| {n} | {f} | {a} | {k} |" for n, f, a, k in statistics_rows(result)]
     notes = result.get("notes")
     if notes:
         lines += ["", *notes]

@@ -26,6 +26,7 @@ from typing import Any
 
 from polarwater_detector.errors import DataError, MissingFileError, PolarwaterError
 from polarwater_detector.fileio import read_json, write_text
+from polarwater_experiments import image_statistics
 from polarwater_experiments.figures import plot_range
 from polarwater_experiments.tables import Column, Table, quantity
 
@@ -446,6 +447,12 @@ CARD_CAPTION = (
 )
 
 
+IMAGE_STATISTICS_TEXT = (
+    "Natural images have a power spectrum falling as 1/f^1.88 (s.d. 0.43) and heavy-tailed gradients. "
+    "An alpha above that range means too little fine detail; "
+    "`python -m polarwater_experiments.image_statistics NAME=FOLDER ... --out DIR` measures a dataset."
+)
+
 GENERALIZATION_FOLDERS = ("generalization", "generalization_off_road")
 """The results folders of the generalization study, one per scenario (on_road first)."""
 
@@ -575,6 +582,15 @@ def sections(out: Path) -> list[Section]:
             for folder in GENERALIZATION_FOLDERS
         ),
         _from_file(out / "rig_comparison" / "rig_comparison.json", "rig comparison result", rig_section),
+        _from_file(
+            out / "image_statistics" / "image_statistics.json",
+            "image statistics",
+            lambda r: Section(
+                "Image statistics against natural images",
+                IMAGE_STATISTICS_TEXT,
+                tables=(image_statistics.statistics_table(r),),
+            ),
+        ),
         _from_file(out / "ablations" / "ablations.json", "ablation result", ablation_section),
         _from_file(
             out / "run.json",
@@ -664,6 +680,7 @@ DOCS_RESULTS = {  # docs/results file -> where `polarwater report` looks for it 
     "dataset_card_off_road.png": "generalization_off_road/dataset_card.png",
     "rig_comparison.json": "rig_comparison/rig_comparison.json",
     "dofp_views.png": "rig_comparison/dofp_views.png",
+    "image_statistics.json": "image_statistics/image_statistics.json",
     "run.json": "run.json",
 }
 

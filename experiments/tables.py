@@ -21,6 +21,7 @@ Table: Two sequences.
 from __future__ import annotations
 
 import html
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -166,3 +167,17 @@ def quantity(key: str) -> tuple[str, str]:
     units = [w for w in words if w in {"m", "deg", "px", "s"}]
     label = " ".join(w for w in words if w not in units)
     return label, units[-1] if units else ""
+
+
+def round_to_uncertainty(value: float, uncertainty: float | None) -> str:
+    """``value +- uncertainty`` with the uncertainty to one significant digit (two if it starts with 1).
+
+    >>> round_to_uncertainty(1.8763, 0.0432), round_to_uncertainty(12.345, 1.42)
+    ('1.88 +- 0.04', '12.3 +- 1.4')
+    """
+    if uncertainty is None or not math.isfinite(uncertainty) or uncertainty <= 0.0:
+        return f"{value:.3g}"
+    exponent = math.floor(math.log10(uncertainty))
+    digits = 2 if f"{uncertainty:e}".startswith("1") else 1
+    decimals = max(0, digits - 1 - exponent)
+    return f"{value:.{decimals}f} +- {uncertainty:.{decimals}f}"
