@@ -198,9 +198,14 @@ def _stored_stokes(data: Path, paths: dict[str, str], view: str) -> np.ndarray:
     from polarwater_detector.dataset import load_gt_stokes
 
     exact = paths.get(f"stokes_float_{view}")
-    if exact is None:
+    if exact is None and data not in _WARNED:
+        _WARNED.add(data)
         logger.warning("%s: quantized Stokes; the images recorded again may differ by a level", data)
     return load_gt_stokes(data / (exact or paths[f"stokes_{view}"]))
+
+
+_WARNED: set[Path] = set()
+"""The datasets whose quantized Stokes were warned of (once each, not once per view)."""
 
 
 def _stored_guides(data: Path, paths: dict[str, str], view: str) -> Any:
