@@ -603,6 +603,20 @@ def plot_dofp_views(folder: Path, seq: str, path: str | Path, crop: int = 16) ->
     return path
 
 
+def _metric_columns() -> tuple[Any, ...]:
+    """Each metric's mean and standard-error columns (pixel fractions)."""
+    from polarwater_experiments.tables import Column
+
+    return tuple(
+        c
+        for m in METRICS
+        for c in (
+            Column(m, unit="fraction", fmt="{:.3f}"),
+            Column(f"{m} SE", unit="fraction", fmt="{:.3f}"),
+        )
+    )
+
+
 def rig_tables(result: dict[str, Any]) -> tuple[Any, ...]:
     """The report's tables: Table I per row and the detection rate per distance, each mean +- SE."""
     from polarwater_experiments.tables import Column, Table
@@ -619,14 +633,7 @@ def rig_tables(result: dict[str, Any]) -> tuple[Any, ...]:
             Column("row"),
             Column("scored", unit="frames", fmt="{:d}"),
             Column("flagged", unit="frames", fmt="{:d}"),
-            *(
-                c
-                for m in METRICS
-                for c in (
-                    Column(m, unit="fraction", fmt="{:.3f}"),
-                    Column(f"{m} SE", unit="fraction", fmt="{:.3f}"),
-                )
-            ),
+            *_metric_columns(),
         ),
         [
             (
@@ -644,14 +651,7 @@ def rig_tables(result: dict[str, Any]) -> tuple[Any, ...]:
         (
             Column("row"),
             Column("scored", unit="frames", fmt="{:d}"),
-            *(
-                c
-                for m in METRICS
-                for c in (
-                    Column(m, unit="fraction", fmt="{:.3f}"),
-                    Column(f"{m} SE", unit="fraction", fmt="{:.3f}"),
-                )
-            ),
+            *_metric_columns(),
         ),
         [
             (
