@@ -211,7 +211,7 @@ def statistics_table(result: dict[str, Any]) -> Any:
         "Image statistics of the left view's linear luminance against natural images: alpha, the slope "
         "of the radially averaged power spectrum, and the kurtosis of the luminance differences "
         "(Gaussian: 3); means over frames, rounded to their uncertainty.",
-        (Column("dataset"), Column("frames"), Column("alpha"), Column("gradient kurtosis")),
+        (Column("dataset"), Column("frames", fmt="{:d}"), Column("alpha"), Column("gradient kurtosis")),
         statistics_rows(result),
     )
 

@@ -61,9 +61,10 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     assert "pre" not in page.tags
     captions = [t["caption"] for t in page.tables]
     # sweep, Table I + ground-truth check, 2 range, 2 budget, 2 detector bench, tracking, 2 realism
-    # (Table I and the range curve), 3 generalization (protocols, range, stress axes), 3 rig comparison
-    # (Table I, Table I on the frames every capture keeps, the range bins), ablations, 3 run
-    assert len(page.tables) == 22, captions
+    # (Table I and the range curve), 3 on-road generalization (protocols, range, stress axes) and 4
+    # off-road (the same and the film frame), 3 rig comparison (Table I, Table I on the frames every
+    # capture keeps, the range bins), image statistics, ablations, 3 run
+    assert len(page.tables) == 27, captions
     for table in page.tables:
         assert table["caption"].strip(), table
         numbers = [(cls, text) for cls, text in table["body"] if NUMBER.match(text)]
@@ -74,7 +75,7 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     table1 = next(t for t in page.tables if t["caption"].startswith("Table I"))
     on_road = json.loads((results_folder / "table1" / "table1.json").read_text())["rows"]["on_road"]
     assert f"{on_road['with_azimuth']['precision']:.3f}" in [text for _, text in table1["body"]]
-    assert len(page.figcaptions) == 11 and all("Look" in c for c in page.figcaptions)
+    assert len(page.figcaptions) == 13 and all("Look" in c for c in page.figcaptions)
     assert "north up and east on the left" in page.figcaptions[2]  # as sky_maps.sky_camera is oriented
     for src in page.images:
         data = np.frombuffer(base64.b64decode(src.split(",", 1)[1]), np.uint8)
@@ -82,10 +83,10 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
 
     md = md_path.read_text()
     assert "```" not in md
-    assert md.count("Table: ") == 22
+    assert md.count("Table: ") == 27
     assert "| sequence | source | train [frames] | test [frames] | accuracy without ψ [fraction] |" in md
     assert "| :--- | :--- | ---: | ---: | ---: |" in md
-    assert md.count("![") == 11
+    assert md.count("![") == 13
 
 
 def test_table_rejects_ragged_rows_and_writes_missing_values():
