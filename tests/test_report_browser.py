@@ -90,8 +90,8 @@ def test_report_in_chromium_images_decode_and_nothing_overflows(results_folder, 
     page, _ = write_report(results_folder)
     found = measure(page)
     assert found["innerWidth"] == WIDTH
-    assert found["tables"] == 22
-    assert len(found["images"]) == 11
+    assert found["tables"] == 27
+    assert len(found["images"]) == 13
     for image in found["images"]:
         assert "error" not in image and image["width"] > 100 and image["height"] > 100, image
     assert found["scrollWidth"] <= WIDTH, f"page is {found['scrollWidth']} px wide at {WIDTH} px"

@@ -49,7 +49,7 @@ def parse(scene_section, base=None):
 @pytest.mark.parametrize(
     ("section", "needle"),
     [
-        ({"sky": {"colour": 1}}, "scene.sky.colour: unknown key"),
+        ({"sky": {"hue": 1}}, "scene.sky.hue: unknown key"),
         ({"sky": {"eta_max": {"min": 0.5, "max": 1.5}}}, "scene.sky.eta_max: 1.5 is not allowed"),
         ({"sky": {"eta_max": {"min": 0.9, "max": 0.5}}}, "min (0.9) must be <= max (0.5)"),
         ({"sky": {"model": ["cie_clear", "prague"]}}, "scene.sky.model: 'prague' is not allowed"),
