@@ -52,6 +52,7 @@ from polarwater_experiments.runs import (
     temporal_settings,
 )
 from polarwater_experiments.splits import check_no_leak, split_leaks
+from polarwater_experiments.tables import round_to_uncertainty
 from tqdm import tqdm
 
 logger = logging.getLogger(__name__)
@@ -693,8 +694,6 @@ def fmt(summary: dict[str, Any] | None) -> str:
     >>> fmt({"mean": 0.81234, "se": 0.0234}), fmt({"mean": 0.81234, "se": 0.0123}), fmt({"mean": None})
     ('0.81 +- 0.02', '0.812 +- 0.012', 'n/a')
     """
-    from polarwater_experiments.tables import round_to_uncertainty
-
     if not summary or summary.get("mean") is None:
         return "n/a"
     mean, se = float(summary["mean"]), summary.get("se")

@@ -146,6 +146,8 @@ def _recapture_sequence(data: Path, out: Path, film: str, seq: str) -> dict[str,
     from polarwater_simulator.world import build_world, stream
 
     config = SceneConfig.model_validate(json.loads((data / scene_path(seq)).read_text()))
+    if config.render.stokes_precision != "float":
+        logger.warning("%s, %s: quantized Stokes; the images recorded again may differ by a level", data, seq)
     world = build_world(config)  # the generator's cameras, frame by frame
     cam = config.camera
     images = {}
@@ -194,18 +196,11 @@ def _recaptured(out: Path, source: dict[str, str]) -> bool:
 
 
 def _stored_stokes(data: Path, paths: dict[str, str], view: str) -> np.ndarray:
-    """One view's stored Stokes truth (H, W, 3, 3), float32 when kept, else the quantized layer (logged)."""
+    """One view's stored Stokes truth (H, W, 3, 3), float32 when kept, else the quantized layer."""
     from polarwater_detector.dataset import load_gt_stokes
 
     exact = paths.get(f"stokes_float_{view}")
-    if exact is None and data not in _WARNED:
-        _WARNED.add(data)
-        logger.warning("%s: quantized Stokes; the images recorded again may differ by a level", data)
     return load_gt_stokes(data / (exact or paths[f"stokes_{view}"]))
-
-
-_WARNED: set[Path] = set()
-"""The datasets whose quantized Stokes were warned of (once each, not once per view)."""
 
 
 def _stored_guides(data: Path, paths: dict[str, str], view: str) -> Any:
