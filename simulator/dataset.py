@@ -322,6 +322,16 @@ def _dataset_scenarios(out: Path) -> dict[str, Any]:
     return dict(record.get("scenarios") or {})
 
 
+SCENARIO_NOTES = ("worlds", "source", "description")
+"""A scenario record's entries that do not decide its worlds: the worlds themselves, the file's
+path (another checkout or machine resumes the set) and the prose."""
+
+
+def _scenario_laws(record: Mapping[str, Any]) -> dict[str, Any]:
+    """What decides a scenario's worlds: name, base, seed, share of test worlds and each key's law."""
+    return {k: v for k, v in record.items() if k not in SCENARIO_NOTES}
+
+
 def _merged_scenarios(recorded: dict[str, Any], scenario: Mapping[str, Any] | None) -> dict[str, Any]:
     """``recorded`` with ``scenario`` added: its worlds join those of the same scenario and seed.
 
@@ -334,9 +344,7 @@ def _merged_scenarios(recorded: dict[str, Any], scenario: Mapping[str, Any] | No
         return recorded
     name = scenario["name"]
     old = recorded.get(name)
-    if old is not None and {k: v for k, v in old.items() if k != "worlds"} != {
-        k: v for k, v in json.loads(json.dumps(scenario)).items() if k != "worlds"
-    }:
+    if old is not None and _scenario_laws(old) != _scenario_laws(json.loads(json.dumps(scenario))):
         raise ConfigError(
             f"dataset.json holds worlds of scenario {name!r} drawn from another scenario file or seed; "
             "use another --out"

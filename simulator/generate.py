@@ -419,8 +419,11 @@ def _check_same_scene(config: SceneConfig, out: Path, previous: dict[str, str]) 
 
     The old manifest vouches for this sequence's frames only if it lists the scene record
     (``meta/<seq>/scene.json``) this scene writes: the same scene writes the same bytes. A
-    damaged or missing scene record is judged by that digest too. Other sequences of the
-    folder are not affected.
+    record written by an older polarwater, before a key with a default existed, vouches too
+    when the file is the one the manifest lists and, read through today's schema, it is this
+    scene (:func:`same_scene_record`); so a set resumes with a newer release, as long as new
+    keys default to the old behaviour. A damaged or missing scene record is judged by the
+    digest. Other sequences of the folder are not affected.
 
     Raises
     ------
@@ -435,20 +438,43 @@ def _check_same_scene(config: SceneConfig, out: Path, previous: dict[str, str]) 
     other = ConfigError(
         f"{out} holds sequence {config.name!r} of a different scene configuration; use another --out"
     )
-    readable = False
+    readable = older = False
     if path.is_file():
         try:
             recorded = fileio.read_json(path, "scene record")
             readable = True
         except DataError as exc:
             logger.warning("%s; judging the folder by manifest.json", exc)
-        if readable and recorded != expected:
+        if readable and not same_scene_record(recorded, expected):
             raise other
+        older = readable and recorded != expected and listed == fileio.sha256_file(path)
     if not readable and listed is not None and listed != digest:
         raise ConfigError(
             f"{out} holds sequence {config.name!r} of a different scene configuration (per its "
             "manifest.json); use another --out"
         )
-    if previous and listed is not None and listed != digest:
+    if older:
+        logger.info("%s: written by an older polarwater; the same scene under today's schema", rel)
+    elif previous and listed is not None and listed != digest:
         logger.warning("%s: manifest.json does not vouch for %s; its frames are rendered again", out, rel)
-    return listed == digest
+    return listed == digest or older
+
+
+def same_scene_record(recorded: Any, expected: dict[str, Any]) -> bool:
+    """Whether a scene record on disk is the scene ``expected`` (a ``model_dump(mode="json")``).
+
+    Equal data is; so is a record that today's schema reads into ``expected``, i.e. one written
+    before keys with defaults were added.
+
+    >>> from polarwater_simulator.scene_config import SceneConfig
+    >>> scene = SceneConfig.model_validate({"name": "s", "seed": 1}).model_dump(mode="json")
+    >>> older = {k: v for k, v in scene.items() if k != "confusers"}
+    >>> same_scene_record(older, scene), same_scene_record({**scene, "seed": 2}, scene)
+    (True, False)
+    """
+    if recorded == expected:
+        return True
+    try:
+        return SceneConfig.model_validate(recorded).model_dump(mode="json") == expected
+    except ValueError:  # pydantic's ValidationError is a ValueError
+        return False

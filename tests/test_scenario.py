@@ -331,6 +331,54 @@ def test_the_same_seed_renders_the_same_bytes_and_a_rerun_resumes(rendered, tmp_
     assert "video_tiny_aad/img_000000003.png" in (again / "tiny_test.txt").read_text()
 
 
+def test_a_set_resumes_from_another_checkout_and_from_an_older_release(rendered, tmp_path, variant):
+    """The scenario file's path and keys added since a world was written do not re-render it."""
+    import shutil
+
+    from polarwater_detector import fileio
+    from polarwater_simulator.generate import generate_many
+    from polarwater_simulator.manifest import MANIFEST
+
+    folder, path, out = rendered
+    copy = tmp_path / "data"
+    shutil.copytree(out, copy)
+    moved = tmp_path / "checkout"  # another clone of the repository holds the same scenario file
+    moved.mkdir()
+    shutil.copy(folder / "tiny.yaml", moved / "tiny.yaml")
+    shutil.copy(path, moved / path.name)
+    scenario = sc.load_scenario(moved / path.name)
+    worlds = sc.draw_worlds(scenario, 3)
+
+    def rerun():
+        record = sc.scenario_record(scenario, worlds)
+        return generate_many([w.config for w in worlds], copy, variant, progress=False, scenario=record)
+
+    assert rerun().rendered == []
+    scenes = json.loads((copy / "dataset.json").read_text())["scenarios"]["tiny"]
+    assert scenes["source"] == str(moved / path.name)
+    # an older release wrote tiny_aab's record before the `confusers` key (all defaults) existed
+    rel = "meta/tiny_aab/scene.json"
+    older = {k: v for k, v in json.loads((copy / rel).read_text()).items() if k != "confusers"}
+    fileio.write_json(copy / rel, older)
+    manifest = json.loads((copy / MANIFEST).read_text())
+    unlisted = dict(manifest, files={**manifest["files"], rel: "0" * 64})
+    fileio.write_json(copy / MANIFEST, unlisted)
+    assert sorted(rerun().rendered) == [0, 1, 2, 3]  # a record the manifest does not list vouches for nothing
+    fileio.write_json(copy / rel, older)
+    manifest = json.loads((copy / MANIFEST).read_text())
+    manifest["files"][rel] = fileio.sha256_file(copy / rel)
+    fileio.write_json(copy / MANIFEST, manifest)
+    assert rerun().rendered == []  # the listed older record is this scene under today's schema
+    assert (
+        json.loads((copy / rel).read_text())["confusers"]
+        == worlds[1].config.model_dump(mode="json")["confusers"]
+    )
+    older["seed"] += 1  # a different scene is refused, older or not
+    fileio.write_json(copy / rel, older)
+    with pytest.raises(ConfigError, match="different scene configuration"):
+        rerun()
+
+
 def test_another_seed_draws_other_worlds_and_cannot_join_the_folder(rendered, tmp_path):
     _, path, out = rendered
     code = render_cli(
