@@ -288,6 +288,44 @@ def range_bins(cells: list[list[dict[str, Any]]], temporal: bool = False) -> lis
     return bins
 
 
+RANGE_TARGET_SE = 0.05
+"""The range study's target: the detection rate's standard error in every bin of :data:`RANGE_TARGET_M`."""
+RANGE_TARGET_M = (3.0, 60.0)
+"""The distances [m] whose bins the target covers."""
+
+
+def worlds_for_target(se: float | None, worlds: int, target: float = RANGE_TARGET_SE) -> int | None:
+    """Test worlds a bin needs for its standard error to reach ``target``, at today's spread.
+
+    ``worlds`` is the number of test worlds the SE ``se`` came from. The worlds with water in a
+    bin grow in proportion to the test worlds, and the SE falls as 1/sqrt(n), so the study needs
+    ``ceil(worlds (se / target)^2)`` test worlds; None without an SE.
+
+    >>> worlds_for_target(0.10, 8), worlds_for_target(0.04, 8), worlds_for_target(None, 1)
+    (32, 8, None)
+    """
+    if se is None or worlds < 2:
+        return None
+    return worlds if se <= target else math.ceil(worlds * (se / target) ** 2 - 1e-9)
+
+
+def range_target(bins: list[dict[str, Any]], test_worlds: int) -> dict[str, Any]:
+    """The bins of :data:`RANGE_TARGET_M`: how many meet the target, the widest, the test worlds it needs."""
+    low, high = RANGE_TARGET_M
+    inside = [b for b in bins if b["min_m"] >= low and b["max_m"] <= high]
+    ses = [b["se"] for b in inside]
+    met = sum(se is not None and se <= RANGE_TARGET_SE for se in ses)
+    needed = [worlds_for_target(b["se"], test_worlds) for b in inside]
+    worst = max((b for b in inside if b["se"] is not None), key=lambda b: b["se"], default=None)
+    return {
+        "target_se": RANGE_TARGET_SE,
+        "bins": len(inside),
+        "met": int(met),
+        "worst": None if worst is None else {k: worst[k] for k in ("min_m", "max_m", "se", "worlds")},
+        "worlds_needed": max((n for n in needed if n is not None), default=None),
+    }
+
+
 def group_difference(values_a: list[float], values_b: list[float]) -> dict[str, Any]:
     """Means of two groups of worlds, their difference and its Welch standard error.
 
@@ -777,6 +815,20 @@ def findings(result: dict[str, Any]) -> list[str]:
                 f"same test frames: a paired move of {fmt(move)} over {move['worlds']} worlds, {verdict} "
                 "two standard errors"
             )
+    for kind in ("single", "temporal"):
+        bins = result["rows"]["held_out"]["with_azimuth"][kind]["per_distance"]
+        target = range_target(bins, len(result["test_worlds"]))
+        worst = target["worst"]
+        if worst is None:
+            continue
+        out.append(
+            f"range ({kind}, held-out, with azimuth): the SE is <= {target['target_se']:g} in "
+            f"{target['met']} of {target['bins']} bins from {RANGE_TARGET_M[0]:g} to "
+            f"{RANGE_TARGET_M[1]:g} m; "
+            f"the widest is {worst['se']:.2f} at {worst['min_m']:g}-{worst['max_m']:g} m over "
+            f"{worst['worlds']} of {len(result['test_worlds'])} test worlds with water there, so every bin "
+            f"would need about {target['worlds_needed']} test worlds"
+        )
     film = result.get("film_frame")
     if film:
         a, b = film["films"]
@@ -856,9 +908,16 @@ def generalization_tables(result: dict[str, Any]) -> tuple[Any, ...]:
             range_rows.append(
                 (protocol.replace("_", "-"), kind, *(f"{fmt(b)} ({b['worlds']})" for b in cells))
             )
+    for kind in ("single", "temporal"):
+        cells = result["rows"]["held_out"]["with_azimuth"][kind]["per_distance"]
+        needed = (worlds_for_target(b["se"], len(result["test_worlds"])) for b in cells)
+        label = f"test worlds for SE <= {RANGE_TARGET_SE:g}"
+        range_rows.append((label, kind, *("" if n is None else str(n) for n in needed)))
     ranges = Table(
         "Detection rate per distance bin, with azimuth: mean +- SE over test worlds "
-        "(in brackets the worlds with water in the bin).",
+        "(in brackets the worlds with water in the bin). The last rows: the held-out test worlds each bin "
+        f"would need for its SE to reach {RANGE_TARGET_SE:g} at today's spread "
+        f"(n (SE / {RANGE_TARGET_SE:g})^2).",
         (
             Column("protocol"),
             Column("filter"),

@@ -51,6 +51,27 @@ def test_rounding_follows_the_error():
     assert gen.fmt({"mean": 0.8123, "se": 0.3}) == "0.8 +- 0.3"
 
 
+def test_the_worlds_a_range_bin_needs_follow_the_error_of_more_worlds():
+    """The n (SE / target)^2 rule, against the SE of simulated worlds drawn with the same spread."""
+    rng = np.random.default_rng(1)
+    spread = 0.3  # world-to-world s.d. of a bin's detection rate
+    few = rng.normal(0.5, spread, 12)
+    se = float(np.std(few, ddof=1) / np.sqrt(few.size))
+    needed = gen.worlds_for_target(se, few.size)
+    assert needed > few.size
+    ses = [np.std(x, ddof=1) / np.sqrt(needed) for x in rng.normal(0.5, spread, (400, needed))]
+    # with that many worlds the SE lands at the target, up to the first sample's own scatter
+    expected = gen.RANGE_TARGET_SE * spread / np.std(few, ddof=1)
+    assert float(np.median(ses)) == pytest.approx(expected, rel=0.05)
+    assert gen.worlds_for_target(0.04, 12) == 12 and gen.worlds_for_target(None, 12) is None
+    bins = [
+        {"min_m": lo, "max_m": hi, "se": e, "worlds": 10}
+        for lo, hi, e in ((1.0, 3.0, 0.5), (3.0, 5.0, 0.04), (5.0, 60.0, 0.1), (60.0, 100.0, 0.3))
+    ]
+    target = gen.range_target(bins, 12)  # only the bins from 3 to 60 m count
+    assert (target["bins"], target["met"], target["worst"]["se"], target["worlds_needed"]) == (2, 1, 0.1, 48)
+
+
 def test_training_draws_vary_with_the_replicate_and_stay_in_the_pool():
     pool = [f"w_{c}" for c in "abcdefghij"]
     draws = [gen.training_draw(pool, 4, r) for r in range(5)]
