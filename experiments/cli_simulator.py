@@ -11,6 +11,9 @@ from pathlib import Path
 
 from polarwater_detector.errors import ConfigError
 from polarwater_detector.fileio import ensure_folder
+from polarwater_experiments.studies import OPTIONS, SIZES, STUDIES
+
+logger = logging.getLogger(__name__)
 
 OPTION_KEYS = {
     "drive.frames": "--frames",
@@ -257,68 +260,38 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
-    """``polarwater experiment``: Table I, the range study, the realism study, the ablations or the budget."""
-    from polarwater_simulator.backend import active_variant
-
-    size = _experiment_size(args)
+    """``polarwater experiment NAME``: run a study of :data:`~polarwater_experiments.studies.STUDIES`."""
+    study = STUDIES[args.name]
+    size = experiment_size(args)
+    options = study.given(**{key: getattr(args, key) for key in OPTIONS})  # a foreign one fails now
     ensure_folder(args.out)  # a bad --out fails now, not after the renders
-    _mitsuba(args)
-    variant = active_variant()
-    if args.name == "table1":
-        from polarwater_experiments.table1 import format_table1, run_table1
-
-        print(format_table1(run_table1(args.out, variant, size=size)))
-    elif args.name == "realism":
-        from polarwater_experiments.realism import format_realism, run_realism
-
-        print(format_realism(run_realism(args.out, variant, size=size)))
-    elif args.name == "budget":
-        from polarwater_experiments.budget import format_budget, plot_budget, run_budget
-
-        result = run_budget(args.out, variant, quick=size == "quick")
-        print(format_budget(result))
-        print(f"figure {plot_budget(result, Path(args.out) / 'budget.png')}")
-    elif args.name == "generalization":
-        from polarwater_experiments.generalization import findings, format_generalization, run_generalization
-
-        result = run_generalization(args.out, variant, size=size, scenario=args.scenario, data=args.data)
-        print(format_generalization(result))
-        print("\n".join(f"finding: {line}" for line in findings(result)))
-    elif args.name == "rig_comparison":
-        from polarwater_experiments.rig_comparison import format_rig_comparison, run_rig_comparison
-
-        print(format_rig_comparison(run_rig_comparison(args.out, variant, size=size)))
-    elif args.name == "range":
-        from polarwater_experiments.range_study import key_points, run_range
-
-        print(key_points(run_range(args.out, variant, size=size)))
-    else:
-        from polarwater_experiments.ablations import format_ablations, run_ablations
-
-        print(format_ablations(run_ablations(args.out, variant, preset=size)))
-    print(f"wrote {Path(args.out) / (args.name + '.json')}")
+    if study.mitsuba:
+        _mitsuba(args)
+    elif args.variant is not None:
+        raise ConfigError(f"--variant: study {study.name} renders nothing")
+    text = study.execute(Path(args.out), size, **options)
+    if text:
+        print(text)
+    print(f"{study.name} ({size}): results in {args.out}")
     return 0
 
 
-EXPERIMENT_SIZES = {  # experiment -> its sizes, the default first
-    "table1": ("paper", "full", "quick"),
-    "range": ("paper", "full", "quick"),
-    "realism": ("paper", "paper_range", "reduced", "quick"),
-    "ablations": ("full_resolution", "full", "quick"),
-    "budget": ("full", "quick"),
-    "generalization": ("reduced", "paper", "quick"),
-    "rig_comparison": ("reduced", "quick"),
-}
+def experiment_size(args: argparse.Namespace) -> str:
+    """The shared size a study runs at: ``--size``, ``test`` with ``--quick``, else its default.
 
-
-def _experiment_size(args: argparse.Namespace) -> str:
-    """The size an experiment runs at: ``--size``, ``quick`` with ``--quick``, else its default."""
-    sizes = EXPERIMENT_SIZES[args.name]
-    size = "quick" if args.quick else (args.size or sizes[0])
-    if args.quick and args.size not in (None, "quick"):
+    An old name of the study's own (``quick``, ``full``, ``full_resolution``, ...) is taken with a
+    deprecation warning naming the shared one; any other is refused in one line naming the valid sizes.
+    """
+    study = STUDIES[args.name]
+    if args.quick and args.size not in (None, "test"):
         raise ConfigError(f"--quick and --size {args.size}: give one of them")
-    if size not in sizes:
-        raise ConfigError(f"--size {size}: experiment {args.name} has sizes {', '.join(sizes)}")
+    if args.quick:
+        return study.size_from("test")[0]
+    if args.size is None:
+        return study.default
+    size, old = study.size_from(args.size)
+    if old:
+        logger.warning("--size %s is deprecated: it is --size %s of %s", args.size, size, study.name)
     return size
 
 
@@ -345,22 +318,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the simulator and experiment subcommands to the root parser's subparsers."""
     p = sub.add_parser(
         "experiment",
-        help="run an experiment: table1, range, realism, ablations, budget, generalization or rig_comparison",
+        help="run a study: " + ", ".join(STUDIES),
+        description="Run a study into --out. Sizes: "
+        + "; ".join(f"{name}: {meaning}" for name, meaning in SIZES.items())
+        + ".",
     )
-    p.add_argument("name", choices=tuple(EXPERIMENT_SIZES))
+    p.add_argument("name", choices=tuple(STUDIES))
     p.add_argument("--out", required=True)
-    p.add_argument("--quick", action="store_true", help="small version (tests, demo): --size quick")
+    p.add_argument("--quick", action="store_true", help="the tests' size: --size test")
+    p.add_argument("--size", help=f"{', '.join(SIZES)} (the study's own; default: its largest)")
+    p.add_argument("--data", type=Path, nargs="+", default=None, help=OPTIONS["data"])
+    p.add_argument("--seq", default=None, help=OPTIONS["seq"])
+    p.add_argument("--seeds", type=_positive_int, default=None, help=OPTIONS["seeds"])
     p.add_argument(
-        "--size",
-        help="paper (1280x720 at the measured budget; the default), full or reduced (the first "
-        "generation's reduced sizes), quick; ablations: full_resolution, full, quick",
+        "--scenario", default=None, help=OPTIONS["scenario"] + " (generalization; default on_road)"
     )
-    p.add_argument(
-        "--scenario", default="on_road", help="generalization: the scenario the worlds are drawn from"
-    )
-    p.add_argument(
-        "--data", default=None, help="generalization: a folder of the scenario's worlds (the benchmark set)"
-    )
+    p.add_argument("--sweep", action="store_true", help=OPTIONS["sweep"] + " (validate)")
+    p.add_argument("--range-only", action="store_true", help=OPTIONS["range_only"])
     p.set_defaults(handler=cmd_experiment)
 
     p = sub.add_parser("report", help="write report.html and report.md from a results folder")

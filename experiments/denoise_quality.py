@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
 import statistics
 import time
 from pathlib import Path
@@ -37,6 +38,8 @@ from polarwater_simulator.pipeline import view_seeds
 from polarwater_simulator.ray_cache import film_angles
 from polarwater_simulator.render import render_guides, render_stokes
 from polarwater_simulator.scene_config import RenderConfig
+
+logger = logging.getLogger(__name__)
 
 LEVELS = (*sensor_model.DENOISE_QUALITIES, "pair")  # "pair": high, both films in one call
 
@@ -132,6 +135,47 @@ def summarize(frames: list[dict[str, Any]], cpu: dict[str, list[float]], referen
     return {"reference_water_rms_noise": float(np.sqrt(np.mean(variance))), "levels": rows}
 
 
+SIZES = {"test": (1, 16, 160, 90), "paper": (2, 256, 1280, 720)}
+"""Study size -> (frames, reference spp, width, height): ``paper`` is the docs/results run."""
+
+
+def run_denoise_quality(
+    out: Path, frames: int, reference_spp: int, width: int = 1280, height: int = 720
+) -> dict[str, Any]:
+    """Every level on ``frames`` frames against a ``reference_spp`` render; ``denoise_quality.json``."""
+    mi = load_mitsuba()
+    the_plan = plan(frames, reference_spp, width, height)
+    run = budget.BudgetRun(out, the_plan, mi, active_variant())
+    cpu: dict[str, list[float]] = {level: [] for level in LEVELS}
+    measured = []
+    for frame in range(frames):
+        measured.append(measure_frame(run, frame, cpu))
+        logger.info("denoise quality: frame %d of %d done", frame + 1, frames)
+    summary = {
+        "plan": dataclasses.asdict(the_plan),
+        "variant": active_variant(),
+        "frames": measured,
+        "cpu_s": cpu,
+        **summarize(measured, cpu, reference_spp),
+    }
+    write_json(out / "denoise_quality.json", summary)
+    return summary
+
+
+def format_denoise_quality(summary: dict[str, Any]) -> str:
+    """The reference noise and one line per level: water error, per frame, CPU cost."""
+    lines = [f"reference water RMS noise {summary['reference_water_rms_noise']:.4f}"]
+    for level, row in summary["levels"].items():
+        seconds = row["denoise_cpu_s_per_view"]
+        cost = "-" if seconds is None else f"{seconds:.2f} CPU-s/view"
+        per_frame = ", ".join(f"{e:.4f}" for e in row["water_error_per_frame"])
+        measured = row["water_rms_measured"]
+        lines.append(
+            f"{level:9s} water error {row['water_error']:.4f} ({per_frame}; gross {measured:.4f}) {cost}"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Run the study and print its table; returns the summary."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -141,29 +185,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--height", type=int, default=720)
     parser.add_argument("--out", type=Path, default=Path("out/denoise_quality"))
     args = parser.parse_args(argv)
-    mi = load_mitsuba()
-    the_plan = plan(args.frames, args.reference_spp, args.width, args.height)
-    run = budget.BudgetRun(args.out, the_plan, mi, active_variant())
-    cpu: dict[str, list[float]] = {level: [] for level in LEVELS}
-    frames = []
-    for frame in range(args.frames):
-        frames.append(measure_frame(run, frame, cpu))
-        print(f"frame {frame} done", flush=True)
-    summary = {
-        "plan": dataclasses.asdict(the_plan),
-        "variant": active_variant(),
-        "frames": frames,
-        "cpu_s": cpu,
-        **summarize(frames, cpu, args.reference_spp),
-    }
-    write_json(args.out / "denoise_quality.json", summary)
-    print(f"reference water RMS noise {summary['reference_water_rms_noise']:.4f}")
-    for level, row in summary["levels"].items():
-        seconds = row["denoise_cpu_s_per_view"]
-        cost = "-" if seconds is None else f"{seconds:.2f} CPU-s/view"
-        per_frame = ", ".join(f"{e:.4f}" for e in row["water_error_per_frame"])
-        measured = row["water_rms_measured"]
-        print(f"{level:9s} water error {row['water_error']:.4f} ({per_frame}; gross {measured:.4f}) {cost}")
+    summary = run_denoise_quality(args.out, args.frames, args.reference_spp, args.width, args.height)
+    print(format_denoise_quality(summary))
     return summary
 
 

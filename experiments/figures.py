@@ -30,6 +30,27 @@ def save_figure(figure: Any, path: str | Path, dpi: int = 110) -> Path:
     return out
 
 
+def validation_parameters(report: dict[str, Any]) -> str:
+    """``n``, ``mu_p`` and ``mu_b`` of a validation report, each rounded to its standard error.
+
+    Measured mu carry the unpolarized source's standard errors (``mu_bottom``'s is ``mu_total``'s,
+    their difference having no error of its own beyond it); given ones are written as given.
+
+    >>> parameters = {"n": 1.333, "parameters": "measured", "mu_particles": 0.13153, "mu_bottom": 0.23041}
+    >>> errors = {"mu_particles_se": 0.00012, "mu_total_se": 0.00033}
+    >>> validation_parameters({"parameters": parameters, "mu": {"unpolarized": errors}})
+    'n=1.333, μ_p=0.13153 +- 0.00012, μ_b=0.2304 +- 0.0003'
+    """
+    from polarwater_experiments.tables import round_to_uncertainty
+
+    parameters = report["parameters"]
+    measured = parameters.get("parameters") == "measured"
+    errors = report.get("mu", {}).get("unpolarized", {}) if measured else {}
+    mu_p = round_to_uncertainty(parameters["mu_particles"], errors.get("mu_particles_se"))
+    mu_b = round_to_uncertainty(parameters["mu_bottom"], errors.get("mu_total_se"))
+    return f"n={parameters['n']:g}, \u03bc_p={mu_p}, \u03bc_b={mu_b}"
+
+
 def plot_validation(report: dict[str, Any], path: Path) -> Path:
     """Model (lines), refined model (dashed) and render (points, 3 SE bars) per case."""
     angles = np.asarray(report["angles_deg"])
@@ -54,10 +75,7 @@ def plot_validation(report: dict[str, Any], path: Path) -> Path:
     for ax in axes[-1]:
         ax.set_xlabel("reflection angle \u03b8 [deg]")
     axes[0, 0].legend(fontsize=7, ncol=2)
-    fig.suptitle(
-        f"Energy model vs Mitsuba render (n={report['parameters']['n']}, "
-        f"\u03bc_p={report['parameters']['mu_particles']}, \u03bc_b={report['parameters']['mu_bottom']})"
-    )
+    fig.suptitle(f"Energy model vs Mitsuba render ({validation_parameters(report)})")
     fig.tight_layout()
     write_figure(path, fig, dpi=110)
     plt.close(fig)

@@ -255,6 +255,24 @@ def format_summary(summary: dict[str, dict[str, Any]], frames: str) -> str:
     return "\n".join(lines)
 
 
+def run_geometry(
+    datasets: list[Path], splits: tuple[str, ...] = ("train", "test"), only: tuple[str, ...] | None = None
+) -> dict[str, Any]:
+    """Fit every variant (those whose name holds a text of ``only``) on the datasets' split frames."""
+    variants = tuple(v for v in VARIANTS if only is None or any(text in v.name for text in only))
+    rows: list[dict[str, Any]] = []
+    names = []
+    for data in datasets:
+        calib = load_calibration(data)
+        seq = next(p.name for p in (data / "masks").iterdir() if p.is_dir())
+        records = [r for split in splits for r in load_split(data, seq, split)]
+        names.append(f"{data.name} ({seq}, {len(records)} frames, {calib.width}x{calib.height})")
+        for record in records:
+            rows.extend(frame_rows(record, calib, variants))
+    summary = summarise(rows, variants)
+    return {"datasets": names, "summary": summary, "frames": rows, "targets": TARGETS}
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Fit every variant on every frame of the datasets' train and test splits; print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -267,19 +285,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "--only", nargs="+", default=None, metavar="TEXT", help="only the variants whose name holds TEXT"
     )
     args = parser.parse_args(argv)
-    variants = tuple(v for v in VARIANTS if args.only is None or any(text in v.name for text in args.only))
-    rows: list[dict[str, Any]] = []
-    names = []
-    for data in args.data:
-        calib = load_calibration(data)
-        seq = next(p.name for p in (data / "masks").iterdir() if p.is_dir())
-        records = [r for split in args.splits for r in load_split(data, seq, split)]
-        names.append(f"{data.name} ({seq}, {len(records)} frames, {calib.width}x{calib.height})")
-        for record in records:
-            rows.extend(frame_rows(record, calib, variants))
-    summary = summarise(rows, variants)
-    print(format_summary(summary, "; ".join(names)))
-    result = {"datasets": names, "summary": summary, "frames": rows, "targets": TARGETS}
+    result = run_geometry(args.data, tuple(args.splits), None if args.only is None else tuple(args.only))
+    print(format_summary(result["summary"], "; ".join(result["datasets"])))
     if args.json is not None:
         write_json(args.json, result, allow_nan=True)
     return result

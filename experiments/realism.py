@@ -48,6 +48,7 @@ from polarwater_experiments.runs import (
     render,
     train_and_score_seeds,
 )
+from polarwater_experiments.tables import round_to_uncertainty
 from polarwater_simulator.scene_config import merge
 from tqdm import tqdm
 
@@ -330,7 +331,7 @@ def _with(config: Any, overrides: dict[str, Any]) -> Any:
 
 
 def _diff(a: float | None, b: float | None, se_a: float | None = None, se_b: float | None = None) -> str:
-    """``b - a``, with its standard error (both means' in quadrature) where both are known.
+    """``b - a``, with its standard error (both means' in quadrature) where both are known, rounded to it.
 
     >>> _diff(0.90, 0.93), _diff(0.90, 0.93, 0.003, 0.004), _diff(None, 0.9)
     ('+0.030', '+0.030 +- 0.005', 'n/a')
@@ -339,7 +340,20 @@ def _diff(a: float | None, b: float | None, se_a: float | None = None, se_b: flo
         return "n/a"
     if se_a is None or se_b is None:
         return f"{b - a:+.3f}"
-    return f"{b - a:+.3f} +- {math.hypot(se_a, se_b):.3f}"
+    return round_to_uncertainty(b - a, math.hypot(se_a, se_b), sign=True)
+
+
+CHANGES = {
+    "sky rayleigh -> cie_clear (lens-plane film)": ("rayleigh/lens_plane", "cie_clear/lens_plane"),
+    "film per_ray -> lens_plane (CIE sky)": ("cie_clear/per_ray", "cie_clear/lens_plane"),
+    "film per_ray -> lens_plane (Rayleigh sky)": ("rayleigh/per_ray", "rayleigh/lens_plane"),
+    "sky polarization eq 1 -> Berry (CIE sky)": ("cie_clear/lens_plane", "cie_clear_berry/lens_plane"),
+    f"another random world (scene seed {OTHER_WORLD_SEED}; CIE sky)": (
+        "cie_clear/lens_plane",
+        "cie_clear_other_world/lens_plane",
+    ),
+}
+"""Each change the findings measure: its label -> the (world/film) keys before and after."""
 
 
 def findings(rows: dict[str, Any], curves: dict[str, Any]) -> list[str]:
@@ -349,17 +363,7 @@ def findings(rows: dict[str, Any], curves: dict[str, Any]) -> list[str]:
     the worlds share their frames' randomness but for the change itself).
     """
     notes = []
-    changes = {
-        "sky rayleigh -> cie_clear (lens-plane film)": ("rayleigh/lens_plane", "cie_clear/lens_plane"),
-        "film per_ray -> lens_plane (CIE sky)": ("cie_clear/per_ray", "cie_clear/lens_plane"),
-        "film per_ray -> lens_plane (Rayleigh sky)": ("rayleigh/per_ray", "rayleigh/lens_plane"),
-        "sky polarization eq 1 -> Berry (CIE sky)": ("cie_clear/lens_plane", "cie_clear_berry/lens_plane"),
-        f"another random world (scene seed {OTHER_WORLD_SEED}; CIE sky)": (
-            "cie_clear/lens_plane",
-            "cie_clear_other_world/lens_plane",
-        ),
-    }
-    for label, (a, b) in changes.items():
+    for label, (a, b) in CHANGES.items():
         if a in rows and b in rows:
             cells = []
             for fs in ("without_azimuth", "with_azimuth"):

@@ -1,9 +1,10 @@
 """``polarwater report DIR``: one self-contained HTML page and a Markdown summary.
 
-It collects whatever the experiments left in ``DIR``: ``validate/``,
-``sky/``, ``table1/``, ``range/``, ``budget/``, ``ablations/``, ``examples.png`` and
-``run.json`` (configuration, software versions, timings). Missing parts are
-listed as not run, never invented.
+It collects whatever the studies of :data:`~polarwater_experiments.studies.STUDIES` left in
+``DIR`` (each in its folder: ``validate/``, ``sky/``, ``table1/``, ...; each study names the
+function that builds its sections) and ``run.json`` (configuration, software versions, timings).
+Each section opens with its verdict in one sentence, generated from its numbers, and its figure.
+Missing parts are listed as not run, never invented.
 
 Every table is a :class:`~polarwater_experiments.tables.Table` built from the JSON numbers,
 with a caption and units, written as an HTML table and as a Markdown pipe table; every
@@ -24,11 +25,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from polarwater_detector.errors import DataError, MissingFileError, PolarwaterError
 from polarwater_detector.fileio import read_json, write_text
 from polarwater_experiments import image_statistics
-from polarwater_experiments.figures import plot_range
-from polarwater_experiments.tables import Column, Table, quantity
+from polarwater_experiments.figures import plot_range, plot_validation
+from polarwater_experiments.studies import STUDIES, docs_results
+from polarwater_experiments.tables import Column, Table, quantity, round_to_uncertainty
 
 logger = logging.getLogger(__name__)
 
@@ -54,14 +57,6 @@ def _from_file(path: Path, what: str, build: Callable[[Any], Section | None]) ->
 def _image(path: Path, alt: str) -> str:
     data = base64.b64encode(path.read_bytes()).decode()
     return f'<img src="data:image/png;base64,{data}" alt="{html.escape(alt)}">'
-
-
-def _claim_line(claim: dict[str, Any]) -> str:
-    verdict = "holds" if claim["holds"] else "does not hold"
-    return (
-        f"- {claim['claim']} [{claim['side']}]: {verdict}; "
-        f"holds at {claim['holds_at']} deg; fails at {claim['fails_at']} deg"
-    )
 
 
 def sweep_table(sweep: dict[str, Any]) -> Table:
@@ -130,29 +125,13 @@ SWEEP_CAPTION = (
 
 
 def _sweep_section(sweep: dict[str, Any], out: Path) -> Section:
-    passed = sum(c["passed"] for c in sweep["checks"])
-    lines = [
-        f"sweep {'passed' if sweep['passed'] else 'FAILED'}: {passed}/{len(sweep['checks'])} checks "
-        f"({len(sweep['puddles'])} puddles x 3 sources, {len(sweep['angles_deg'])} angles)"
-    ]
-    lines += [f"- finding: {f}" for f in sweep["findings"]]
     return Section(
         "Energy model over a sweep of puddles",
-        "\n".join(lines),
+        _findings_text(sweep["findings"]),
         tables=(sweep_table(sweep),),
         figures=(Figure(out / "validate" / "validation_sweep.png", SWEEP_CAPTION),),
+        summary=sweep_summary(sweep),
     )
-
-
-def _validation_text(report: dict[str, Any]) -> str:
-    passed = sum(c["passed"] for c in report["checks"])
-    lines = [
-        f"validation {'passed' if report['passed'] else 'FAILED'}: {passed}/{len(report['checks'])} checks "
-        f"({'quick' if report['quick'] else 'full'}, {len(report['angles_deg'])} angles)"
-    ]
-    lines += [_claim_line(c) for c in report["claims"]]
-    lines += [f"- finding: {f}" for f in report["findings"]]
-    return "\n".join(lines)
 
 
 @dataclass(frozen=True)
@@ -165,12 +144,16 @@ class Figure:
 
 @dataclass(frozen=True)
 class Section:
-    """One part of the report: text (``- `` lines become a list), tables and figures."""
+    """One part of the report: its verdict in one sentence, figures, text (``- `` lines: a list), tables.
+
+    The page shows them in that order: the summary and the figure first, the details after.
+    """
 
     title: str
     text: str = ""
     tables: tuple[Table, ...] = ()
     figures: tuple[Figure, ...] = field(default=())
+    summary: str = ""
 
 
 FRACTION = "fraction"
@@ -218,8 +201,10 @@ RANGE_CAPTION = (
 def _validation_section(report: dict[str, Any], out: Path) -> Section:
     return Section(
         "Energy model against the render (Fig. 4)",
-        _validation_text(report),
-        figures=(Figure(out / "validate" / "validation_fig4.png", FIG4_CAPTION),),
+        _findings_text(report["findings"]),
+        tables=(claims_table(report),),
+        figures=(Figure(plot_validation(report, out / "validate" / "validation_fig4.png"), FIG4_CAPTION),),
+        summary=validation_summary(report),
     )
 
 
@@ -453,34 +438,354 @@ IMAGE_STATISTICS_TEXT = (
     "`python -m polarwater_experiments.image_statistics NAME=FOLDER ... --out DIR` measures a dataset."
 )
 
-GENERALIZATION_FOLDERS = ("generalization", "generalization_off_road")
-"""The results folders of the generalization study, one per scenario (on_road first)."""
+
+def angle_runs(angles: list[float], grid: list[float]) -> str:
+    """``angles`` as runs of neighbours on ``grid``: ``"5-60, 80, 89"``; ``"none"`` when empty.
+
+    >>> angle_runs([5.0, 10.0, 15.0, 80.0], [5.0, 10.0, 15.0, 70.0, 80.0]), angle_runs([], [5.0])
+    ('5-15, 80', 'none')
+    """
+    where = sorted(grid.index(a) for a in angles)
+    runs: list[list[int]] = []
+    for i in where:
+        if runs and i == runs[-1][-1] + 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return ", ".join(f"{grid[r[0]]:g}" + (f"-{grid[r[-1]]:g}" if len(r) > 1 else "") for r in runs) or "none"
 
 
-def sections(out: Path) -> list[Section]:
-    """Every part present in ``out``, in reading order."""
+def claims_table(report: dict[str, Any]) -> Table:
+    """The paper's qualitative claims: which side (model or render), whether each holds, and where not."""
+    grid = list(report["angles_deg"])
+    return Table(
+        "The paper's claims about the reflected energy, checked on the printed model and on the render "
+        "at every angle θ: where each holds and where it fails.",
+        (
+            Column("claim"),
+            Column("checked on"),
+            Column("holds"),
+            Column("holds at θ", unit="deg"),
+            Column("fails at θ", unit="deg"),
+        ),
+        [
+            (
+                c["claim"],
+                c["side"],
+                "yes" if c["holds"] else "no",
+                angle_runs(c["holds_at"], grid),
+                angle_runs(c["fails_at"], grid),
+            )
+            for c in report["claims"]
+        ],
+    )
 
-    def range_section(ranges: dict[str, Any]) -> Section:
+
+def _largest_error(report: dict[str, Any], model: str) -> tuple[float, float]:
+    """Largest |model - render| / render over cases, polarizations and angles, with its render SE [-]."""
+    worst = (0.0, 0.0)
+    for case in report["cases"].values():
+        for pol in ("perp", "par"):
+            for m, r, se in zip(
+                case[model][pol], case["render"][pol], case["render"][f"{pol}_se"], strict=True
+            ):
+                if r > 0 and abs(m - r) / r > worst[0]:
+                    worst = (abs(m - r) / r, se / r)
+    return worst
+
+
+def validation_summary(report: dict[str, Any]) -> str:
+    """The verdict on the energy model in one sentence, from the cases' numbers."""
+    refined, printed = _largest_error(report, "refined"), _largest_error(report, "model")
+    passed = sum(c["passed"] for c in report["checks"])
+    return (
+        f"The refined model stays within {round_to_uncertainty(100 * refined[0], 100 * refined[1])} % of "
+        f"the render at every angle and source, the printed model within "
+        f"{round_to_uncertainty(100 * printed[0], 100 * printed[1])} %; {passed} of "
+        f"{len(report['checks'])} checks pass."
+    )
+
+
+def sweep_summary(sweep: dict[str, Any]) -> str:
+    """The verdict over the sweep of puddles in one sentence."""
+
+    def worst(model: str) -> str:
+        rows = sweep["summary"][model]["per_puddle"]
+        w = max(rows, key=lambda r: abs(r["rel_error"]))
+        return round_to_uncertainty(100 * abs(w["rel_error"]), 100 * w["render_rel_se"])
+
+    passed = sum(c["passed"] for c in sweep["checks"])
+    return (
+        f"Over {len(sweep['puddles'])} puddles the refined model's largest error is {worst('refined')} %, "
+        f"the printed model's {worst('model')} %; {passed} of {len(sweep['checks'])} checks pass."
+    )
+
+
+def table1_summary(result: dict[str, Any]) -> str:
+    """With ψ, our recall and precision next to the paper's, per sequence."""
+    parts = []
+    for seq, row in result["rows"].items():
+        ours, paper = row["with_azimuth"], result["paper"][seq]
+        parts.append(
+            f"{seq} recall {ours['recall']:.2f} (paper {paper['recall'][1]:.2f}), "
+            f"precision {ours['precision']:.2f} (paper {paper['precision'][1]:.2f})"
+        )
+    return "With the azimuth feature ψ, single frames: " + "; ".join(parts) + "."
+
+
+def range_summary(result: dict[str, Any]) -> str:
+    """How far the base condition detects at least half the water."""
+    base = next((r for r in result["results"] if r["condition"]["vary"] == "base"), result["results"][0])
+    bins = [b for b in base["per_distance"] if b["detection_rate"] is not None]
+    held = [b for b in bins if b["detection_rate"] >= 0.5]
+    if not held:
+        return "The base condition detects less than half the water in every distance bin."
+    far = held[-1]
+    after = [b for b in bins if b["min_m"] >= far["max_m"]]
+    tail = f", {after[0]['detection_rate']:.2f} beyond" if after else ""
+    return (
+        f"The base condition detects at least half the water out to the {far['min_m']:g}-{far['max_m']:g} m "
+        f"bin ({far['detection_rate']:.2f}{tail})."
+    )
+
+
+def denoise_table(result: dict[str, Any]) -> Table:
+    """OIDN's levels: the water error net of the reference's noise, gross, and the CPU cost."""
+    return Table(
+        f"OIDN's quality levels on the budget study's water (H-V)/(H+V) error (RMS, net of the reference's "
+        f"own noise {result['reference_water_rms_noise']:.4f}); 'pair': both film images in one call.",
+        (
+            Column("level"),
+            Column("water error", unit="RMS", fmt="{:.4f}"),
+            Column("gross", unit="RMS", fmt="{:.4f}"),
+            Column("denoise", unit="CPU-s per view", fmt="{:.1f}"),
+            Column("passes"),
+        ),
+        [
+            (
+                level,
+                row["water_error"],
+                row["water_rms_measured"],
+                row["denoise_cpu_s_per_view"],
+                "yes" if row["passes"] else "no",
+            )
+            for level, row in result["levels"].items()
+        ],
+    )
+
+
+def denoise_summary(result: dict[str, Any]) -> str:
+    """The cheapest level against the most accurate, in one sentence."""
+    levels = {k: v for k, v in result["levels"].items() if v["denoise_cpu_s_per_view"] is not None}
+    best = min(levels, key=lambda k: levels[k]["water_error"])
+    cheap = min(levels, key=lambda k: levels[k]["denoise_cpu_s_per_view"])
+    b, c = levels[best], levels[cheap]
+    return (
+        f"{best} has the lowest water error ({b['water_error']:.4f} at {b['denoise_cpu_s_per_view']:.1f} "
+        f"CPU-s a view); {cheap} is the cheapest ({c['water_error']:.4f} at "
+        f"{c['denoise_cpu_s_per_view']:.1f} CPU-s)."
+    )
+
+
+def detector_bench_summary(result: dict[str, Any]) -> str:
+    """The fastest setting and how far its accuracy moves from the exact pipeline's."""
+    from polarwater_experiments.bench_detector import largest_gap
+
+    settings = result["settings"]
+    exact = settings.get("exact")
+    fastest = min(settings, key=lambda k: settings[k]["frame_s"])
+    text = f"The fastest setting, {fastest}, runs at {1 / settings[fastest]['frame_s']:.0f} fps"
+    if exact is not None:
+        text += f" (exact: {1 / exact['frame_s']:.0f} fps)"
+        gap = largest_gap(settings[fastest], exact)
+        if gap is not None:
+            text += f"; its largest metric change from the exact pipeline is {gap:.3f}"
+    return text + "."
+
+
+def tracking_summary(rows: dict[str, Any]) -> str:
+    """The range of the temporal filter's precision gains and recall losses over the rows."""
+
+    def value(row: dict[str, Any], key: str) -> tuple[float, str]:
+        se = (row.get("se") or {}).get(key)
+        return row[key], round_to_uncertainty(row[key], se)
+
+    scored = [r for r in rows.values() if r.get("precision_gain") is not None]
+    if not scored:
+        return "No row has a precision gain: the filter was not scored."
+    gains = sorted(value(r, "precision_gain") for r in scored)
+    losses = sorted(value(r, "recall_loss") for r in scored)
+    return (
+        f"Over {len(scored)} rows the temporal filter gains precision by {gains[0][1]} to {gains[-1][1]} "
+        f"and loses recall by at most {losses[-1][1]}."
+    )
+
+
+GEOMETRY_COLUMNS = (
+    ("horizon_median_px", Column("horizon median", unit="px", fmt="{:.2f}")),
+    ("horizon_p95_px", Column("horizon p95", unit="px", fmt="{:.2f}")),
+    ("roll_median_deg", Column("roll median", unit="deg", fmt="{:.3f}")),
+    ("theta_mae_deg", Column("θ mean abs", unit="deg", fmt="{:.3f}")),
+    ("psi_mae_deg", Column("ψ mean abs", unit="deg", fmt="{:.3f}")),
+    ("height_median_pct", Column("height median", unit="%", fmt="{:.2f}")),
+    ("sgbm_median_px", Column("SGBM road median", unit="px", fmt="{:.3f}")),
+    ("sgbm_mad_px", Column("SGBM road MAD", unit="px", fmt="{:.3f}")),
+)
+"""The geometry study's summary keys and how the report shows them."""
+
+
+def geometry_table(result: dict[str, Any]) -> Table:
+    """One row per fit variant: the plane, horizon and angle errors against ground truth."""
+    targets = result.get("targets", {})
+    target_text = ", ".join(f"{quantity(k)[0]} {v:g}" for k, v in targets.items())
+    return Table(
+        "The ground plane fitted several ways against the generator's truth on "
+        f"{'; '.join(result['datasets'])}: absolute errors (targets: {target_text}).",
+        (Column("variant"), Column("frames", fmt="{:d}"), *(c for _, c in GEOMETRY_COLUMNS)),
+        [
+            (name, row["frames"] - row["flagged"], *(row.get(k) for k, _ in GEOMETRY_COLUMNS))
+            for name, row in result["summary"].items()
+        ],
+    )
+
+
+def geometry_summary(result: dict[str, Any]) -> str:
+    """The default fit against its targets, in one sentence."""
+    summary, targets = result["summary"], result.get("targets", {})
+    name = next((k for k in summary if k.startswith("default")), next(iter(summary)))
+    row = summary[name]
+    missed = [quantity(k)[0] for k, limit in targets.items() if row.get(k) is not None and row[k] > limit]
+    verdict = "meets every target" if not missed else f"misses the {', '.join(missed)} target"
+    return (
+        f"The default fit ({name}) {verdict}: horizon {row['horizon_median_px']:.1f} px median and "
+        f"{row['horizon_p95_px']:.1f} px at the 95th percentile, ψ {row['psi_mae_deg']:.2f} deg "
+        "mean absolute."
+    )
+
+
+def image_statistics_summary(result: dict[str, Any]) -> str:
+    """Where the datasets' spectral slopes lie against natural images'."""
+    mean, sd = (float(v) for v in result["reference"]["alpha"])
+    alphas = [d["alpha"]["mean"] for d in result["datasets"].values()]
+    above = sum(a > mean + sd for a in alphas)
+    return (
+        f"{above} of {len(alphas)} datasets have a steeper spectrum than natural images' range "
+        f"(alpha {min(alphas):.2f} to {max(alphas):.2f} against {mean:.2f}, s.d. {sd:.2f})."
+    )
+
+
+def figures_table(title: str, figures: dict[str, Any]) -> Table:
+    """A benchmark's figures (name, value) as measured."""
+    return Table(
+        f"{title}: the figures as measured on the machine that ran it.",
+        (Column("figure"), Column("value", fmt="{:.4g}")),
+        [(k, float(v)) for k, v in figures.items() if isinstance(v, int | float) and not isinstance(v, bool)],
+    )
+
+
+def _findings_text(lines: list[str]) -> str:
+    return "\n".join(f"- {line}" for line in lines)
+
+
+def validate_sections(out: Path) -> list[Section | None]:
+    """The energy model against the render (Fig. 4) and, where run, over the sweep of puddles."""
+    path = out / "validate" / "validation.json"
+    return [
+        _from_file(path, "validation report", lambda v: _validation_section(v, out)),
+        _from_file(
+            path, "validation report", lambda v: _sweep_section(v["sweep"], out) if "sweep" in v else None
+        ),
+    ]
+
+
+def sky_sections(out: Path) -> list[Section | None]:
+    """The rendered sky's DoP and AoP maps (Fig. 2), where drawn."""
+    sky = out / "sky" / "sky_polarization.png"
+    return [
+        Section("Sky polarization (Fig. 2)", figures=(Figure(sky, sky_caption()),)) if sky.is_file() else None
+    ]
+
+
+def table1_sections(out: Path) -> list[Section | None]:
+    """Table I and the ground-truth check of the fitted geometry."""
+    return [
+        _from_file(
+            out / "table1" / "table1.json",
+            "Table I result",
+            lambda t: Section("Table I", tables=table1_tables(t), summary=table1_summary(t)),
+        )
+    ]
+
+
+def examples_sections(out: Path) -> list[Section | None]:
+    """The example frames, where drawn."""
+    examples = out / "examples.png"
+    return [
+        Section("Example frames", figures=(Figure(examples, EXAMPLES_CAPTION),))
+        if examples.is_file()
+        else None
+    ]
+
+
+def range_sections(out: Path) -> list[Section | None]:
+    """The detection range (Fig. 9) and its stress axes; the figure is drawn from the JSON."""
+
+    def build(ranges: dict[str, Any]) -> Section:
         tables = range_tables(ranges)
         figure = plot_range(ranges, out / "range" / "range.png")
         return Section(
             "Detection range (Fig. 9) and stress test",
             tables=tables,
             figures=(Figure(figure, RANGE_CAPTION),),
+            summary=range_summary(ranges),
         )
 
-    def budget_section(result: dict[str, Any]) -> Section:
+    return [_from_file(out / "range" / "range.json", "range study result", build)]
+
+
+def budget_sections(out: Path) -> list[Section | None]:
+    """The render budget: error, stereo, detector and time against spp."""
+
+    def build(result: dict[str, Any]) -> Section:
         from polarwater_experiments.budget import BUDGET_CAPTION, budget_summary, budget_tables, plot_budget
 
         figure = plot_budget(result, out / "budget" / "budget.png")
+        choice = result["choice"]
+        verdict = (
+            f"The rule chooses {choice['variant']}."
+            if choice["variant"]
+            else f"No variant passes: {choice.get('why')}."
+        )
         return Section(
             "Render budget: error, stereo, detector and time against spp",
             budget_summary(result),
             tables=budget_tables(result),
             figures=(Figure(figure, BUDGET_CAPTION),),
+            summary=verdict,
         )
 
-    def detector_bench_section(result: dict[str, Any]) -> Section:
+    return [_from_file(out / "budget" / "budget.json", "budget result", build)]
+
+
+def denoise_quality_sections(out: Path) -> list[Section | None]:
+    """OIDN's quality levels on the budget's water error, with their CPU cost."""
+    return [
+        _from_file(
+            out / "denoise_quality" / "denoise_quality.json",
+            "denoise quality result",
+            lambda r: Section(
+                "Denoiser quality levels",
+                tables=(denoise_table(r),),
+                summary=denoise_summary(r),
+            ),
+        )
+    ]
+
+
+def detector_bench_sections(out: Path) -> list[Section | None]:
+    """The detector's frame rate and accuracy per setting."""
+
+    def build(result: dict[str, Any]) -> Section:
         from polarwater_experiments.bench_detector import BENCH_CAPTION, bench_tables, plot_bench
 
         figure = plot_bench(result, out / "detector_bench" / "bench_detector.png")
@@ -488,14 +793,122 @@ def sections(out: Path) -> list[Section]:
             "Detector speed and accuracy at 1280x720",
             tables=bench_tables(result),
             figures=(Figure(figure, BENCH_CAPTION),),
+            summary=detector_bench_summary(result),
         )
 
-    def tracking_section(rows: dict[str, Any]) -> Section:
+    return [_from_file(out / "detector_bench" / "bench_detector.json", "detector bench", build)]
+
+
+def dataset_bench_sections(out: Path) -> list[Section | None]:
+    """The render pipeline's figures, where the benchmark ran."""
+    return [
+        _from_file(
+            out / "dataset_bench" / "bench_dataset.json",
+            "dataset benchmark",
+            lambda r: Section(
+                "Render pipeline benchmark", tables=(figures_table("Render pipeline benchmark", r),)
+            ),
+        )
+    ]
+
+
+def sky_bench_sections(out: Path) -> list[Section | None]:
+    """The sky emitter's figures, where the benchmark ran."""
+    return [
+        _from_file(
+            out / "sky_bench" / "bench_sky.json",
+            "sky benchmark",
+            lambda r: Section("Sky emitter benchmark", tables=(figures_table("Sky emitter benchmark", r),)),
+        )
+    ]
+
+
+def temporal_sections(out: Path) -> list[Section | None]:
+    """The temporal filter against single frames."""
+
+    def build(rows: dict[str, Any]) -> Section:
         from polarwater_experiments.temporal_study import tracking_table
 
-        return Section("Tracking: the temporal filter against single frames", tables=(tracking_table(rows),))
+        return Section(
+            "Tracking: the temporal filter against single frames",
+            tables=(tracking_table(rows),),
+            summary=tracking_summary(rows),
+        )
 
-    def generalization_section(result: dict[str, Any], folder: str) -> Section:
+    return [_from_file(out / "temporal" / "tracking.json", "tracking study", build)]
+
+
+def geometry_sections(out: Path) -> list[Section | None]:
+    """The ground-plane fit against ground truth, one error source at a time."""
+    return [
+        _from_file(
+            out / "geometry" / "geometry.json",
+            "geometry study",
+            lambda r: Section(
+                "Ground-plane geometry against ground truth",
+                tables=(geometry_table(r),),
+                summary=geometry_summary(r),
+            ),
+        )
+    ]
+
+
+def realism_summary(result: dict[str, Any]) -> str:
+    """How many Table I cells each change moves beyond two standard errors, and the largest move."""
+    from polarwater_experiments.realism import CHANGES
+
+    moves = []
+    for label, (a, b) in CHANGES.items():
+        if a not in result["table1"] or b not in result["table1"]:
+            continue
+        for fs in ("without_azimuth", "with_azimuth"):
+            x, y = result["table1"][a][fs], result["table1"][b][fs]
+            for metric in ("accuracy", "recall", "precision"):
+                errors = [(row.get("se") or {}).get(metric) for row in (x, y)]
+                se = None if None in errors else float(np.hypot(*errors))
+                moves.append((label, f"{fs.replace('_', ' ')} {metric}", y[metric] - x[metric], se))
+    if not moves:
+        return ""
+    beyond = sum(se is not None and abs(d) > 2 * se for _, _, d, se in moves)
+    label, cell, diff, se = max(moves, key=lambda m: abs(m[2]))
+    return (
+        f"{beyond} of {len(moves)} Table I cells move by more than two standard errors; the largest move is "
+        f"{cell} {round_to_uncertainty(diff, se, sign=True)} ({label})."
+    )
+
+
+def realism_sections(out: Path) -> list[Section | None]:
+    """How Table I and the range curve move with the world."""
+    from polarwater_experiments.realism import findings
+
+    return [
+        _from_file(
+            out / "realism" / "realism.json",
+            "realism study result",
+            lambda r: Section(
+                "Realism: sky, polarization pattern, film frame and random world",
+                _findings_text(findings(r["table1"], r["range"])),
+                tables=realism_tables(r),
+                summary=realism_summary(r),
+            ),
+        )
+    ]
+
+
+def _headline(lines: list[str], prefix: str) -> tuple[str, list[str]]:
+    """The first line that starts with ``prefix`` (else the first line), and the others."""
+    chosen = next((line for line in lines if line.startswith(prefix)), lines[0] if lines else "")
+    return chosen, [line for line in lines if line is not chosen]
+
+
+GENERALIZATION_FOLDERS = ("generalization", "generalization_off_road")
+"""The results folders of the generalization study, one per scenario (on_road first)."""
+
+
+def generalization_sections(out: Path) -> list[Section | None]:
+    """The generalization study, one section per scenario's results folder."""
+
+    def build(result: dict[str, Any], folder: str) -> Section:
         from polarwater_experiments.generalization import (
             RANGE_CAPTION,
             findings,
@@ -505,16 +918,30 @@ def sections(out: Path) -> list[Section]:
 
         figure = plot_generalization_range(result, out / folder / "generalization_range.png")
         card = out / folder / "dataset_card.png"
-        text = "\n".join(f"- {f}" for f in findings(result))
+        summary, lines = _headline(findings(result), "with azimuth: held-out f1")
         return Section(
             f"Generalization ({result['scenario']}): held-out worlds, the range across worlds, "
             "and the dataset card",
-            text,
+            _findings_text(lines),
             tables=generalization_tables(result),
             figures=(Figure(figure, RANGE_CAPTION), Figure(card, CARD_CAPTION)),
+            summary=summary,
         )
 
-    def rig_section(result: dict[str, Any]) -> Section:
+    return [
+        _from_file(
+            out / folder / "generalization.json",
+            "generalization result",
+            functools.partial(build, folder=folder),
+        )
+        for folder in GENERALIZATION_FOLDERS
+    ]
+
+
+def rig_comparison_sections(out: Path) -> list[Section | None]:
+    """The films rig against the DoFP rig."""
+
+    def build(result: dict[str, Any]) -> Section:
         from polarwater_experiments.rig_comparison import (
             RIG_CAPTION,
             VIEWS_CAPTION,
@@ -525,63 +952,21 @@ def sections(out: Path) -> list[Section]:
 
         figure = plot_rig_comparison(result, out / "rig_comparison" / "rig_comparison.png")
         views = out / "rig_comparison" / "dofp_views.png"
+        summary, lines = _headline(findings(result), "DoFP (datasheet")
         return Section(
             "Rig comparison: the paper's films against a DoFP camera on the same worlds",
-            "\n".join(f"- {f}" for f in findings(result)),
+            _findings_text(lines),
             tables=rig_tables(result),
             figures=(Figure(views, VIEWS_CAPTION), Figure(figure, RIG_CAPTION)),
+            summary=summary,
         )
 
-    def ablation_section(ablations: dict[str, Any]) -> Section:
-        findings = "\n".join(f"- {f}" for f in ablations["findings"])
-        return Section("Ablations", findings, tables=(ablation_table(ablations),))
+    return [_from_file(out / "rig_comparison" / "rig_comparison.json", "rig comparison result", build)]
 
-    sky = out / "sky" / "sky_polarization.png"
-    examples = out / "examples.png"
-    parts = [
-        _from_file(
-            out / "validate" / "validation.json",
-            "validation report",
-            lambda v: _validation_section(v, out),
-        ),
-        _from_file(
-            out / "validate" / "validation.json",
-            "validation report",
-            lambda v: _sweep_section(v["sweep"], out) if "sweep" in v else None,
-        ),
-        Section("Sky polarization (Fig. 2)", figures=(Figure(sky, sky_caption()),))
-        if sky.is_file()
-        else None,
-        _from_file(
-            out / "table1" / "table1.json",
-            "Table I result",
-            lambda t: Section("Table I", tables=table1_tables(t)),
-        ),
-        Section("Example frames", figures=(Figure(examples, EXAMPLES_CAPTION),))
-        if examples.is_file()
-        else None,
-        _from_file(out / "range" / "range.json", "range study result", range_section),
-        _from_file(out / "budget" / "budget.json", "budget result", budget_section),
-        _from_file(out / "detector_bench" / "bench_detector.json", "detector bench", detector_bench_section),
-        _from_file(out / "temporal" / "tracking.json", "tracking study", tracking_section),
-        _from_file(
-            out / "realism" / "realism.json",
-            "realism study result",
-            lambda r: Section(
-                "Realism: sky, polarization pattern, film frame and random world",
-                "\n".join(f"- {f}" for f in r["findings"]),
-                tables=realism_tables(r),
-            ),
-        ),
-        *(
-            _from_file(
-                out / folder / "generalization.json",
-                "generalization result",
-                functools.partial(generalization_section, folder=folder),
-            )
-            for folder in GENERALIZATION_FOLDERS
-        ),
-        _from_file(out / "rig_comparison" / "rig_comparison.json", "rig comparison result", rig_section),
+
+def image_statistics_sections(out: Path) -> list[Section | None]:
+    """The rendered images' statistics against natural images."""
+    return [
         _from_file(
             out / "image_statistics" / "image_statistics.json",
             "image statistics",
@@ -589,16 +974,43 @@ def sections(out: Path) -> list[Section]:
                 "Image statistics against natural images",
                 IMAGE_STATISTICS_TEXT,
                 tables=(image_statistics.statistics_table(r),),
+                summary=image_statistics_summary(r),
             ),
-        ),
-        _from_file(out / "ablations" / "ablations.json", "ablation result", ablation_section),
-        _from_file(
-            out / "run.json",
-            "run record",
-            lambda r: Section("Run configuration, versions and timings", tables=run_tables(r)),
-        ),
+        )
     ]
-    return [part for part in parts if part is not None]
+
+
+def ablations_sections(out: Path) -> list[Section | None]:
+    """The ablations: one thing changed at a time."""
+
+    def build(ablations: dict[str, Any]) -> Section:
+        summary, lines = _headline(ablations["findings"], "adding confusers changes with_azimuth f1")
+        return Section(
+            "Ablations",
+            _findings_text(lines),
+            tables=(ablation_table(ablations),),
+            summary=summary,
+        )
+
+    return [_from_file(out / "ablations" / "ablations.json", "ablation result", build)]
+
+
+CORE_STUDIES = ("validate", "table1", "range", "ablations")
+"""The studies the report names as not run when their results are absent."""
+
+RUN_RECORD = {"run.json": "run.json"}
+"""The run record (configuration, versions, timings) that ``polarwater demo`` writes: no study's."""
+
+
+def sections(out: Path) -> list[Section]:
+    """Every part present in ``out``: each study's (the registry's order), then the run record."""
+    parts = [section for study in STUDIES.values() for section in study.report(out)]
+    run = _from_file(
+        out / "run.json",
+        "run record",
+        lambda r: Section("Run configuration, versions and timings", tables=run_tables(r)),
+    )
+    return parts + ([run] if run is not None else [])
 
 
 def _text_html(text: str) -> str:
@@ -632,6 +1044,7 @@ th.num{text-align:right}
 td{overflow-wrap:break-word}
 tbody tr:nth-child(even){background:#fafafa}
 p.note{font-size:13px;color:#555}
+p.summary{font-size:17px;font-weight:600}
 figure{margin:1em 0}
 figure img{max-width:100%;height:auto;display:block}
 figcaption{font-size:14px;color:#333;margin-top:4px}
@@ -639,50 +1052,35 @@ figcaption{font-size:14px;color:#333;margin-top:4px}
 
 
 def _section_html(section: Section) -> str:
-    parts = [f"<section><h2>{html.escape(section.title)}</h2>", _text_html(section.text)]
-    parts += [table.to_html() for table in section.tables]
+    parts = [f"<section><h2>{html.escape(section.title)}</h2>"]
+    if section.summary:
+        parts.append(f"<p class=summary>{html.escape(section.summary)}</p>")
     parts += [
         f"<figure>{_image(f.path, f.caption)}<figcaption>{html.escape(f.caption)}</figcaption></figure>"
         for f in section.figures
         if f.path.is_file()
     ]
+    parts.append(_text_html(section.text))
+    parts += [table.to_html() for table in section.tables]
     return "".join(parts) + "</section>"
 
 
 def _section_markdown(section: Section, out: Path) -> list[str]:
     lines = [f"## {section.title}", ""]
+    if section.summary:
+        lines += [f"**{section.summary}**", ""]
+    for f in section.figures:
+        if f.path.is_file():
+            lines += [f"![{section.title}]({f.path.relative_to(out)})", "", f"*{f.caption}*", ""]
     if section.text:
         lines += [section.text, ""]
     for table in section.tables:
         lines += [table.to_markdown(), ""]
-    for f in section.figures:
-        if f.path.is_file():
-            lines += [f"![{section.title}]({f.path.relative_to(out)})", "", f"*{f.caption}*", ""]
     return lines
 
 
-DOCS_RESULTS = {  # docs/results file -> where `polarwater report` looks for it in a results folder
-    "validation.json": "validate/validation.json",
-    "validation_fig4.png": "validate/validation_fig4.png",
-    "validation_sweep.png": "validate/validation_sweep.png",
-    "sky_polarization.png": "sky/sky_polarization.png",
-    "table1_paper.json": "table1/table1.json",
-    "examples.png": "examples.png",
-    "range_paper.json": "range/range.json",
-    "budget.json": "budget/budget.json",
-    "bench_detector.json": "detector_bench/bench_detector.json",
-    "tracking_table1.json": "temporal/tracking.json",
-    "realism.json": "realism/realism.json",
-    "ablations_1280x720.json": "ablations/ablations.json",
-    "generalization.json": "generalization/generalization.json",
-    "dataset_card.png": "generalization/dataset_card.png",
-    "generalization_off_road.json": "generalization_off_road/generalization.json",
-    "dataset_card_off_road.png": "generalization_off_road/dataset_card.png",
-    "rig_comparison.json": "rig_comparison/rig_comparison.json",
-    "dofp_views.png": "rig_comparison/dofp_views.png",
-    "image_statistics.json": "image_statistics/image_statistics.json",
-    "run.json": "run.json",
-}
+DOCS_RESULTS = {**docs_results(), **RUN_RECORD}
+"""``docs/results`` file -> where ``polarwater report`` looks for it in a results folder (the registry's)."""
 
 
 def results_folder_from_docs(docs: str | Path, out: str | Path) -> Path:
@@ -739,16 +1137,7 @@ def write_report(out: str | Path) -> tuple[Path, Path]:
     parts = [_own_figures(section, out) for section in sections(out)]
     if not parts:
         raise DataError(f"{out} holds no experiment results (validate/, table1/, range/, ablations/)")
-    missing = [
-        name
-        for name, present in (
-            ("validate", "Energy model"),
-            ("table1", "Table I"),
-            ("range", "Detection range"),
-            ("ablations", "Ablations"),
-        )
-        if not any(section.title.startswith(present) for section in parts)
-    ]
+    missing = [name for name in CORE_STUDIES if not STUDIES[name].report(out)]
     body = [_section_html(section) for section in parts]
     md = ["# polarwater report", ""]
     for section in parts:

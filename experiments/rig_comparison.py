@@ -30,6 +30,7 @@ import numpy as np
 from polarwater_detector import layout
 from polarwater_detector.fileio import ensure_folder, sha256_file, write_json, write_npy, write_text
 from polarwater_experiments.runs import DOFP, S0_ONLY, WITH_AZIMUTH, Preset, geometry_cache, render
+from polarwater_experiments.tables import round_to_uncertainty
 from polarwater_simulator.scene_config import merge
 
 logger = logging.getLogger(__name__)
@@ -380,14 +381,14 @@ def _slug(row: str) -> str:
 
 
 def _pm(value: float | None, se: float | None) -> str:
-    """``0.812 +- 0.031``, or n/a.
+    """``0.81 +- 0.03`` (rounded to the error), or n/a.
 
     >>> _pm(0.8123, 0.0312), _pm(0.5, None), _pm(None, None)
-    ('0.812 +- 0.031', '0.500', 'n/a')
+    ('0.81 +- 0.03', '0.500', 'n/a')
     """
     if value is None:
         return "n/a"
-    return f"{value:.3f}" if se is None else f"{value:.3f} +- {se:.3f}"
+    return f"{value:.3f}" if se is None else round_to_uncertainty(value, se)
 
 
 def findings(result: dict[str, Any]) -> list[str]:
@@ -430,10 +431,8 @@ def findings(result: dict[str, Any]) -> list[str]:
                 if x_row["per_world"][w][metric] is not None and y_row["per_world"][w][metric] is not None
             ]
             mean, se = _mean_se(diffs)
-            cells.append(
-                f"{metric} {'n/a' if mean is None else f'{mean:+.3f}'}"
-                + ("" if se is None else f" +- {se:.3f}")
-            )
+            shown = "n/a" if mean is None else round_to_uncertainty(mean, se, sign=True)
+            cells.append(f"{metric} {shown}")
         notes.append(f"{label}: " + ", ".join(cells) + f" ({len(worlds)} held-out worlds)")
     counts = [
         f"{name} {row['frames']}/{row['frames'] + row['skipped']}"

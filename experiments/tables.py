@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import html
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -169,15 +170,48 @@ def quantity(key: str) -> tuple[str, str]:
     return label, units[-1] if units else ""
 
 
-def round_to_uncertainty(value: float, uncertainty: float | None) -> str:
+def round_to_uncertainty(value: float, uncertainty: float | None, sign: bool = False) -> str:
     """``value +- uncertainty`` with the uncertainty to one significant digit (two if it starts with 1).
+
+    Without a positive uncertainty the value is written to three significant digits. ``sign``
+    writes a ``+`` before a positive value (for differences).
 
     >>> round_to_uncertainty(1.8763, 0.0432), round_to_uncertainty(12.345, 1.42)
     ('1.88 +- 0.04', '12.3 +- 1.4')
+    >>> round_to_uncertainty(0.0302, 0.0049, sign=True), round_to_uncertainty(-0.0003, 0.0)
+    ('+0.030 +- 0.005', '-0.0003')
+    >>> round_to_uncertainty(312.0, 22.6), round_to_uncertainty(0.01, 0.199)
+    ('310 +- 20', '0.01 +- 0.20')
     """
+    plus = "+" if sign else ""
     if uncertainty is None or not math.isfinite(uncertainty) or uncertainty <= 0.0:
-        return f"{value:.3g}"
+        return f"{value:{plus}.3g}"
     exponent = math.floor(math.log10(uncertainty))
     digits = 2 if f"{uncertainty:e}".startswith("1") else 1
-    decimals = max(0, digits - 1 - exponent)
-    return f"{value:.{decimals}f} +- {uncertainty:.{decimals}f}"
+    decimals = digits - 1 - exponent
+    if decimals < 0:  # an uncertainty of tens or more: round both to its leading digit's place
+        value, uncertainty = round(value, decimals), round(uncertainty, decimals)
+        decimals = 0
+    return f"{value:{plus}.{decimals}f} +- {uncertainty:.{decimals}f}"
+
+
+PLUS_MINUS = re.compile(r"([-+]?\d+(?:\.(\d+))?) (?:\+-|±) (\d+(?:\.(\d+))?)")
+"""``value +- error`` (or ``±``) in printed text."""
+
+
+def overstated(text: str) -> list[str]:
+    """The ``value +- error`` pairs of ``text`` that show more digits than the error supports.
+
+    An error is written to one significant digit, two when it starts with 1 (and 20, a rounded 0.196
+    for example), and its value to the same decimal place (the rule of :func:`round_to_uncertainty`).
+
+    >>> overstated("0.144 +- 0.006, 0.1438 +- 0.0061, 0.81 +- 0.03, 12.3 +- 1.4, 0.01 +- 0.20, 312 +- 23")
+    ['0.1438 +- 0.0061', '312 +- 23']
+    """
+    found = []
+    for match in PLUS_MINUS.finditer(text):
+        digits = match.group(3).replace(".", "").lstrip("0")
+        supported = len(digits) <= 1 or (len(digits) == 2 and (digits[0] == "1" or digits == "20"))
+        if not supported or len(match.group(2) or "") != len(match.group(4) or ""):
+            found.append(match.group(0))
+    return found

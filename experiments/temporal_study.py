@@ -32,7 +32,7 @@ from polarwater_experiments.runs import (
     seed_means,
     train_and_score,
 )
-from polarwater_experiments.tables import Column, Table
+from polarwater_experiments.tables import Column, Table, round_to_uncertainty
 
 logger = logging.getLogger(__name__)
 
@@ -106,8 +106,8 @@ def format_rows(rows: dict[str, dict[str, Any]]) -> str:
                 ok = gain >= TARGET_PRECISION_GAIN and loss <= TARGET_RECALL_LOSS
                 errors = row.get("se") or {}
                 spread = (
-                    f" gain {gain:+.4f} +- {errors['precision_gain']:.4f}, loss {loss:+.4f} +- "
-                    f"{errors['recall_loss']:.4f} ({row['seeds']} seeds)"
+                    f" gain {round_to_uncertainty(gain, errors['precision_gain'], sign=True)}, loss "
+                    f"{round_to_uncertainty(loss, errors['recall_loss'], sign=True)} ({row['seeds']} seeds)"
                     if errors.get("precision_gain") is not None and errors.get("recall_loss") is not None
                     else ""
                 )
@@ -171,6 +171,17 @@ def tracking_table(rows: dict[str, dict[str, Any]]) -> Table:
     )
 
 
+def run_tracking(pairs: list[tuple[Path, str]], seeds: int = 1) -> dict[str, dict[str, Any]]:
+    """Score every (dataset, sequence) pair with every feature set, ``seeds`` training seeds each."""
+    rows: dict[str, dict[str, Any]] = {}
+    for data, seq in pairs:
+        cache = geometry_cache(data)  # both feature sets, every seed
+        for label, features in FEATURE_SETS.items():
+            logger.info("%s %s %s, %d training seeds", data, seq, label, seeds)
+            rows[f"{data.name} {seq} {label}"] = study_row(data, seq, features, seeds, cache)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Score every dataset and feature set; print the table and optionally write JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -180,12 +191,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parser.parse_args(argv)
     if len(args.pairs) % 2:
         parser.error("give DATA SEQ pairs")
-    rows: dict[str, dict[str, Any]] = {}
-    for data, seq in zip(args.pairs[::2], args.pairs[1::2], strict=True):
-        cache = geometry_cache(Path(data))  # both feature sets, every seed
-        for label, features in FEATURE_SETS.items():
-            logger.info("%s %s %s, %d training seeds", data, seq, label, args.seeds)
-            rows[f"{Path(data).name} {seq} {label}"] = study_row(Path(data), seq, features, args.seeds, cache)
+    pairs = [(Path(data), seq) for data, seq in zip(args.pairs[::2], args.pairs[1::2], strict=True)]
+    rows = run_tracking(pairs, args.seeds)
     print(format_rows(rows))
     if args.json is not None:
         write_json(args.json, rows, allow_nan=True)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from polarwater_experiments import figures
 from polarwater_experiments.report import write_report
-from polarwater_experiments.tables import Column, Table
+from polarwater_experiments.tables import Column, Table, overstated, round_to_uncertainty
 
 
 class _Page(HTMLParser):
@@ -60,11 +60,12 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     page.feed(page_path.read_text())
     assert "pre" not in page.tags
     captions = [t["caption"] for t in page.tables]
-    # sweep, Table I + ground-truth check, 2 range, 2 budget, 2 detector bench, tracking, 2 realism
-    # (Table I and the range curve), 3 on-road generalization (protocols, range, stress axes) and 4
-    # off-road (the same and the film frame), 3 rig comparison (Table I, Table I on the frames every
-    # capture keeps, the range bins), image statistics, ablations, 3 run
-    assert len(page.tables) == 27, captions
+    # the validation claims, sweep, Table I + ground-truth check, 2 range, 2 budget, denoiser levels,
+    # 2 detector bench, tracking, geometry, 2 realism (Table I and the range curve), 3 on-road
+    # generalization (protocols, range, stress axes) and 4 off-road (the same and the film frame),
+    # 3 rig comparison (Table I, Table I on the frames every capture keeps, the range bins), image
+    # statistics, ablations, 3 run
+    assert len(page.tables) == 30, captions
     for table in page.tables:
         assert table["caption"].strip(), table
         numbers = [(cls, text) for cls, text in table["body"] if NUMBER.match(text)]
@@ -83,10 +84,55 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
 
     md = md_path.read_text()
     assert "```" not in md
-    assert md.count("Table: ") == 27
+    assert md.count("Table: ") == 30
     assert "| sequence | source | train [frames] | test [frames] | accuracy without ψ [fraction] |" in md
     assert "| :--- | :--- | ---: | ---: | ---: |" in md
     assert md.count("![") == 13
+
+
+SECTION = re.compile(r"<section><h2>(.*?)</h2>(.*?)</section>", re.S)
+LONG_FLOAT = re.compile(r"\d\.\d{6,}")
+
+
+def test_each_section_opens_with_its_verdict_and_every_number_is_rounded_to_its_error(results_folder):
+    page_path, md_path = write_report(results_folder)
+    text = re.sub(r'src="data:[^"]*"', "", page_path.read_text())
+    sections = SECTION.findall(text)
+    without = {"Sky polarization (Fig. 2)", "Example frames", "Run configuration, versions and timings"}
+    for title, body in sections:
+        if title in without:
+            continue
+        # the verdict first, then the figure (where there is one), then the details
+        assert body.startswith("<p class=summary>"), title
+        verdict = body[len("<p class=summary>") : body.index("</p>")]
+        assert re.search(r"\d", verdict), (title, verdict)  # generated from the numbers
+        if "<figure>" in body:
+            assert body.index("<figure>") < body.find("<table") if "<table" in body else True, title
+    assert len(sections) - len(without) == 15
+    assert "holds at [" not in text and "fails at []" not in text  # the claims are a table now
+    claims = next(body for title, body in sections if title.startswith("Energy model against"))
+    assert "<th scope=\"col\">fails at θ [deg]</th>" in claims
+    for where, printed in (("report.html", text), ("report.md", md_path.read_text())):
+        assert overstated(printed) == [], where
+        assert LONG_FLOAT.findall(printed) == [], where
+
+
+def test_the_rounding_check_catches_an_overstated_number():
+    assert overstated("gain 0.1438 +- 0.0061") == ["0.1438 +- 0.0061"]
+    assert overstated("gain 0.144 +- 0.006, kurtosis 310 +- 20") == []
+
+
+def test_the_validation_figure_title_rounds_mu_to_its_error(monkeypatch, tmp_path):
+    from pathlib import Path
+
+    docs = Path(__file__).resolve().parents[1] / "docs" / "results"
+    report = json.loads((docs / "validation.json").read_text())
+    titles = []
+    monkeypatch.setattr(figures, "write_figure", lambda path, fig, **kw: titles.append(fig._suptitle.get_text()))
+    figures.plot_validation(report, tmp_path / "fig4.png")
+    se = report["mu"]["unpolarized"]["mu_particles_se"]
+    assert titles and LONG_FLOAT.findall(titles[0]) == [] and overstated(titles[0]) == []
+    assert round_to_uncertainty(report["parameters"]["mu_particles"], se) in titles[0]
 
 
 def test_table_rejects_ragged_rows_and_writes_missing_values():

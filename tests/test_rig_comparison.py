@@ -38,9 +38,9 @@ def test_summary_means_the_cells_and_takes_the_error_over_the_held_out_worlds():
 
 
 def test_the_sizes_and_the_command_line_size_check():
-    from polarwater_experiments.cli_simulator import EXPERIMENT_SIZES
+    from polarwater_experiments.studies import STUDIES
 
-    assert set(SIZES) == set(EXPERIMENT_SIZES["rig_comparison"]) == {"quick", "reduced"}
+    assert set(SIZES) == set(STUDIES["rig_comparison"].settings.values()) == {"quick", "reduced"}
     quick = SIZES["quick"].preset
     assert quick.width * quick.height <= 320 * 180 and len(SIZES["quick"].worlds) >= 2
     assert set(SIZES["reduced"].sensors) == set(rig_comparison.SENSORS)

@@ -80,10 +80,11 @@ def test_parallel_claim_failing_at_one_angle_is_reported_at_exactly_that_angle()
     angles = (0.0, 40.0, 55.0, 80.0, 89.0)
     claim = validate.claim_parallel_source({"perp": [1, 1, 3, 1, 1], "par": [2, 2, 2, 2, 2]}, angles)
     assert claim == {"holds": False, "holds_at": [40.0, 80.0, 89.0], "fails_at": [55.0]}
-    line = report_module._claim_line({"claim": "par80: E_perp^R < E_par^R", "side": "render", **claim})
-    assert "does not hold" in line
-    assert line.endswith("fails at [55.0] deg")
-    assert "holds at [40.0, 80.0, 89.0] deg" in line
+    table = report_module.claims_table(
+        {"angles_deg": list(angles), "claims": [{"claim": "par80: E_perp^R < E_par^R", "side": "render", **claim}]}
+    )
+    assert [c.name for c in table.columns] == ["claim", "checked on", "holds", "holds at θ", "fails at θ"]
+    assert table.rows == [("par80: E_perp^R < E_par^R", "render", "no", "40, 80-89", "55")]
 
 
 def test_growth_claim_helper_detects_violations():

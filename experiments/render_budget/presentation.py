@@ -14,7 +14,7 @@ from polarwater_experiments.render_budget.plan import (
     WATER_DOLP_TOLERANCE,
     variant_name,
 )
-from polarwater_experiments.tables import Column, Table
+from polarwater_experiments.tables import Column, Table, round_to_uncertainty
 from polarwater_simulator.scene_config import RenderConfig
 
 BUDGET_CAPTION = (
@@ -160,8 +160,12 @@ def _default_and_scatter(result: dict[str, Any]) -> list[str]:
             gap, se = checked["detector_gap"], checked.get("detector_gap_se") or {}
             worst = max(gap, key=lambda m: gap[m])
             lines.append(
-                f"{checked['variant']}: largest detector gap {worst} {gap[worst]:.4f}"
-                + (f" +- {se[worst]:.4f} (standard error)" if se.get(worst) is not None else "")
+                f"{checked['variant']}: largest detector gap {worst} "
+                + (
+                    f"{round_to_uncertainty(gap[worst], se[worst])} (standard error)"
+                    if se.get(worst) is not None
+                    else f"{gap[worst]:.4f}"
+                )
                 + f", water (H-V)/(H+V) error {_cell(checked['water_contrast_rms'], 4)}: "
                 + ("passes." if checked["ok"] else "fails.")
             )
