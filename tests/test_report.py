@@ -106,12 +106,12 @@ def test_each_section_opens_with_its_verdict_and_every_number_is_rounded_to_its_
         assert body.startswith("<p class=summary>"), title
         verdict = body[len("<p class=summary>") : body.index("</p>")]
         assert re.search(r"\d", verdict), (title, verdict)  # generated from the numbers
-        if "<figure>" in body:
-            assert body.index("<figure>") < body.find("<table") if "<table" in body else True, title
+        if "<figure>" in body and "<table" in body:
+            assert body.index("<figure>") < body.index("<table"), title
     assert len(sections) - len(without) == 15
     assert "holds at [" not in text and "fails at []" not in text  # the claims are a table now
     claims = next(body for title, body in sections if title.startswith("Energy model against"))
-    assert "<th scope=\"col\">fails at θ [deg]</th>" in claims
+    assert '<th scope="col">fails at θ [deg]</th>' in claims
     for where, printed in (("report.html", text), ("report.md", md_path.read_text())):
         assert overstated(printed) == [], where
         assert LONG_FLOAT.findall(printed) == [], where
@@ -128,7 +128,9 @@ def test_the_validation_figure_title_rounds_mu_to_its_error(monkeypatch, tmp_pat
     docs = Path(__file__).resolve().parents[1] / "docs" / "results"
     report = json.loads((docs / "validation.json").read_text())
     titles = []
-    monkeypatch.setattr(figures, "write_figure", lambda path, fig, **kw: titles.append(fig._suptitle.get_text()))
+    monkeypatch.setattr(
+        figures, "write_figure", lambda path, fig, **kw: titles.append(fig._suptitle.get_text())
+    )
     figures.plot_validation(report, tmp_path / "fig4.png")
     se = report["mu"]["unpolarized"]["mu_particles_se"]
     assert titles and LONG_FLOAT.findall(titles[0]) == [] and overstated(titles[0]) == []

@@ -80,9 +80,8 @@ def test_parallel_claim_failing_at_one_angle_is_reported_at_exactly_that_angle()
     angles = (0.0, 40.0, 55.0, 80.0, 89.0)
     claim = validate.claim_parallel_source({"perp": [1, 1, 3, 1, 1], "par": [2, 2, 2, 2, 2]}, angles)
     assert claim == {"holds": False, "holds_at": [40.0, 80.0, 89.0], "fails_at": [55.0]}
-    table = report_module.claims_table(
-        {"angles_deg": list(angles), "claims": [{"claim": "par80: E_perp^R < E_par^R", "side": "render", **claim}]}
-    )
+    entry = {"claim": "par80: E_perp^R < E_par^R", "side": "render", **claim}
+    table = report_module.claims_table({"angles_deg": list(angles), "claims": [entry]})
     assert [c.name for c in table.columns] == ["claim", "checked on", "holds", "holds at θ", "fails at θ"]
     assert table.rows == [("par80: E_perp^R < E_par^R", "render", "no", "40, 80-89", "55")]
 
