@@ -3,7 +3,8 @@
 A copy of the page gets a script that, once loaded, checks every image and measures the
 layout; Chromium's ``--dump-dom`` returns the page with the measurements written into it.
 The checks: every image decodes to a non-empty bitmap, the page is no wider than the window,
-and no element reaches past the window's right edge. A full-page screenshot is saved
+no element reaches past the window's right edge, and no number printed with its
+standard error shows more digits than the error supports. A full-page screenshot is saved
 (``POLARWATER_SCREENSHOT`` names where to copy it). Skipped where no Chromium is installed
 (``make install`` installs Debian's ``chromium`` when run as root).
 """
@@ -20,6 +21,7 @@ from pathlib import Path
 import cv2
 import pytest
 from polarwater_experiments.report import write_report
+from polarwater_experiments.tables import overstated
 
 WIDTH = 1300
 BROWSERS = ("chromium", "chromium-browser", "google-chrome")
@@ -46,7 +48,7 @@ window.addEventListener("load", () => {
   out.id = "measured";
   out.textContent = JSON.stringify({images, overflow, innerWidth: window.innerWidth,
     scrollWidth: document.documentElement.scrollWidth, scrollHeight: document.documentElement.scrollHeight,
-    tables: document.querySelectorAll("table").length});
+    tables: document.querySelectorAll("table").length, text: document.body.innerText});
   document.body.appendChild(out);
 });
 </script>
@@ -90,8 +92,10 @@ def test_report_in_chromium_images_decode_and_nothing_overflows(results_folder, 
     page, _ = write_report(results_folder)
     found = measure(page)
     assert found["innerWidth"] == WIDTH
-    assert found["tables"] == 27
+    assert found["tables"] == 30
     assert len(found["images"]) == 13
+    # as the reader sees it: no value +- error shows more digits than its error supports
+    assert "+- " in found["text"] and overstated(found["text"]) == []
     for image in found["images"]:
         assert "error" not in image and image["width"] > 100 and image["height"] > 100, image
     assert found["scrollWidth"] <= WIDTH, f"page is {found['scrollWidth']} px wide at {WIDTH} px"
