@@ -334,3 +334,15 @@ def docs_results() -> dict[str, str]:
 def benchmarks() -> list[Study]:
     """The studies ``make bench`` runs."""
     return [study for study in STUDIES.values() if study.benchmark]
+
+
+def markdown_table() -> str:
+    """The README's table of studies: name, sizes (default in bold), options, what it measures, docs files."""
+    lines = ["| study | sizes | options | what it measures | `docs/results` |", "| --- " * 5 + "|"]
+    for study in STUDIES.values():
+        sizes = ", ".join(f"**{s}**" if s == study.default else s for s in study.sizes)
+        options = " ".join(f"`--{key.replace('_', '-')}`" for key in study.options) or "-"
+        docs = ", ".join(f"`{name}`" for name in study.docs) or "-"
+        bench = " (`make bench`)" if study.benchmark else ""
+        lines.append(f"| `{study.name}` | {sizes} | {options} | {study.summary}{bench} | {docs} |")
+    return "\n".join(lines)

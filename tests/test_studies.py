@@ -251,3 +251,8 @@ def test_a_new_study_is_one_module_and_one_entry(monkeypatch, tmp_path, capsys):
 def test_a_study_refuses_an_unknown_size_in_its_entry():
     with pytest.raises(ValueError, match="unknown size"):
         Study("x", "", "m", {"huge": "huge"}, run="m:run", sections="m:s", folder="x")
+
+
+def test_the_readme_lists_every_study_as_the_registry_has_it():
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert studies.markdown_table() in readme, "regenerate the README's table of studies"
