@@ -18,6 +18,7 @@ import dataclasses
 import functools
 import html
 import logging
+import math
 import os
 import stat
 from collections.abc import Callable
@@ -25,7 +26,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from polarwater_detector.errors import DataError, MissingFileError, PolarwaterError
 from polarwater_detector.fileio import read_json, write_text
 from polarwater_experiments import image_statistics
@@ -864,8 +864,8 @@ def realism_summary(result: dict[str, Any]) -> str:
         for fs in ("without_azimuth", "with_azimuth"):
             x, y = result["table1"][a][fs], result["table1"][b][fs]
             for metric in ("accuracy", "recall", "precision"):
-                errors = [(row.get("se") or {}).get(metric) for row in (x, y)]
-                se = None if None in errors else float(np.hypot(*errors))
+                se_x, se_y = ((row.get("se") or {}).get(metric) for row in (x, y))
+                se = None if se_x is None or se_y is None else math.hypot(se_x, se_y)
                 moves.append((label, f"{fs.replace('_', ' ')} {metric}", y[metric] - x[metric], se))
     if not moves:
         return ""
