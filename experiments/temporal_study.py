@@ -119,6 +119,13 @@ def format_rows(rows: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _with_error(value: float | None, se: float | None) -> str | None:
+    """``+0.144 +- 0.006`` (rounded to the error), ``+0.1440`` without one, None without a value."""
+    if value is None:
+        return None
+    return round_to_uncertainty(value, se, sign=True) if se else f"{value:+.4f}"
+
+
 def tracking_table(rows: dict[str, dict[str, Any]]) -> Table:
     """The rows as a captioned table: single and temporal precision and recall, the gain and the loss."""
     seeds = max((row.get("seeds", 1) for row in rows.values()), default=1)
@@ -137,33 +144,29 @@ def tracking_table(rows: dict[str, dict[str, Any]]) -> Table:
                 name,
                 single["precision"],
                 temporal["precision"],
-                gain,
-                errors.get("precision_gain"),
+                _with_error(gain, errors.get("precision_gain")),
                 single["recall"],
                 temporal["recall"],
-                loss,
-                errors.get("recall_loss"),
+                _with_error(loss, errors.get("recall_loss")),
                 f"{counts.get('attempts', 0) - counts.get('failures', 0):g}/{counts.get('attempts', 0):g}",
                 None if met is None else ("met" if met else "missed"),
             )
         )
-    f3, f4 = "{:.3f}", "{:.4f}"
+    f3 = "{:.3f}"
     return Table(
         "Tracking against single frames"
         + (f", means over {seeds} training seeds" if seeds > 1 else "")
         + f": precision gain (target +{TARGET_PRECISION_GAIN:.2f} or more) and recall loss (target "
-        f"{TARGET_RECALL_LOSS:.2f} or less) of the temporal filter, each with the standard error of the "
-        "per-seed differences, and the ground homographies refined by ECC.",
+        f"{TARGET_RECALL_LOSS:.2f} or less) of the temporal filter, each +- the standard error of the "
+        "per-seed differences (rounded to it), and the ground homographies refined by ECC.",
         (
             Column("dataset / features"),
             Column("single", fmt=f3, group="precision"),
             Column("temporal", fmt=f3, group="precision"),
-            Column("gain", fmt=f4, group="precision"),
-            Column("gain SE", fmt=f4, group="precision"),
+            Column("gain", fmt="{}", group="precision"),
             Column("single", fmt=f3, group="recall"),
             Column("temporal", fmt=f3, group="recall"),
-            Column("loss", fmt=f4, group="recall"),
-            Column("loss SE", fmt=f4, group="recall"),
+            Column("loss", fmt="{}", group="recall"),
             Column("homographies refined"),
             Column("target"),
         ),
