@@ -683,6 +683,11 @@ def figures_table(title: str, figures: dict[str, Any]) -> Table:
     )
 
 
+def _one_file(relative: str, what: str, build: Callable[[Any], Section | None]) -> Callable[[Path], list]:
+    """A study's ``sections(out)`` that builds one section from one results file (:func:`_from_file`)."""
+    return lambda out: [_from_file(out / relative, what, build)]
+
+
 def _findings_text(lines: list[str]) -> str:
     return "\n".join(f"- {line}" for line in lines)
 
@@ -706,15 +711,12 @@ def sky_sections(out: Path) -> list[Section | None]:
     ]
 
 
-def table1_sections(out: Path) -> list[Section | None]:
-    """Table I and the ground-truth check of the fitted geometry."""
-    return [
-        _from_file(
-            out / "table1" / "table1.json",
-            "Table I result",
-            lambda t: Section("Table I", tables=table1_tables(t), summary=table1_summary(t)),
-        )
-    ]
+table1_sections = _one_file(
+    "table1/table1.json",
+    "Table I result",
+    lambda t: Section("Table I", tables=table1_tables(t), summary=table1_summary(t)),
+)
+"""Table I and the ground-truth check of the fitted geometry."""
 
 
 def examples_sections(out: Path) -> list[Section | None]:
@@ -767,19 +769,12 @@ def budget_sections(out: Path) -> list[Section | None]:
     return [_from_file(out / "budget" / "budget.json", "budget result", build)]
 
 
-def denoise_quality_sections(out: Path) -> list[Section | None]:
-    """OIDN's quality levels on the budget's water error, with their CPU cost."""
-    return [
-        _from_file(
-            out / "denoise_quality" / "denoise_quality.json",
-            "denoise quality result",
-            lambda r: Section(
-                "Denoiser quality levels",
-                tables=(denoise_table(r),),
-                summary=denoise_summary(r),
-            ),
-        )
-    ]
+denoise_quality_sections = _one_file(
+    "denoise_quality/denoise_quality.json",
+    "denoise quality result",
+    lambda r: Section("Denoiser quality levels", tables=(denoise_table(r),), summary=denoise_summary(r)),
+)
+"""OIDN's quality levels on the budget's water error, with their CPU cost."""
 
 
 def detector_bench_sections(out: Path) -> list[Section | None]:
@@ -799,28 +794,20 @@ def detector_bench_sections(out: Path) -> list[Section | None]:
     return [_from_file(out / "detector_bench" / "bench_detector.json", "detector bench", build)]
 
 
-def dataset_bench_sections(out: Path) -> list[Section | None]:
-    """The render pipeline's figures, where the benchmark ran."""
-    return [
-        _from_file(
-            out / "dataset_bench" / "bench_dataset.json",
-            "dataset benchmark",
-            lambda r: Section(
-                "Render pipeline benchmark", tables=(figures_table("Render pipeline benchmark", r),)
-            ),
-        )
-    ]
+dataset_bench_sections = _one_file(
+    "dataset_bench/bench_dataset.json",
+    "dataset benchmark",
+    lambda r: Section("Render pipeline benchmark", tables=(figures_table("Render pipeline benchmark", r),)),
+)
+"""The render pipeline's figures, where the benchmark ran."""
 
 
-def sky_bench_sections(out: Path) -> list[Section | None]:
-    """The sky emitter's figures, where the benchmark ran."""
-    return [
-        _from_file(
-            out / "sky_bench" / "bench_sky.json",
-            "sky benchmark",
-            lambda r: Section("Sky emitter benchmark", tables=(figures_table("Sky emitter benchmark", r),)),
-        )
-    ]
+sky_bench_sections = _one_file(
+    "sky_bench/bench_sky.json",
+    "sky benchmark",
+    lambda r: Section("Sky emitter benchmark", tables=(figures_table("Sky emitter benchmark", r),)),
+)
+"""The sky emitter's figures, where the benchmark ran."""
 
 
 def temporal_sections(out: Path) -> list[Section | None]:
@@ -838,19 +825,14 @@ def temporal_sections(out: Path) -> list[Section | None]:
     return [_from_file(out / "temporal" / "tracking.json", "tracking study", build)]
 
 
-def geometry_sections(out: Path) -> list[Section | None]:
-    """The ground-plane fit against ground truth, one error source at a time."""
-    return [
-        _from_file(
-            out / "geometry" / "geometry.json",
-            "geometry study",
-            lambda r: Section(
-                "Ground-plane geometry against ground truth",
-                tables=(geometry_table(r),),
-                summary=geometry_summary(r),
-            ),
-        )
-    ]
+geometry_sections = _one_file(
+    "geometry/geometry.json",
+    "geometry study",
+    lambda r: Section(
+        "Ground-plane geometry against ground truth", tables=(geometry_table(r),), summary=geometry_summary(r)
+    ),
+)
+"""The ground-plane fit against ground truth, one error source at a time."""
 
 
 def realism_summary(result: dict[str, Any]) -> str:
@@ -964,20 +946,17 @@ def rig_comparison_sections(out: Path) -> list[Section | None]:
     return [_from_file(out / "rig_comparison" / "rig_comparison.json", "rig comparison result", build)]
 
 
-def image_statistics_sections(out: Path) -> list[Section | None]:
-    """The rendered images' statistics against natural images."""
-    return [
-        _from_file(
-            out / "image_statistics" / "image_statistics.json",
-            "image statistics",
-            lambda r: Section(
-                "Image statistics against natural images",
-                IMAGE_STATISTICS_TEXT,
-                tables=(image_statistics.statistics_table(r),),
-                summary=image_statistics_summary(r),
-            ),
-        )
-    ]
+image_statistics_sections = _one_file(
+    "image_statistics/image_statistics.json",
+    "image statistics",
+    lambda r: Section(
+        "Image statistics against natural images",
+        IMAGE_STATISTICS_TEXT,
+        tables=(image_statistics.statistics_table(r),),
+        summary=image_statistics_summary(r),
+    ),
+)
+"""The rendered images' statistics against natural images."""
 
 
 def ablations_sections(out: Path) -> list[Section | None]:

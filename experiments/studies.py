@@ -167,6 +167,8 @@ RUNS = "polarwater_experiments.study_runs"
 REPORT = "polarwater_experiments.report"
 PRESET_SIZES = {"test": "quick", "reduced": "full", "paper": "paper"}
 """The sizes of :data:`polarwater_experiments.runs.PRESETS` (Table I, the range study, the datasets)."""
+TEST_AND_PAPER = {"test": "test", "paper": "paper"}
+"""A study whose own settings are the shared names ``test`` and ``paper``."""
 
 
 def _study(name: str, summary: str, module: str, settings: Mapping[str, str], **kwargs: Any) -> Study:
@@ -194,7 +196,7 @@ _ALL = (
         "sky",
         "the rendered sky's degree and angle of polarization against eq 1 (Fig. 2)",
         "sky_maps",
-        {"test": "test", "paper": "paper"},
+        TEST_AND_PAPER,
         docs={"sky_polarization.png": "sky/sky_polarization.png"},
     ),
     _study(
@@ -231,14 +233,14 @@ _ALL = (
         "denoise_quality",
         "OIDN's quality levels on the budget study's water error, with their CPU time",
         "denoise_quality",
-        {"test": "test", "paper": "paper"},
+        TEST_AND_PAPER,
         docs={"denoise_quality.json": "denoise_quality/denoise_quality.json"},
     ),
     _study(
         "detector_bench",
         "the detector's frame rate per stage and setting and, with --data, its accuracy",
         "bench_detector",
-        {"test": "test", "paper": "paper"},
+        TEST_AND_PAPER,
         docs={"bench_detector.json": "detector_bench/bench_detector.json"},
         options=("data", "seq", "seeds"),
         mitsuba=False,
@@ -248,14 +250,14 @@ _ALL = (
         "dataset_bench",
         "the render pipeline's time per stereo pair, its overhead over bare renders, frames per hour",
         "bench_dataset",
-        {"test": "test", "paper": "paper"},
+        TEST_AND_PAPER,
         benchmark=True,
     ),
     _study(
         "sky_bench",
         "the polarized sky emitter's render time against a constant emitter",
         "bench_sky",
-        {"test": "test", "paper": "paper"},
+        TEST_AND_PAPER,
         benchmark=True,
     ),
     _study(
