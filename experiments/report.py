@@ -6,7 +6,9 @@ function that builds its sections) and ``run.json`` (configuration, software ver
 Each section opens with its verdict in one sentence, generated from its numbers, and its figure.
 Missing parts are listed as not run, never invented.
 
-Every table is a :class:`~polarwater_experiments.tables.Table` built from the JSON numbers,
+Every table is a :class:`~polarwater_experiments.tables.Table` built from the JSON numbers
+(:mod:`polarwater_experiments.report_tables`), every verdict a sentence generated from them
+(:mod:`polarwater_experiments.report_verdicts`),
 with a caption and units, written as an HTML table and as a Markdown pipe table; every
 figure has a caption that says what to look at.
 """
@@ -18,7 +20,6 @@ import dataclasses
 import functools
 import html
 import logging
-import math
 import os
 import stat
 from collections.abc import Callable
@@ -30,8 +31,33 @@ from polarwater_detector.errors import DataError, MissingFileError, PolarwaterEr
 from polarwater_detector.fileio import read_json, write_text
 from polarwater_experiments import image_statistics
 from polarwater_experiments.figures import plot_range, plot_validation
+from polarwater_experiments.report_tables import (
+    ablation_table,
+    claims_table,
+    denoise_table,
+    figures_table,
+    geometry_table,
+    range_tables,
+    realism_tables,
+    run_tables,
+    sweep_table,
+    table1_tables,
+)
+from polarwater_experiments.report_verdicts import (
+    denoise_summary,
+    detector_bench_summary,
+    geometry_summary,
+    headline,
+    image_statistics_summary,
+    range_summary,
+    realism_summary,
+    sweep_summary,
+    table1_summary,
+    tracking_summary,
+    validation_summary,
+)
 from polarwater_experiments.studies import STUDIES, docs_results
-from polarwater_experiments.tables import Column, Table, quantity, round_to_uncertainty
+from polarwater_experiments.tables import Table
 
 logger = logging.getLogger(__name__)
 
@@ -57,63 +83,6 @@ def _from_file(path: Path, what: str, build: Callable[[Any], Section | None]) ->
 def _image(path: Path, alt: str) -> str:
     data = base64.b64encode(path.read_bytes()).decode()
     return f'<img src="data:image/png;base64,{data}" alt="{html.escape(alt)}">'
-
-
-def sweep_table(sweep: dict[str, Any]) -> Table:
-    """One row per puddle: its optics, the measured mu and each model's largest error and where."""
-    summary = sweep["summary"]
-    worst_columns = tuple(
-        c
-        for label in ("printed", "refined")
-        for c in (
-            Column("largest error", unit="%", fmt="{:+.1f}", group=label),
-            Column("source", group=label),
-            Column("E", group=label),
-            Column("θ", unit="deg", fmt="{:g}", group=label),
-            Column("render SE", unit="%", fmt="{:.1f}", group=label),
-        )
-    )
-    rows = []
-    for i, entry in enumerate(sweep["puddles"]):
-        slab = entry["slab"]
-        cells: list[Any] = []
-        for model in ("model", "refined"):
-            w = summary[model]["per_puddle"][i]
-            pol = "⊥" if w["pol"] == "perp" else "∥"
-            cells += [100 * w["rel_error"], w["case"], pol, w["angle_deg"], 100 * w["render_rel_se"]]
-        rows.append(
-            (
-                i,
-                slab["optical_depth"],
-                slab["albedo"],
-                slab["g"],
-                slab["bottom_reflectance"],
-                100 * slab["depth_m"],
-                slab["ior"],
-                entry.get("spp", sweep["spp"]),
-                entry["cases"]["unpolarized"]["mu"]["mu_total"],
-                *cells,
-            )
-        )
-    return Table(
-        f"Sweep of puddles: optics, samples per pixel ({sweep.get('spp_rule', 'fixed')}), measured "
-        "μ_p + μ_b (unpolarized source) and each model's largest relative error (model − render) / "
-        "render over the three sources, both polarizations and every angle, with the render's "
-        "standard error there.",
-        (
-            Column("puddle", fmt="{:d}"),
-            Column("τ", fmt="{:g}"),
-            Column("albedo", fmt="{:g}"),
-            Column("g", fmt="{:g}"),
-            Column("bottom", fmt="{:g}"),
-            Column("depth", unit="cm", fmt="{:g}"),
-            Column("n", fmt="{:g}"),
-            Column("spp", fmt="{:d}"),
-            Column("μ_p + μ_b", fmt="{:.4f}"),
-            *worst_columns,
-        ),
-        rows,
-    )
 
 
 SWEEP_CAPTION = (
@@ -156,8 +125,6 @@ class Section:
     summary: str = ""
 
 
-FRACTION = "fraction"
-RATE = "{:.3f}"
 FIG4_CAPTION = (
     "Reflected energy against the reflection angle θ for four sources, relative to the source. "
     "Solid lines: the paper's model with measured μ; dashed: the refined adding-doubling model; "
@@ -208,223 +175,6 @@ def _validation_section(report: dict[str, Any], out: Path) -> Section:
     )
 
 
-def _metric_columns(metric: str) -> tuple[Column, Column]:
-    return (
-        Column("without ψ", unit=FRACTION, fmt=RATE, group=metric),
-        Column("with ψ", unit=FRACTION, fmt=RATE, group=metric),
-    )
-
-
-def table1_tables(result: dict[str, Any]) -> tuple[Table, ...]:
-    """Table I, ours next to the paper's, and the ground-truth check of the fitted geometry."""
-    metrics = ("accuracy", "recall", "precision")
-    preset = result["preset"]
-    columns = (
-        Column("sequence"),
-        Column("source"),
-        Column("train", unit="frames", fmt="{:d}"),
-        Column("test", unit="frames", fmt="{:d}"),
-        *(c for m in metrics for c in _metric_columns(m)),
-    )
-    rows = []
-    for seq, row in result["rows"].items():
-        ours = (row[f][m] for m in metrics for f in ("without_azimuth", "with_azimuth"))
-        rows.append((seq, "ours", row["train"], row["test"], *ours))
-        if all("temporal" in row[f] for f in ("without_azimuth", "with_azimuth")):
-            tracked = (row[f]["temporal"][m] for m in metrics for f in ("without_azimuth", "with_azimuth"))
-            rows.append((seq, "ours, temporal filter", row["train"], row["test"], *tracked))
-        paper = result["paper"][seq]
-        rows.append((seq, "paper", paper["train"], paper["test"], *(v for m in metrics for v in paper[m])))
-    table = Table(
-        f"Table I on synthetic sequences ({preset['name']} preset: {preset['width']}x{preset['height']} px, "
-        f"{preset['spp']} spp) and the paper's values. Pixel fractions over the test frames, without "
-        "and with the azimuth feature ψ; 'temporal filter' accumulates the evidence over the earlier "
-        "frames in world-fixed ground coordinates (the paper's tracking).",
-        columns,
-        rows,
-    )
-    checks = {seq: row["with_azimuth"].get("ground_truth_check") for seq, row in result["rows"].items()}
-    checks = {seq: c for seq, c in checks.items() if c}
-    if not checks:
-        return (table,)
-    keys = sorted({k for c in checks.values() for k in c["mean_abs"]})
-    gt = Table(
-        "Fitted ground plane, horizon and angle maps against the generator's truth: mean absolute "
-        "error over the test frames (flagged frames, without a usable ground fit, are left out).",
-        (
-            Column("sequence"),
-            Column("test", unit="frames", fmt="{:d}"),
-            Column("flagged", unit="frames", fmt="{:d}"),
-            *(Column(*quantity(k), fmt="{:.2f}") for k in keys),
-        ),
-        [
-            (seq, c["frames"], c["flagged"], *(c["mean_abs"].get(k) for k in keys))
-            for seq, c in checks.items()
-        ],
-    )
-    return table, gt
-
-
-def range_tables(result: dict[str, Any]) -> tuple[Table, ...]:
-    """Detection rate and ground-truth pixels per distance bin, one row per condition."""
-    bins = [(b["min_m"], b["max_m"]) for b in result["results"][0]["per_distance"]]
-    condition = (
-        Column("varied"),
-        Column("diameter", unit="m", fmt="{:g}"),
-        Column("sun zenith", unit="deg", fmt="{:g}"),
-        Column("polarizer efficiency", fmt="{:g}"),
-    )
-
-    def rows(key: str, temporal: bool = False) -> list[tuple[Any, ...]]:
-        out = []
-        for item in result["results"]:
-            c = item["condition"]
-            label = quantity(c["vary"])[0]
-            runs = [("single frame", item["per_distance"])]
-            if temporal and (item.get("temporal") or {}).get("per_distance"):
-                runs.append(("temporal filter", item["temporal"]["per_distance"]))
-            for name, per_distance in runs:
-                values = {(b["min_m"], b["max_m"]): b[key] for b in per_distance}
-                head = (label, name) if temporal else (label,)
-                out.append(
-                    (
-                        *head,
-                        c["diameter_m"],
-                        c["sun_zenith_deg"],
-                        c["efficiency"],
-                        *(values.get(b) for b in bins),
-                    )
-                )
-        return out
-
-    def bin_columns(unit: str, fmt: str) -> tuple[Column, ...]:
-        return tuple(Column(f"{lo:g}-{hi:g} m", unit=unit, fmt=fmt, group="distance") for lo, hi in bins)
-
-    preset = result.get("preset", {})
-    size = f" ({preset['width']}x{preset['height']} px, {preset['spp']} spp)" if preset else ""
-    return (
-        Table(
-            f"Detection rate per distance bin{size}: detected / ground-truth water pixels "
-            "(fraction); n/a where a bin holds no water. 'temporal filter' rows accumulate the "
-            "evidence over the approach's earlier frames.",
-            (condition[0], Column("detector"), *condition[1:], *bin_columns(FRACTION, "{:.2f}")),
-            rows("detection_rate", temporal=True),
-        ),
-        Table(
-            "Ground-truth water pixels per distance bin: how much water each rate above is measured on.",
-            condition + bin_columns("px", "{:d}"),
-            rows("gt_pixels"),
-        ),
-    )
-
-
-def realism_tables(result: dict[str, Any]) -> tuple[Table, ...]:
-    """The realism study: Table I cells (where run) and the range curve per (world, film)."""
-    metrics = ("accuracy", "recall", "precision")
-    t1 = result["table1_preset"]
-    tables = []
-    if t1 and result["table1"]:
-        tables.append(_realism_table1(result, metrics))
-    return (*tables, _realism_range(result))
-
-
-def _realism_table1(result: dict[str, Any], metrics: tuple[str, ...]) -> Table:
-    t1 = result["table1_preset"]
-    return Table(
-        f"Realism study, Table I on-road ({t1['width']}x{t1['height']} px, {t1['spp']} spp, "
-        f"{result['table1_frames'][0]} train / {result['table1_frames'][1]} test frames) per world "
-        "(sky model and polarization pattern, or another scene seed) and film frame"
-        + _seeds_note(result)
-        + ".",
-        (Column("world"), Column("film"), *(c for m in metrics for c in _metric_columns(m))),
-        [
-            (
-                *key.split("/"),
-                *(row[f][m] for m in metrics for f in ("without_azimuth", "with_azimuth")),
-            )
-            for key, row in result["table1"].items()
-        ],
-    )
-
-
-def _seeds_note(result: dict[str, Any]) -> str:
-    seeds = result.get("seeds", 1)
-    return (
-        f"; means over {seeds} training seeds (their standard errors are in the findings)"
-        if seeds > 1
-        else ""
-    )
-
-
-def _realism_range(result: dict[str, Any]) -> Table:
-    curves = result["range"]
-    bins = [(b["min_m"], b["max_m"]) for b in next(iter(curves.values()))["per_distance"]]
-    r = result["range_preset"]
-    return Table(
-        f"Realism study, range curve of the base condition ({r['width']}x{r['height']} px, "
-        f"{r['spp']} spp, {result['range_frames']} frames): detection rate per distance bin"
-        + _seeds_note(result)
-        + ".",
-        (
-            Column("world"),
-            Column("film"),
-            *(Column(f"{lo:g}-{hi:g} m", unit=FRACTION, fmt="{:.2f}", group="distance") for lo, hi in bins),
-        ),
-        [
-            (*key.split("/"), *(b["detection_rate"] for b in item["per_distance"]))
-            for key, item in curves.items()
-        ],
-    )
-
-
-def ablation_table(result: dict[str, Any]) -> Table:
-    """One row per scene variant and feature set."""
-    metrics = ("accuracy", "recall", "precision", "f1")
-    preset = result.get("preset") or {}
-    size = f" ({preset['width']}x{preset['height']} px, {preset['spp']} spp)" if preset else ""
-    return Table(
-        f"Ablations{size}: the on-road scene with one thing changed, scored with three feature sets. "
-        "Pixel fractions over the test frames.",
-        (Column("variant"), Column("features"), *(Column(m, unit=FRACTION, fmt=RATE) for m in metrics)),
-        [
-            (name, fs, *(m[k] for k in metrics))
-            for name, row in result["rows"].items()
-            for fs, m in row.items()
-        ],
-    )
-
-
-def run_tables(run: dict[str, Any]) -> tuple[Table, ...]:
-    """The command and variant, the software versions and the time of each step."""
-    settings = {k: v for k, v in run.items() if not isinstance(v, dict)}
-    tables = [
-        Table(
-            "How this report's results were made.",
-            (Column("setting"), Column("value")),
-            list(settings.items()),
-        )
-    ]
-    software = run.get("software")
-    if isinstance(software, dict):
-        tables.append(
-            Table(
-                "Software versions.",
-                (Column("package"), Column("version")),
-                [(k, v) for k, v in software.items()],
-            )
-        )
-    timings = run.get("timings_s")
-    if isinstance(timings, dict):
-        tables.append(
-            Table(
-                "Wall-clock time of each step.",
-                (Column("step"), Column("time", unit="s", fmt="{:.1f}")),
-                list(timings.items()),
-            )
-        )
-    return tuple(tables)
-
-
 CARD_CAPTION = (
     "The dataset card: the distributions of the worlds the generalization study drew (puddles in view, "
     "sun, sky, water per frame, and the DoLP of water and road). Look at whether the puddle distances "
@@ -437,250 +187,6 @@ IMAGE_STATISTICS_TEXT = (
     "An alpha above that range means too little fine detail; "
     "`python -m polarwater_experiments.image_statistics NAME=FOLDER ... --out DIR` measures a dataset."
 )
-
-
-def angle_runs(angles: list[float], grid: list[float]) -> str:
-    """``angles`` as runs of neighbours on ``grid``: ``"5-60, 80, 89"``; ``"none"`` when empty.
-
-    >>> angle_runs([5.0, 10.0, 15.0, 80.0], [5.0, 10.0, 15.0, 70.0, 80.0]), angle_runs([], [5.0])
-    ('5-15, 80', 'none')
-    """
-    where = sorted(grid.index(a) for a in angles)
-    runs: list[list[int]] = []
-    for i in where:
-        if runs and i == runs[-1][-1] + 1:
-            runs[-1].append(i)
-        else:
-            runs.append([i])
-    return ", ".join(f"{grid[r[0]]:g}" + (f"-{grid[r[-1]]:g}" if len(r) > 1 else "") for r in runs) or "none"
-
-
-def claims_table(report: dict[str, Any]) -> Table:
-    """The paper's qualitative claims: which side (model or render), whether each holds, and where not."""
-    grid = list(report["angles_deg"])
-    return Table(
-        "The paper's claims about the reflected energy, checked on the printed model and on the render "
-        "at every angle θ: where each holds and where it fails.",
-        (
-            Column("claim"),
-            Column("checked on"),
-            Column("holds"),
-            Column("holds at θ", unit="deg"),
-            Column("fails at θ", unit="deg"),
-        ),
-        [
-            (
-                c["claim"],
-                c["side"],
-                "yes" if c["holds"] else "no",
-                angle_runs(c["holds_at"], grid),
-                angle_runs(c["fails_at"], grid),
-            )
-            for c in report["claims"]
-        ],
-    )
-
-
-def _largest_error(report: dict[str, Any], model: str) -> tuple[float, float]:
-    """Largest |model - render| / render over cases, polarizations and angles, with its render SE [-]."""
-    worst = (0.0, 0.0)
-    for case in report["cases"].values():
-        for pol in ("perp", "par"):
-            for m, r, se in zip(
-                case[model][pol], case["render"][pol], case["render"][f"{pol}_se"], strict=True
-            ):
-                if r > 0 and abs(m - r) / r > worst[0]:
-                    worst = (abs(m - r) / r, se / r)
-    return worst
-
-
-def validation_summary(report: dict[str, Any]) -> str:
-    """The verdict on the energy model in one sentence, from the cases' numbers."""
-    refined, printed = _largest_error(report, "refined"), _largest_error(report, "model")
-    passed = sum(c["passed"] for c in report["checks"])
-    return (
-        f"The refined model stays within {round_to_uncertainty(100 * refined[0], 100 * refined[1])} % of "
-        f"the render at every angle and source, the printed model within "
-        f"{round_to_uncertainty(100 * printed[0], 100 * printed[1])} %; {passed} of "
-        f"{len(report['checks'])} checks pass."
-    )
-
-
-def sweep_summary(sweep: dict[str, Any]) -> str:
-    """The verdict over the sweep of puddles in one sentence."""
-
-    def worst(model: str) -> str:
-        rows = sweep["summary"][model]["per_puddle"]
-        w = max(rows, key=lambda r: abs(r["rel_error"]))
-        return round_to_uncertainty(100 * abs(w["rel_error"]), 100 * w["render_rel_se"])
-
-    passed = sum(c["passed"] for c in sweep["checks"])
-    return (
-        f"Over {len(sweep['puddles'])} puddles the refined model's largest error is {worst('refined')} %, "
-        f"the printed model's {worst('model')} %; {passed} of {len(sweep['checks'])} checks pass."
-    )
-
-
-def table1_summary(result: dict[str, Any]) -> str:
-    """With ψ, our recall and precision next to the paper's, per sequence."""
-    parts = []
-    for seq, row in result["rows"].items():
-        ours, paper = row["with_azimuth"], result["paper"][seq]
-        parts.append(
-            f"{seq} recall {ours['recall']:.2f} (paper {paper['recall'][1]:.2f}), "
-            f"precision {ours['precision']:.2f} (paper {paper['precision'][1]:.2f})"
-        )
-    return "With the azimuth feature ψ, single frames: " + "; ".join(parts) + "."
-
-
-def range_summary(result: dict[str, Any]) -> str:
-    """How far the base condition detects at least half the water."""
-    base = next((r for r in result["results"] if r["condition"]["vary"] == "base"), result["results"][0])
-    bins = [b for b in base["per_distance"] if b["detection_rate"] is not None]
-    held = [b for b in bins if b["detection_rate"] >= 0.5]
-    if not held:
-        return "The base condition detects less than half the water in every distance bin."
-    far = held[-1]
-    after = [b for b in bins if b["min_m"] >= far["max_m"]]
-    tail = f", {after[0]['detection_rate']:.2f} beyond" if after else ""
-    return (
-        f"The base condition detects at least half the water out to the {far['min_m']:g}-{far['max_m']:g} m "
-        f"bin ({far['detection_rate']:.2f}{tail})."
-    )
-
-
-def denoise_table(result: dict[str, Any]) -> Table:
-    """OIDN's levels: the water error net of the reference's noise, gross, and the CPU cost."""
-    return Table(
-        f"OIDN's quality levels on the budget study's water (H-V)/(H+V) error (RMS, net of the reference's "
-        f"own noise {result['reference_water_rms_noise']:.4f}); 'pair': both film images in one call.",
-        (
-            Column("level"),
-            Column("water error", unit="RMS", fmt="{:.4f}"),
-            Column("gross", unit="RMS", fmt="{:.4f}"),
-            Column("denoise", unit="CPU-s per view", fmt="{:.1f}"),
-            Column("passes"),
-        ),
-        [
-            (
-                level,
-                row["water_error"],
-                row["water_rms_measured"],
-                row["denoise_cpu_s_per_view"],
-                "yes" if row["passes"] else "no",
-            )
-            for level, row in result["levels"].items()
-        ],
-    )
-
-
-def denoise_summary(result: dict[str, Any]) -> str:
-    """The cheapest level against the most accurate, in one sentence."""
-    levels = {k: v for k, v in result["levels"].items() if v["denoise_cpu_s_per_view"] is not None}
-    best = min(levels, key=lambda k: levels[k]["water_error"])
-    cheap = min(levels, key=lambda k: levels[k]["denoise_cpu_s_per_view"])
-    b, c = levels[best], levels[cheap]
-    return (
-        f"{best} has the lowest water error ({b['water_error']:.4f} at {b['denoise_cpu_s_per_view']:.1f} "
-        f"CPU-s a view); {cheap} is the cheapest ({c['water_error']:.4f} at "
-        f"{c['denoise_cpu_s_per_view']:.1f} CPU-s)."
-    )
-
-
-def detector_bench_summary(result: dict[str, Any]) -> str:
-    """The fastest setting and how far its accuracy moves from the exact pipeline's."""
-    from polarwater_experiments.bench_detector import largest_gap
-
-    settings = result["settings"]
-    exact = settings.get("exact")
-    fastest = min(settings, key=lambda k: settings[k]["frame_s"])
-    text = f"The fastest setting, {fastest}, runs at {1 / settings[fastest]['frame_s']:.0f} fps"
-    if exact is not None:
-        text += f" (exact: {1 / exact['frame_s']:.0f} fps)"
-        gap = largest_gap(settings[fastest], exact)
-        if gap is not None:
-            text += f"; its largest metric change from the exact pipeline is {gap:.3f}"
-    return text + "."
-
-
-def tracking_summary(rows: dict[str, Any]) -> str:
-    """The range of the temporal filter's precision gains and recall losses over the rows."""
-
-    def value(row: dict[str, Any], key: str) -> tuple[float, str]:
-        se = (row.get("se") or {}).get(key)
-        return row[key], round_to_uncertainty(row[key], se)
-
-    scored = [r for r in rows.values() if r.get("precision_gain") is not None]
-    if not scored:
-        return "No row has a precision gain: the filter was not scored."
-    gains = sorted(value(r, "precision_gain") for r in scored)
-    losses = sorted(value(r, "recall_loss") for r in scored)
-    return (
-        f"Over {len(scored)} rows the temporal filter gains precision by {gains[0][1]} to {gains[-1][1]} "
-        f"and loses recall by at most {losses[-1][1]}."
-    )
-
-
-GEOMETRY_COLUMNS = (
-    ("horizon_median_px", Column("horizon median", unit="px", fmt="{:.2f}")),
-    ("horizon_p95_px", Column("horizon p95", unit="px", fmt="{:.2f}")),
-    ("roll_median_deg", Column("roll median", unit="deg", fmt="{:.3f}")),
-    ("theta_mae_deg", Column("θ mean abs", unit="deg", fmt="{:.3f}")),
-    ("psi_mae_deg", Column("ψ mean abs", unit="deg", fmt="{:.3f}")),
-    ("height_median_pct", Column("height median", unit="%", fmt="{:.2f}")),
-    ("sgbm_median_px", Column("SGBM road median", unit="px", fmt="{:.3f}")),
-    ("sgbm_mad_px", Column("SGBM road MAD", unit="px", fmt="{:.3f}")),
-)
-"""The geometry study's summary keys and how the report shows them."""
-
-
-def geometry_table(result: dict[str, Any]) -> Table:
-    """One row per fit variant: the plane, horizon and angle errors against ground truth."""
-    targets = result.get("targets", {})
-    target_text = ", ".join(f"{quantity(k)[0]} {v:g}" for k, v in targets.items())
-    return Table(
-        "The ground plane fitted several ways against the generator's truth on "
-        f"{'; '.join(result['datasets'])}: absolute errors (targets: {target_text}).",
-        (Column("variant"), Column("frames", fmt="{:d}"), *(c for _, c in GEOMETRY_COLUMNS)),
-        [
-            (name, row["frames"] - row["flagged"], *(row.get(k) for k, _ in GEOMETRY_COLUMNS))
-            for name, row in result["summary"].items()
-        ],
-    )
-
-
-def geometry_summary(result: dict[str, Any]) -> str:
-    """The default fit against its targets, in one sentence."""
-    summary, targets = result["summary"], result.get("targets", {})
-    name = next((k for k in summary if k.startswith("default")), next(iter(summary)))
-    row = summary[name]
-    missed = [quantity(k)[0] for k, limit in targets.items() if row.get(k) is not None and row[k] > limit]
-    verdict = "meets every target" if not missed else f"misses the {', '.join(missed)} target"
-    return (
-        f"The default fit ({name}) {verdict}: horizon {row['horizon_median_px']:.1f} px median and "
-        f"{row['horizon_p95_px']:.1f} px at the 95th percentile, ψ {row['psi_mae_deg']:.2f} deg "
-        "mean absolute."
-    )
-
-
-def image_statistics_summary(result: dict[str, Any]) -> str:
-    """Where the datasets' spectral slopes lie against natural images'."""
-    mean, sd = (float(v) for v in result["reference"]["alpha"])
-    alphas = [d["alpha"]["mean"] for d in result["datasets"].values()]
-    above = sum(a > mean + sd for a in alphas)
-    return (
-        f"{above} of {len(alphas)} datasets have a steeper spectrum than natural images' range "
-        f"(alpha {min(alphas):.2f} to {max(alphas):.2f} against {mean:.2f}, s.d. {sd:.2f})."
-    )
-
-
-def figures_table(title: str, figures: dict[str, Any]) -> Table:
-    """A benchmark's figures (name, value) as measured."""
-    return Table(
-        f"{title}: the figures as measured on the machine that ran it.",
-        (Column("figure"), Column("value", fmt="{:.4g}")),
-        [(k, float(v)) for k, v in figures.items() if isinstance(v, int | float) and not isinstance(v, bool)],
-    )
 
 
 def _one_file(relative: str, what: str, build: Callable[[Any], Section | None]) -> Callable[[Path], list]:
@@ -835,30 +341,6 @@ geometry_sections = _one_file(
 """The ground-plane fit against ground truth, one error source at a time."""
 
 
-def realism_summary(result: dict[str, Any]) -> str:
-    """How many Table I cells each change moves beyond two standard errors, and the largest move."""
-    from polarwater_experiments.realism import CHANGES
-
-    moves = []
-    for label, (a, b) in CHANGES.items():
-        if a not in result["table1"] or b not in result["table1"]:
-            continue
-        for fs in ("without_azimuth", "with_azimuth"):
-            x, y = result["table1"][a][fs], result["table1"][b][fs]
-            for metric in ("accuracy", "recall", "precision"):
-                se_x, se_y = ((row.get("se") or {}).get(metric) for row in (x, y))
-                se = None if se_x is None or se_y is None else math.hypot(se_x, se_y)
-                moves.append((label, f"{fs.replace('_', ' ')} {metric}", y[metric] - x[metric], se))
-    if not moves:
-        return ""
-    beyond = sum(se is not None and abs(d) > 2 * se for _, _, d, se in moves)
-    label, cell, diff, se = max(moves, key=lambda m: abs(m[2]))
-    return (
-        f"{beyond} of {len(moves)} Table I cells move by more than two standard errors; the largest move is "
-        f"{cell} {round_to_uncertainty(diff, se, sign=True)} ({label})."
-    )
-
-
 def realism_sections(out: Path) -> list[Section | None]:
     """How Table I and the range curve move with the world."""
     from polarwater_experiments.realism import findings
@@ -875,12 +357,6 @@ def realism_sections(out: Path) -> list[Section | None]:
             ),
         )
     ]
-
-
-def _headline(lines: list[str], prefix: str) -> tuple[str, list[str]]:
-    """The first line that starts with ``prefix`` (else the first line), and the others."""
-    chosen = next((line for line in lines if line.startswith(prefix)), lines[0] if lines else "")
-    return chosen, [line for line in lines if line is not chosen]
 
 
 GENERALIZATION_FOLDERS = ("generalization", "generalization_off_road")
@@ -900,7 +376,7 @@ def generalization_sections(out: Path) -> list[Section | None]:
 
         figure = plot_generalization_range(result, out / folder / "generalization_range.png")
         card = out / folder / "dataset_card.png"
-        summary, lines = _headline(findings(result), "with azimuth: held-out f1")
+        summary, lines = headline(findings(result), "with azimuth: held-out f1")
         return Section(
             f"Generalization ({result['scenario']}): held-out worlds, the range across worlds, "
             "and the dataset card",
@@ -934,7 +410,7 @@ def rig_comparison_sections(out: Path) -> list[Section | None]:
 
         figure = plot_rig_comparison(result, out / "rig_comparison" / "rig_comparison.png")
         views = out / "rig_comparison" / "dofp_views.png"
-        summary, lines = _headline(findings(result), "DoFP (datasheet")
+        summary, lines = headline(findings(result), "DoFP (datasheet")
         return Section(
             "Rig comparison: the paper's films against a DoFP camera on the same worlds",
             _findings_text(lines),
@@ -963,7 +439,7 @@ def ablations_sections(out: Path) -> list[Section | None]:
     """The ablations: one thing changed at a time."""
 
     def build(ablations: dict[str, Any]) -> Section:
-        summary, lines = _headline(ablations["findings"], "adding confusers changes with_azimuth f1")
+        summary, lines = headline(ablations["findings"], "adding confusers changes with_azimuth f1")
         return Section(
             "Ablations",
             _findings_text(lines),

@@ -25,6 +25,7 @@ NOT_STUDIES = {
     "cli_simulator": "the command line",
     "demo": "polarwater demo: runs several studies at test size and the report",
     "report": "polarwater report: reads the studies' results",
+    "report_tables": "the report's tables (run_tables: those of the run record)",
     "runs": "shared steps of the studies",
     "studies": "the registry",
     "study_runs": "the registry's adapters",

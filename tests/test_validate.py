@@ -4,8 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from polarwater_experiments import report as report_module
-from polarwater_experiments import validate
+from polarwater_experiments import report_tables, validate
 from polarwater_experiments.validation import models
 from polarwater_simulator import physics
 from polarwater_simulator.water_slab import WaterSlab, single_pass
@@ -81,7 +80,7 @@ def test_parallel_claim_failing_at_one_angle_is_reported_at_exactly_that_angle()
     claim = validate.claim_parallel_source({"perp": [1, 1, 3, 1, 1], "par": [2, 2, 2, 2, 2]}, angles)
     assert claim == {"holds": False, "holds_at": [40.0, 80.0, 89.0], "fails_at": [55.0]}
     entry = {"claim": "par80: E_perp^R < E_par^R", "side": "render", **claim}
-    table = report_module.claims_table({"angles_deg": list(angles), "claims": [entry]})
+    table = report_tables.claims_table({"angles_deg": list(angles), "claims": [entry]})
     assert [c.name for c in table.columns] == ["claim", "checked on", "holds", "holds at θ", "fails at θ"]
     assert table.rows == [("par80: E_perp^R < E_par^R", "render", "no", "40, 80-89", "55")]
 
