@@ -123,6 +123,7 @@ class Section:
     tables: tuple[Table, ...] = ()
     figures: tuple[Figure, ...] = field(default=())
     summary: str = ""
+    study: str = ""  # the registry's name of the study it reports, set by :func:`sections`
 
 
 FIG4_CAPTION = (
@@ -459,7 +460,11 @@ RUN_RECORD = {"run.json": "run.json"}
 
 def sections(out: Path) -> list[Section]:
     """Every part present in ``out``: each study's (the registry's order), then the run record."""
-    parts = [section for study in STUDIES.values() for section in study.report(out)]
+    parts = [
+        dataclasses.replace(section, study=study.name)
+        for study in STUDIES.values()
+        for section in study.report(out)
+    ]
     run = _from_file(
         out / "run.json",
         "run record",
@@ -507,7 +512,8 @@ figcaption{font-size:14px;color:#333;margin-top:4px}
 
 
 def _section_html(section: Section) -> str:
-    parts = [f"<section><h2>{html.escape(section.title)}</h2>"]
+    study = f' data-study="{html.escape(section.study)}"' if section.study else ""
+    parts = [f"<section{study}><h2>{html.escape(section.title)}</h2>"]
     if section.summary:
         parts.append(f"<p class=summary>{html.escape(section.summary)}</p>")
     parts += [

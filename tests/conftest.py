@@ -67,8 +67,7 @@ def mi(variant):
     return load_mitsuba(variant)
 
 
-@pytest.fixture
-def results_folder(tmp_path):
+def _docs_results_folder(tmp_path):
     """A results folder holding the measured full runs of docs/results, and their run record."""
     import json
     from pathlib import Path
@@ -93,3 +92,19 @@ def results_folder(tmp_path):
     }
     (out / "run.json").write_text(json.dumps(run))
     return out
+
+
+@pytest.fixture
+def results_folder(tmp_path):
+    """A results folder holding the measured full runs of docs/results, and their run record."""
+    return _docs_results_folder(tmp_path)
+
+
+@pytest.fixture(scope="session")
+def docs_report(tmp_path_factory):
+    """The report of :func:`results_folder`, written once: (folder, report.html text, report.md text)."""
+    from polarwater_experiments.report import write_report
+
+    out = _docs_results_folder(tmp_path_factory.mktemp("docs_report"))
+    page, md = write_report(out)
+    return out, page.read_text(), md.read_text()

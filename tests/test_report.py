@@ -9,7 +9,6 @@ import cv2
 import numpy as np
 import pytest
 from polarwater_experiments import figures
-from polarwater_experiments.report import write_report
 from polarwater_experiments.tables import Column, Table, overstated, round_to_uncertainty
 
 
@@ -54,10 +53,10 @@ class _Page(HTMLParser):
 NUMBER = re.compile(r"^-?\d+(\.\d+)?$")
 
 
-def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numbers(results_folder):
-    page_path, md_path = write_report(results_folder)
+def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numbers(docs_report):
+    results_folder, html_text, md = docs_report
     page = _Page()
-    page.feed(page_path.read_text())
+    page.feed(html_text)
     assert "pre" not in page.tags
     captions = [t["caption"] for t in page.tables]
     # the validation claims, sweep, Table I + ground-truth check, 2 range, 2 budget, denoiser levels,
@@ -82,7 +81,6 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
         data = np.frombuffer(base64.b64decode(src.split(",", 1)[1]), np.uint8)
         assert cv2.imdecode(data, cv2.IMREAD_COLOR) is not None
 
-    md = md_path.read_text()
     assert "```" not in md
     assert md.count("Table: ") == 30
     assert "| sequence | source | train [frames] | test [frames] | accuracy without ψ [fraction] |" in md
@@ -90,13 +88,13 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     assert md.count("![") == 13
 
 
-SECTION = re.compile(r"<section><h2>(.*?)</h2>(.*?)</section>", re.S)
+SECTION = re.compile(r"<section(?: data-study=\"[a-z_0-9]+\")?><h2>(.*?)</h2>(.*?)</section>", re.S)
 LONG_FLOAT = re.compile(r"\d\.\d{6,}")
 
 
-def test_each_section_opens_with_its_verdict_and_every_number_is_rounded_to_its_error(results_folder):
-    page_path, md_path = write_report(results_folder)
-    text = re.sub(r'src="data:[^"]*"', "", page_path.read_text())
+def test_each_section_opens_with_its_verdict_and_every_number_is_rounded_to_its_error(docs_report):
+    _, page, md = docs_report
+    text = re.sub(r'src="data:[^"]*"', "", page)
     sections = SECTION.findall(text)
     without = {"Sky polarization (Fig. 2)", "Example frames", "Run configuration, versions and timings"}
     for title, body in sections:
@@ -112,7 +110,7 @@ def test_each_section_opens_with_its_verdict_and_every_number_is_rounded_to_its_
     assert "holds at [" not in text and "fails at []" not in text  # the claims are a table now
     claims = next(body for title, body in sections if title.startswith("Energy model against"))
     assert '<th scope="col">fails at θ [deg]</th>' in claims
-    for where, printed in (("report.html", text), ("report.md", md_path.read_text())):
+    for where, printed in (("report.html", text), ("report.md", md)):
         assert overstated(printed) == [], where
         assert LONG_FLOAT.findall(printed) == [], where
 

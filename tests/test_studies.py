@@ -135,20 +135,18 @@ def test_each_setting_is_a_key_of_its_module_presets():
         assert not missing, (name, missing)
 
 
-def test_every_studys_docs_files_exist_are_copied_and_reported(results_folder):
-    from polarwater_experiments.report import DOCS_RESULTS, write_report
+def test_every_studys_docs_files_exist_are_copied_and_reported(docs_report):
+    from polarwater_experiments.report import DOCS_RESULTS
 
     shipped = {p.name for p in DOCS.iterdir() if p.suffix in (".json", ".png")}
     listed = set(DOCS_RESULTS)
     assert listed <= shipped, listed - shipped
     assert shipped - listed == set(NOT_IN_THE_REPORT), "a docs/results file no study lists"
-    page = write_report(results_folder)[0].read_text()
+    _, page, _ = docs_report
     for study in STUDIES.values():
         assert set(study.docs) <= listed
-        if study.docs:
-            parts = study.report(results_folder)
-            assert parts, f"{study.name}: its docs files give no report section"
-            assert all(f"<h2>{part.title}</h2>" in page.replace("&#x27;", "'") for part in parts), study.name
+        if study.docs:  # its files in a results folder give it a section of the report
+            assert f'<section data-study="{study.name}">' in page, study.name
 
 
 def test_a_study_not_run_has_no_section(tmp_path):
