@@ -133,7 +133,11 @@ def geometry_summary(result: dict[str, Any]) -> str:
     name = next((k for k in summary if k.startswith("default")), next(iter(summary)))
     row = summary[name]
     missed = [quantity(k)[0] for k, limit in targets.items() if row.get(k) is not None and row[k] > limit]
-    verdict = "meets every target" if not missed else f"misses the {', '.join(missed)} target"
+    verdict = (
+        f"meets every target ({len(targets)})"
+        if not missed
+        else f"misses {len(missed)} of {len(targets)} targets ({', '.join(missed)})"
+    )
     return (
         f"The default fit ({name}) {verdict}: horizon {row['horizon_median_px']:.1f} px median and "
         f"{row['horizon_p95_px']:.1f} px at the 95th percentile, ψ {row['psi_mae_deg']:.2f} deg "
