@@ -9,7 +9,11 @@ A new study needs none of this: its module's ``run`` is the entry.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -25,10 +29,44 @@ def _variant() -> str:
     return active_variant()
 
 
+def _set_variant() -> str | None:
+    """The variant the command line set (``--variant``), or None when Mitsuba is not loaded yet.
+
+    Mitsuba is not imported here: imported before :func:`~polarwater_simulator.backend.load_mitsuba`
+    configures libLLVM, it would find no LLVM backend.
+    """
+    if "mitsuba" not in sys.modules:
+        return None
+    try:
+        return _variant()
+    except RuntimeError:  # imported, no variant set
+        return None
+
+
 def _mitsuba() -> Any:
+    """Mitsuba at the variant already set (the command line's ``--variant``), else the automatic one."""
     from polarwater_simulator.backend import load_mitsuba
 
-    return load_mitsuba()
+    return load_mitsuba(_set_variant())
+
+
+@contextlib.contextmanager
+def _same_variant() -> Iterator[None]:
+    """Run a module that loads Mitsuba itself (``load_mitsuba()``) at the variant already set.
+
+    ``load_mitsuba()`` without a variant reads ``POLARWATER_VARIANT``; it is set to the active
+    variant for the call and restored after.
+    """
+    variant, before = _set_variant(), os.environ.get("POLARWATER_VARIANT")
+    if variant is not None:
+        os.environ["POLARWATER_VARIANT"] = variant
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop("POLARWATER_VARIANT", None)
+        else:
+            os.environ["POLARWATER_VARIANT"] = before
 
 
 def _progress() -> bool:
@@ -130,7 +168,8 @@ def run_denoise_quality(out: Path, setting: str) -> str:
     """OIDN's levels at a ``denoise_quality.SIZES`` size."""
     from polarwater_experiments.denoise_quality import SIZES, format_denoise_quality, run_denoise_quality
 
-    return format_denoise_quality(run_denoise_quality(ensure_folder(out), *SIZES[setting]))
+    with _same_variant():
+        return format_denoise_quality(run_denoise_quality(ensure_folder(out), *SIZES[setting]))
 
 
 DETECTOR_BENCH_FRAMES = {"test": 2, "paper": 15}
@@ -179,7 +218,8 @@ def run_dataset_bench(out: Path, setting: str) -> str:
     """The render pipeline benchmark; its figures in ``bench_dataset.json``."""
     from polarwater_experiments.bench_dataset import main
 
-    figures = main(list(DATASET_BENCH_ARGS[setting]))
+    with _same_variant():
+        figures = main(list(DATASET_BENCH_ARGS[setting]))
     write_json(ensure_folder(out) / "bench_dataset.json", figures)
     return ""
 
@@ -192,7 +232,8 @@ def run_sky_bench(out: Path, setting: str) -> str:
     """The sky emitter benchmark; its figures in ``bench_sky.json``."""
     from polarwater_experiments.bench_sky import main
 
-    figures = main(list(SKY_BENCH_ARGS[setting]))
+    with _same_variant():
+        figures = main(list(SKY_BENCH_ARGS[setting]))
     write_json(ensure_folder(out) / "bench_sky.json", figures)
     return ""
 

@@ -255,3 +255,13 @@ def test_a_study_refuses_an_unknown_size_in_its_entry():
 def test_the_readme_lists_every_study_as_the_registry_has_it():
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert studies.markdown_table() in readme, "regenerate the README's table of studies"
+
+
+def test_a_module_that_loads_mitsuba_itself_renders_at_the_variant_set(monkeypatch):
+    import os
+
+    monkeypatch.delenv("POLARWATER_VARIANT", raising=False)
+    monkeypatch.setattr(study_runs, "_set_variant", lambda: "cuda_ad_spectral_polarized")
+    with study_runs._same_variant():  # bench_dataset, bench_sky, denoise_quality call load_mitsuba()
+        assert os.environ["POLARWATER_VARIANT"] == "cuda_ad_spectral_polarized"
+    assert "POLARWATER_VARIANT" not in os.environ
