@@ -1,11 +1,14 @@
 """``polarwater report DIR``: one self-contained HTML page and a Markdown summary.
 
-It collects whatever the experiments left in ``DIR``: ``validate/``,
-``sky/``, ``table1/``, ``range/``, ``budget/``, ``ablations/``, ``examples.png`` and
-``run.json`` (configuration, software versions, timings). Missing parts are
-listed as not run, never invented.
+It collects whatever the studies of :data:`~polarwater_experiments.studies.STUDIES` left in
+``DIR`` (each in its folder: ``validate/``, ``sky/``, ``table1/``, ...; each study names the
+function that builds its sections) and ``run.json`` (configuration, software versions, timings).
+Each section opens with its verdict in one sentence, generated from its numbers, and its figure.
+Missing parts are listed as not run, never invented.
 
-Every table is a :class:`~polarwater_experiments.tables.Table` built from the JSON numbers,
+Every table is a :class:`~polarwater_experiments.tables.Table` built from the JSON numbers
+(:mod:`polarwater_experiments.report_tables`), every verdict a sentence generated from them
+(:mod:`polarwater_experiments.report_verdicts`),
 with a caption and units, written as an HTML table and as a Markdown pipe table; every
 figure has a caption that says what to look at.
 """
@@ -27,8 +30,34 @@ from typing import Any
 from polarwater_detector.errors import DataError, MissingFileError, PolarwaterError
 from polarwater_detector.fileio import read_json, write_text
 from polarwater_experiments import image_statistics
-from polarwater_experiments.figures import plot_range
-from polarwater_experiments.tables import Column, Table, quantity
+from polarwater_experiments.figures import plot_range, plot_validation
+from polarwater_experiments.report_tables import (
+    ablation_table,
+    claims_table,
+    denoise_table,
+    figures_table,
+    geometry_table,
+    range_tables,
+    realism_tables,
+    run_tables,
+    sweep_table,
+    table1_tables,
+)
+from polarwater_experiments.report_verdicts import (
+    denoise_summary,
+    detector_bench_summary,
+    geometry_summary,
+    headline,
+    image_statistics_summary,
+    range_summary,
+    realism_summary,
+    sweep_summary,
+    table1_summary,
+    tracking_summary,
+    validation_summary,
+)
+from polarwater_experiments.studies import STUDIES, docs_results
+from polarwater_experiments.tables import Table
 
 logger = logging.getLogger(__name__)
 
@@ -56,71 +85,6 @@ def _image(path: Path, alt: str) -> str:
     return f'<img src="data:image/png;base64,{data}" alt="{html.escape(alt)}">'
 
 
-def _claim_line(claim: dict[str, Any]) -> str:
-    verdict = "holds" if claim["holds"] else "does not hold"
-    return (
-        f"- {claim['claim']} [{claim['side']}]: {verdict}; "
-        f"holds at {claim['holds_at']} deg; fails at {claim['fails_at']} deg"
-    )
-
-
-def sweep_table(sweep: dict[str, Any]) -> Table:
-    """One row per puddle: its optics, the measured mu and each model's largest error and where."""
-    summary = sweep["summary"]
-    worst_columns = tuple(
-        c
-        for label in ("printed", "refined")
-        for c in (
-            Column("largest error", unit="%", fmt="{:+.1f}", group=label),
-            Column("source", group=label),
-            Column("E", group=label),
-            Column("θ", unit="deg", fmt="{:g}", group=label),
-            Column("render SE", unit="%", fmt="{:.1f}", group=label),
-        )
-    )
-    rows = []
-    for i, entry in enumerate(sweep["puddles"]):
-        slab = entry["slab"]
-        cells: list[Any] = []
-        for model in ("model", "refined"):
-            w = summary[model]["per_puddle"][i]
-            pol = "⊥" if w["pol"] == "perp" else "∥"
-            cells += [100 * w["rel_error"], w["case"], pol, w["angle_deg"], 100 * w["render_rel_se"]]
-        rows.append(
-            (
-                i,
-                slab["optical_depth"],
-                slab["albedo"],
-                slab["g"],
-                slab["bottom_reflectance"],
-                100 * slab["depth_m"],
-                slab["ior"],
-                entry.get("spp", sweep["spp"]),
-                entry["cases"]["unpolarized"]["mu"]["mu_total"],
-                *cells,
-            )
-        )
-    return Table(
-        f"Sweep of puddles: optics, samples per pixel ({sweep.get('spp_rule', 'fixed')}), measured "
-        "μ_p + μ_b (unpolarized source) and each model's largest relative error (model − render) / "
-        "render over the three sources, both polarizations and every angle, with the render's "
-        "standard error there.",
-        (
-            Column("puddle", fmt="{:d}"),
-            Column("τ", fmt="{:g}"),
-            Column("albedo", fmt="{:g}"),
-            Column("g", fmt="{:g}"),
-            Column("bottom", fmt="{:g}"),
-            Column("depth", unit="cm", fmt="{:g}"),
-            Column("n", fmt="{:g}"),
-            Column("spp", fmt="{:d}"),
-            Column("μ_p + μ_b", fmt="{:.4f}"),
-            *worst_columns,
-        ),
-        rows,
-    )
-
-
 SWEEP_CAPTION = (
     "Relative error of each model against the render, against the reflection angle θ, one pair of "
     "panels per puddle: the printed model (left, its own scale) and the refined adding-doubling model "
@@ -130,29 +94,13 @@ SWEEP_CAPTION = (
 
 
 def _sweep_section(sweep: dict[str, Any], out: Path) -> Section:
-    passed = sum(c["passed"] for c in sweep["checks"])
-    lines = [
-        f"sweep {'passed' if sweep['passed'] else 'FAILED'}: {passed}/{len(sweep['checks'])} checks "
-        f"({len(sweep['puddles'])} puddles x 3 sources, {len(sweep['angles_deg'])} angles)"
-    ]
-    lines += [f"- finding: {f}" for f in sweep["findings"]]
     return Section(
         "Energy model over a sweep of puddles",
-        "\n".join(lines),
+        _findings_text(sweep["findings"]),
         tables=(sweep_table(sweep),),
         figures=(Figure(out / "validate" / "validation_sweep.png", SWEEP_CAPTION),),
+        summary=sweep_summary(sweep),
     )
-
-
-def _validation_text(report: dict[str, Any]) -> str:
-    passed = sum(c["passed"] for c in report["checks"])
-    lines = [
-        f"validation {'passed' if report['passed'] else 'FAILED'}: {passed}/{len(report['checks'])} checks "
-        f"({'quick' if report['quick'] else 'full'}, {len(report['angles_deg'])} angles)"
-    ]
-    lines += [_claim_line(c) for c in report["claims"]]
-    lines += [f"- finding: {f}" for f in report["findings"]]
-    return "\n".join(lines)
 
 
 @dataclass(frozen=True)
@@ -165,16 +113,19 @@ class Figure:
 
 @dataclass(frozen=True)
 class Section:
-    """One part of the report: text (``- `` lines become a list), tables and figures."""
+    """One part of the report: its verdict in one sentence, figures, text (``- `` lines: a list), tables.
+
+    The page shows them in that order: the summary and the figure first, the details after.
+    """
 
     title: str
     text: str = ""
     tables: tuple[Table, ...] = ()
     figures: tuple[Figure, ...] = field(default=())
+    summary: str = ""
+    study: str = ""  # the registry's name of the study it reports, set by :func:`sections`
 
 
-FRACTION = "fraction"
-RATE = "{:.3f}"
 FIG4_CAPTION = (
     "Reflected energy against the reflection angle θ for four sources, relative to the source. "
     "Solid lines: the paper's model with measured μ; dashed: the refined adding-doubling model; "
@@ -218,226 +169,11 @@ RANGE_CAPTION = (
 def _validation_section(report: dict[str, Any], out: Path) -> Section:
     return Section(
         "Energy model against the render (Fig. 4)",
-        _validation_text(report),
-        figures=(Figure(out / "validate" / "validation_fig4.png", FIG4_CAPTION),),
+        _findings_text(report["findings"]),
+        tables=(claims_table(report),),
+        figures=(Figure(plot_validation(report, out / "validate" / "validation_fig4.png"), FIG4_CAPTION),),
+        summary=validation_summary(report),
     )
-
-
-def _metric_columns(metric: str) -> tuple[Column, Column]:
-    return (
-        Column("without ψ", unit=FRACTION, fmt=RATE, group=metric),
-        Column("with ψ", unit=FRACTION, fmt=RATE, group=metric),
-    )
-
-
-def table1_tables(result: dict[str, Any]) -> tuple[Table, ...]:
-    """Table I, ours next to the paper's, and the ground-truth check of the fitted geometry."""
-    metrics = ("accuracy", "recall", "precision")
-    preset = result["preset"]
-    columns = (
-        Column("sequence"),
-        Column("source"),
-        Column("train", unit="frames", fmt="{:d}"),
-        Column("test", unit="frames", fmt="{:d}"),
-        *(c for m in metrics for c in _metric_columns(m)),
-    )
-    rows = []
-    for seq, row in result["rows"].items():
-        ours = (row[f][m] for m in metrics for f in ("without_azimuth", "with_azimuth"))
-        rows.append((seq, "ours", row["train"], row["test"], *ours))
-        if all("temporal" in row[f] for f in ("without_azimuth", "with_azimuth")):
-            tracked = (row[f]["temporal"][m] for m in metrics for f in ("without_azimuth", "with_azimuth"))
-            rows.append((seq, "ours, temporal filter", row["train"], row["test"], *tracked))
-        paper = result["paper"][seq]
-        rows.append((seq, "paper", paper["train"], paper["test"], *(v for m in metrics for v in paper[m])))
-    table = Table(
-        f"Table I on synthetic sequences ({preset['name']} preset: {preset['width']}x{preset['height']} px, "
-        f"{preset['spp']} spp) and the paper's values. Pixel fractions over the test frames, without "
-        "and with the azimuth feature ψ; 'temporal filter' accumulates the evidence over the earlier "
-        "frames in world-fixed ground coordinates (the paper's tracking).",
-        columns,
-        rows,
-    )
-    checks = {seq: row["with_azimuth"].get("ground_truth_check") for seq, row in result["rows"].items()}
-    checks = {seq: c for seq, c in checks.items() if c}
-    if not checks:
-        return (table,)
-    keys = sorted({k for c in checks.values() for k in c["mean_abs"]})
-    gt = Table(
-        "Fitted ground plane, horizon and angle maps against the generator's truth: mean absolute "
-        "error over the test frames (flagged frames, without a usable ground fit, are left out).",
-        (
-            Column("sequence"),
-            Column("test", unit="frames", fmt="{:d}"),
-            Column("flagged", unit="frames", fmt="{:d}"),
-            *(Column(*quantity(k), fmt="{:.2f}") for k in keys),
-        ),
-        [
-            (seq, c["frames"], c["flagged"], *(c["mean_abs"].get(k) for k in keys))
-            for seq, c in checks.items()
-        ],
-    )
-    return table, gt
-
-
-def range_tables(result: dict[str, Any]) -> tuple[Table, ...]:
-    """Detection rate and ground-truth pixels per distance bin, one row per condition."""
-    bins = [(b["min_m"], b["max_m"]) for b in result["results"][0]["per_distance"]]
-    condition = (
-        Column("varied"),
-        Column("diameter", unit="m", fmt="{:g}"),
-        Column("sun zenith", unit="deg", fmt="{:g}"),
-        Column("polarizer efficiency", fmt="{:g}"),
-    )
-
-    def rows(key: str, temporal: bool = False) -> list[tuple[Any, ...]]:
-        out = []
-        for item in result["results"]:
-            c = item["condition"]
-            label = quantity(c["vary"])[0]
-            runs = [("single frame", item["per_distance"])]
-            if temporal and (item.get("temporal") or {}).get("per_distance"):
-                runs.append(("temporal filter", item["temporal"]["per_distance"]))
-            for name, per_distance in runs:
-                values = {(b["min_m"], b["max_m"]): b[key] for b in per_distance}
-                head = (label, name) if temporal else (label,)
-                out.append(
-                    (
-                        *head,
-                        c["diameter_m"],
-                        c["sun_zenith_deg"],
-                        c["efficiency"],
-                        *(values.get(b) for b in bins),
-                    )
-                )
-        return out
-
-    def bin_columns(unit: str, fmt: str) -> tuple[Column, ...]:
-        return tuple(Column(f"{lo:g}-{hi:g} m", unit=unit, fmt=fmt, group="distance") for lo, hi in bins)
-
-    preset = result.get("preset", {})
-    size = f" ({preset['width']}x{preset['height']} px, {preset['spp']} spp)" if preset else ""
-    return (
-        Table(
-            f"Detection rate per distance bin{size}: detected / ground-truth water pixels "
-            "(fraction); n/a where a bin holds no water. 'temporal filter' rows accumulate the "
-            "evidence over the approach's earlier frames.",
-            (condition[0], Column("detector"), *condition[1:], *bin_columns(FRACTION, "{:.2f}")),
-            rows("detection_rate", temporal=True),
-        ),
-        Table(
-            "Ground-truth water pixels per distance bin: how much water each rate above is measured on.",
-            condition + bin_columns("px", "{:d}"),
-            rows("gt_pixels"),
-        ),
-    )
-
-
-def realism_tables(result: dict[str, Any]) -> tuple[Table, ...]:
-    """The realism study: Table I cells (where run) and the range curve per (world, film)."""
-    metrics = ("accuracy", "recall", "precision")
-    t1 = result["table1_preset"]
-    tables = []
-    if t1 and result["table1"]:
-        tables.append(_realism_table1(result, metrics))
-    return (*tables, _realism_range(result))
-
-
-def _realism_table1(result: dict[str, Any], metrics: tuple[str, ...]) -> Table:
-    t1 = result["table1_preset"]
-    return Table(
-        f"Realism study, Table I on-road ({t1['width']}x{t1['height']} px, {t1['spp']} spp, "
-        f"{result['table1_frames'][0]} train / {result['table1_frames'][1]} test frames) per world "
-        "(sky model and polarization pattern, or another scene seed) and film frame"
-        + _seeds_note(result)
-        + ".",
-        (Column("world"), Column("film"), *(c for m in metrics for c in _metric_columns(m))),
-        [
-            (
-                *key.split("/"),
-                *(row[f][m] for m in metrics for f in ("without_azimuth", "with_azimuth")),
-            )
-            for key, row in result["table1"].items()
-        ],
-    )
-
-
-def _seeds_note(result: dict[str, Any]) -> str:
-    seeds = result.get("seeds", 1)
-    return (
-        f"; means over {seeds} training seeds (their standard errors are in the findings)"
-        if seeds > 1
-        else ""
-    )
-
-
-def _realism_range(result: dict[str, Any]) -> Table:
-    curves = result["range"]
-    bins = [(b["min_m"], b["max_m"]) for b in next(iter(curves.values()))["per_distance"]]
-    r = result["range_preset"]
-    return Table(
-        f"Realism study, range curve of the base condition ({r['width']}x{r['height']} px, "
-        f"{r['spp']} spp, {result['range_frames']} frames): detection rate per distance bin"
-        + _seeds_note(result)
-        + ".",
-        (
-            Column("world"),
-            Column("film"),
-            *(Column(f"{lo:g}-{hi:g} m", unit=FRACTION, fmt="{:.2f}", group="distance") for lo, hi in bins),
-        ),
-        [
-            (*key.split("/"), *(b["detection_rate"] for b in item["per_distance"]))
-            for key, item in curves.items()
-        ],
-    )
-
-
-def ablation_table(result: dict[str, Any]) -> Table:
-    """One row per scene variant and feature set."""
-    metrics = ("accuracy", "recall", "precision", "f1")
-    preset = result.get("preset") or {}
-    size = f" ({preset['width']}x{preset['height']} px, {preset['spp']} spp)" if preset else ""
-    return Table(
-        f"Ablations{size}: the on-road scene with one thing changed, scored with three feature sets. "
-        "Pixel fractions over the test frames.",
-        (Column("variant"), Column("features"), *(Column(m, unit=FRACTION, fmt=RATE) for m in metrics)),
-        [
-            (name, fs, *(m[k] for k in metrics))
-            for name, row in result["rows"].items()
-            for fs, m in row.items()
-        ],
-    )
-
-
-def run_tables(run: dict[str, Any]) -> tuple[Table, ...]:
-    """The command and variant, the software versions and the time of each step."""
-    settings = {k: v for k, v in run.items() if not isinstance(v, dict)}
-    tables = [
-        Table(
-            "How this report's results were made.",
-            (Column("setting"), Column("value")),
-            list(settings.items()),
-        )
-    ]
-    software = run.get("software")
-    if isinstance(software, dict):
-        tables.append(
-            Table(
-                "Software versions.",
-                (Column("package"), Column("version")),
-                [(k, v) for k, v in software.items()],
-            )
-        )
-    timings = run.get("timings_s")
-    if isinstance(timings, dict):
-        tables.append(
-            Table(
-                "Wall-clock time of each step.",
-                (Column("step"), Column("time", unit="s", fmt="{:.1f}")),
-                list(timings.items()),
-            )
-        )
-    return tuple(tables)
 
 
 CARD_CAPTION = (
@@ -453,34 +189,105 @@ IMAGE_STATISTICS_TEXT = (
     "`python -m polarwater_experiments.image_statistics NAME=FOLDER ... --out DIR` measures a dataset."
 )
 
-GENERALIZATION_FOLDERS = ("generalization", "generalization_off_road")
-"""The results folders of the generalization study, one per scenario (on_road first)."""
+
+def _one_file(relative: str, what: str, build: Callable[[Any], Section | None]) -> Callable[[Path], list]:
+    """A study's ``sections(out)`` that builds one section from one results file (:func:`_from_file`)."""
+    return lambda out: [_from_file(out / relative, what, build)]
 
 
-def sections(out: Path) -> list[Section]:
-    """Every part present in ``out``, in reading order."""
+def _findings_text(lines: list[str]) -> str:
+    return "\n".join(f"- {line}" for line in lines)
 
-    def range_section(ranges: dict[str, Any]) -> Section:
+
+def validate_sections(out: Path) -> list[Section | None]:
+    """The energy model against the render (Fig. 4) and, where run, over the sweep of puddles."""
+    path = out / "validate" / "validation.json"
+    return [
+        _from_file(path, "validation report", lambda v: _validation_section(v, out)),
+        _from_file(
+            path, "validation report", lambda v: _sweep_section(v["sweep"], out) if "sweep" in v else None
+        ),
+    ]
+
+
+def sky_sections(out: Path) -> list[Section | None]:
+    """The rendered sky's DoP and AoP maps (Fig. 2), where drawn."""
+    sky = out / "sky" / "sky_polarization.png"
+    return [
+        Section("Sky polarization (Fig. 2)", figures=(Figure(sky, sky_caption()),)) if sky.is_file() else None
+    ]
+
+
+table1_sections = _one_file(
+    "table1/table1.json",
+    "Table I result",
+    lambda t: Section("Table I", tables=table1_tables(t), summary=table1_summary(t)),
+)
+"""Table I and the ground-truth check of the fitted geometry."""
+
+
+def examples_sections(out: Path) -> list[Section | None]:
+    """The example frames, where drawn."""
+    examples = out / "examples.png"
+    return [
+        Section("Example frames", figures=(Figure(examples, EXAMPLES_CAPTION),))
+        if examples.is_file()
+        else None
+    ]
+
+
+def range_sections(out: Path) -> list[Section | None]:
+    """The detection range (Fig. 9) and its stress axes; the figure is drawn from the JSON."""
+
+    def build(ranges: dict[str, Any]) -> Section:
         tables = range_tables(ranges)
         figure = plot_range(ranges, out / "range" / "range.png")
         return Section(
             "Detection range (Fig. 9) and stress test",
             tables=tables,
             figures=(Figure(figure, RANGE_CAPTION),),
+            summary=range_summary(ranges),
         )
 
-    def budget_section(result: dict[str, Any]) -> Section:
+    return [_from_file(out / "range" / "range.json", "range study result", build)]
+
+
+def budget_sections(out: Path) -> list[Section | None]:
+    """The render budget: error, stereo, detector and time against spp."""
+
+    def build(result: dict[str, Any]) -> Section:
         from polarwater_experiments.budget import BUDGET_CAPTION, budget_summary, budget_tables, plot_budget
 
         figure = plot_budget(result, out / "budget" / "budget.png")
+        choice = result["choice"]
+        verdict = (
+            f"The rule chooses {choice['variant']}."
+            if choice["variant"]
+            else f"No variant passes: {choice.get('why')}."
+        )
         return Section(
             "Render budget: error, stereo, detector and time against spp",
             budget_summary(result),
             tables=budget_tables(result),
             figures=(Figure(figure, BUDGET_CAPTION),),
+            summary=verdict,
         )
 
-    def detector_bench_section(result: dict[str, Any]) -> Section:
+    return [_from_file(out / "budget" / "budget.json", "budget result", build)]
+
+
+denoise_quality_sections = _one_file(
+    "denoise_quality/denoise_quality.json",
+    "denoise quality result",
+    lambda r: Section("Denoiser quality levels", tables=(denoise_table(r),), summary=denoise_summary(r)),
+)
+"""OIDN's quality levels on the budget's water error, with their CPU cost."""
+
+
+def detector_bench_sections(out: Path) -> list[Section | None]:
+    """The detector's frame rate and accuracy per setting."""
+
+    def build(result: dict[str, Any]) -> Section:
         from polarwater_experiments.bench_detector import BENCH_CAPTION, bench_tables, plot_bench
 
         figure = plot_bench(result, out / "detector_bench" / "bench_detector.png")
@@ -488,14 +295,79 @@ def sections(out: Path) -> list[Section]:
             "Detector speed and accuracy at 1280x720",
             tables=bench_tables(result),
             figures=(Figure(figure, BENCH_CAPTION),),
+            summary=detector_bench_summary(result),
         )
 
-    def tracking_section(rows: dict[str, Any]) -> Section:
+    return [_from_file(out / "detector_bench" / "bench_detector.json", "detector bench", build)]
+
+
+dataset_bench_sections = _one_file(
+    "dataset_bench/bench_dataset.json",
+    "dataset benchmark",
+    lambda r: Section("Render pipeline benchmark", tables=(figures_table("Render pipeline benchmark", r),)),
+)
+"""The render pipeline's figures, where the benchmark ran."""
+
+
+sky_bench_sections = _one_file(
+    "sky_bench/bench_sky.json",
+    "sky benchmark",
+    lambda r: Section("Sky emitter benchmark", tables=(figures_table("Sky emitter benchmark", r),)),
+)
+"""The sky emitter's figures, where the benchmark ran."""
+
+
+def temporal_sections(out: Path) -> list[Section | None]:
+    """The temporal filter against single frames."""
+
+    def build(rows: dict[str, Any]) -> Section:
         from polarwater_experiments.temporal_study import tracking_table
 
-        return Section("Tracking: the temporal filter against single frames", tables=(tracking_table(rows),))
+        return Section(
+            "Tracking: the temporal filter against single frames",
+            tables=(tracking_table(rows),),
+            summary=tracking_summary(rows),
+        )
 
-    def generalization_section(result: dict[str, Any], folder: str) -> Section:
+    return [_from_file(out / "temporal" / "tracking.json", "tracking study", build)]
+
+
+geometry_sections = _one_file(
+    "geometry/geometry.json",
+    "geometry study",
+    lambda r: Section(
+        "Ground-plane geometry against ground truth", tables=(geometry_table(r),), summary=geometry_summary(r)
+    ),
+)
+"""The ground-plane fit against ground truth, one error source at a time."""
+
+
+def realism_sections(out: Path) -> list[Section | None]:
+    """How Table I and the range curve move with the world."""
+    from polarwater_experiments.realism import findings
+
+    return [
+        _from_file(
+            out / "realism" / "realism.json",
+            "realism study result",
+            lambda r: Section(
+                "Realism: sky, polarization pattern, film frame and random world",
+                _findings_text(findings(r["table1"], r["range"])),
+                tables=realism_tables(r),
+                summary=realism_summary(r),
+            ),
+        )
+    ]
+
+
+GENERALIZATION_FOLDERS = ("generalization", "generalization_off_road")
+"""The results folders of the generalization study, one per scenario (on_road first)."""
+
+
+def generalization_sections(out: Path) -> list[Section | None]:
+    """The generalization study, one section per scenario's results folder."""
+
+    def build(result: dict[str, Any], folder: str) -> Section:
         from polarwater_experiments.generalization import (
             RANGE_CAPTION,
             findings,
@@ -505,16 +377,30 @@ def sections(out: Path) -> list[Section]:
 
         figure = plot_generalization_range(result, out / folder / "generalization_range.png")
         card = out / folder / "dataset_card.png"
-        text = "\n".join(f"- {f}" for f in findings(result))
+        summary, lines = headline(findings(result), "with azimuth: held-out f1")
         return Section(
             f"Generalization ({result['scenario']}): held-out worlds, the range across worlds, "
             "and the dataset card",
-            text,
+            _findings_text(lines),
             tables=generalization_tables(result),
             figures=(Figure(figure, RANGE_CAPTION), Figure(card, CARD_CAPTION)),
+            summary=summary,
         )
 
-    def rig_section(result: dict[str, Any]) -> Section:
+    return [
+        _from_file(
+            out / folder / "generalization.json",
+            "generalization result",
+            functools.partial(build, folder=folder),
+        )
+        for folder in GENERALIZATION_FOLDERS
+    ]
+
+
+def rig_comparison_sections(out: Path) -> list[Section | None]:
+    """The films rig against the DoFP rig."""
+
+    def build(result: dict[str, Any]) -> Section:
         from polarwater_experiments.rig_comparison import (
             RIG_CAPTION,
             VIEWS_CAPTION,
@@ -525,80 +411,66 @@ def sections(out: Path) -> list[Section]:
 
         figure = plot_rig_comparison(result, out / "rig_comparison" / "rig_comparison.png")
         views = out / "rig_comparison" / "dofp_views.png"
+        summary, lines = headline(findings(result), "DoFP (datasheet")
         return Section(
             "Rig comparison: the paper's films against a DoFP camera on the same worlds",
-            "\n".join(f"- {f}" for f in findings(result)),
+            _findings_text(lines),
             tables=rig_tables(result),
             figures=(Figure(views, VIEWS_CAPTION), Figure(figure, RIG_CAPTION)),
+            summary=summary,
         )
 
-    def ablation_section(ablations: dict[str, Any]) -> Section:
-        findings = "\n".join(f"- {f}" for f in ablations["findings"])
-        return Section("Ablations", findings, tables=(ablation_table(ablations),))
+    return [_from_file(out / "rig_comparison" / "rig_comparison.json", "rig comparison result", build)]
 
-    sky = out / "sky" / "sky_polarization.png"
-    examples = out / "examples.png"
+
+image_statistics_sections = _one_file(
+    "image_statistics/image_statistics.json",
+    "image statistics",
+    lambda r: Section(
+        "Image statistics against natural images",
+        IMAGE_STATISTICS_TEXT,
+        tables=(image_statistics.statistics_table(r),),
+        summary=image_statistics_summary(r),
+    ),
+)
+"""The rendered images' statistics against natural images."""
+
+
+def ablations_sections(out: Path) -> list[Section | None]:
+    """The ablations: one thing changed at a time."""
+
+    def build(ablations: dict[str, Any]) -> Section:
+        summary, lines = headline(ablations["findings"], "adding confusers changes with_azimuth f1")
+        return Section(
+            "Ablations",
+            _findings_text(lines),
+            tables=(ablation_table(ablations),),
+            summary=summary,
+        )
+
+    return [_from_file(out / "ablations" / "ablations.json", "ablation result", build)]
+
+
+CORE_STUDIES = ("validate", "table1", "range", "ablations")
+"""The studies the report names as not run when their results are absent."""
+
+RUN_RECORD = {"run.json": "run.json"}
+"""The run record (configuration, versions, timings) that ``polarwater demo`` writes: no study's."""
+
+
+def sections(out: Path) -> list[Section]:
+    """Every part present in ``out``: each study's (the registry's order), then the run record."""
     parts = [
-        _from_file(
-            out / "validate" / "validation.json",
-            "validation report",
-            lambda v: _validation_section(v, out),
-        ),
-        _from_file(
-            out / "validate" / "validation.json",
-            "validation report",
-            lambda v: _sweep_section(v["sweep"], out) if "sweep" in v else None,
-        ),
-        Section("Sky polarization (Fig. 2)", figures=(Figure(sky, sky_caption()),))
-        if sky.is_file()
-        else None,
-        _from_file(
-            out / "table1" / "table1.json",
-            "Table I result",
-            lambda t: Section("Table I", tables=table1_tables(t)),
-        ),
-        Section("Example frames", figures=(Figure(examples, EXAMPLES_CAPTION),))
-        if examples.is_file()
-        else None,
-        _from_file(out / "range" / "range.json", "range study result", range_section),
-        _from_file(out / "budget" / "budget.json", "budget result", budget_section),
-        _from_file(out / "detector_bench" / "bench_detector.json", "detector bench", detector_bench_section),
-        _from_file(out / "temporal" / "tracking.json", "tracking study", tracking_section),
-        _from_file(
-            out / "realism" / "realism.json",
-            "realism study result",
-            lambda r: Section(
-                "Realism: sky, polarization pattern, film frame and random world",
-                "\n".join(f"- {f}" for f in r["findings"]),
-                tables=realism_tables(r),
-            ),
-        ),
-        *(
-            _from_file(
-                out / folder / "generalization.json",
-                "generalization result",
-                functools.partial(generalization_section, folder=folder),
-            )
-            for folder in GENERALIZATION_FOLDERS
-        ),
-        _from_file(out / "rig_comparison" / "rig_comparison.json", "rig comparison result", rig_section),
-        _from_file(
-            out / "image_statistics" / "image_statistics.json",
-            "image statistics",
-            lambda r: Section(
-                "Image statistics against natural images",
-                IMAGE_STATISTICS_TEXT,
-                tables=(image_statistics.statistics_table(r),),
-            ),
-        ),
-        _from_file(out / "ablations" / "ablations.json", "ablation result", ablation_section),
-        _from_file(
-            out / "run.json",
-            "run record",
-            lambda r: Section("Run configuration, versions and timings", tables=run_tables(r)),
-        ),
+        dataclasses.replace(section, study=study.name)
+        for study in STUDIES.values()
+        for section in study.report(out)
     ]
-    return [part for part in parts if part is not None]
+    run = _from_file(
+        out / "run.json",
+        "run record",
+        lambda r: Section("Run configuration, versions and timings", tables=run_tables(r)),
+    )
+    return parts + ([run] if run is not None else [])
 
 
 def _text_html(text: str) -> str:
@@ -632,6 +504,7 @@ th.num{text-align:right}
 td{overflow-wrap:break-word}
 tbody tr:nth-child(even){background:#fafafa}
 p.note{font-size:13px;color:#555}
+p.summary{font-size:17px;font-weight:600}
 figure{margin:1em 0}
 figure img{max-width:100%;height:auto;display:block}
 figcaption{font-size:14px;color:#333;margin-top:4px}
@@ -639,50 +512,36 @@ figcaption{font-size:14px;color:#333;margin-top:4px}
 
 
 def _section_html(section: Section) -> str:
-    parts = [f"<section><h2>{html.escape(section.title)}</h2>", _text_html(section.text)]
-    parts += [table.to_html() for table in section.tables]
+    study = f' data-study="{html.escape(section.study)}"' if section.study else ""
+    parts = [f"<section{study}><h2>{html.escape(section.title)}</h2>"]
+    if section.summary:
+        parts.append(f"<p class=summary>{html.escape(section.summary)}</p>")
     parts += [
         f"<figure>{_image(f.path, f.caption)}<figcaption>{html.escape(f.caption)}</figcaption></figure>"
         for f in section.figures
         if f.path.is_file()
     ]
+    parts.append(_text_html(section.text))
+    parts += [table.to_html() for table in section.tables]
     return "".join(parts) + "</section>"
 
 
 def _section_markdown(section: Section, out: Path) -> list[str]:
     lines = [f"## {section.title}", ""]
+    if section.summary:
+        lines += [f"**{section.summary}**", ""]
+    for f in section.figures:
+        if f.path.is_file():
+            lines += [f"![{section.title}]({f.path.relative_to(out)})", "", f"*{f.caption}*", ""]
     if section.text:
         lines += [section.text, ""]
     for table in section.tables:
         lines += [table.to_markdown(), ""]
-    for f in section.figures:
-        if f.path.is_file():
-            lines += [f"![{section.title}]({f.path.relative_to(out)})", "", f"*{f.caption}*", ""]
     return lines
 
 
-DOCS_RESULTS = {  # docs/results file -> where `polarwater report` looks for it in a results folder
-    "validation.json": "validate/validation.json",
-    "validation_fig4.png": "validate/validation_fig4.png",
-    "validation_sweep.png": "validate/validation_sweep.png",
-    "sky_polarization.png": "sky/sky_polarization.png",
-    "table1_paper.json": "table1/table1.json",
-    "examples.png": "examples.png",
-    "range_paper.json": "range/range.json",
-    "budget.json": "budget/budget.json",
-    "bench_detector.json": "detector_bench/bench_detector.json",
-    "tracking_table1.json": "temporal/tracking.json",
-    "realism.json": "realism/realism.json",
-    "ablations_1280x720.json": "ablations/ablations.json",
-    "generalization.json": "generalization/generalization.json",
-    "dataset_card.png": "generalization/dataset_card.png",
-    "generalization_off_road.json": "generalization_off_road/generalization.json",
-    "dataset_card_off_road.png": "generalization_off_road/dataset_card.png",
-    "rig_comparison.json": "rig_comparison/rig_comparison.json",
-    "dofp_views.png": "rig_comparison/dofp_views.png",
-    "image_statistics.json": "image_statistics/image_statistics.json",
-    "run.json": "run.json",
-}
+DOCS_RESULTS = {**docs_results(), **RUN_RECORD}
+"""``docs/results`` file -> where ``polarwater report`` looks for it in a results folder (the registry's)."""
 
 
 def results_folder_from_docs(docs: str | Path, out: str | Path) -> Path:
@@ -739,16 +598,7 @@ def write_report(out: str | Path) -> tuple[Path, Path]:
     parts = [_own_figures(section, out) for section in sections(out)]
     if not parts:
         raise DataError(f"{out} holds no experiment results (validate/, table1/, range/, ablations/)")
-    missing = [
-        name
-        for name, present in (
-            ("validate", "Energy model"),
-            ("table1", "Table I"),
-            ("range", "Detection range"),
-            ("ablations", "Ablations"),
-        )
-        if not any(section.title.startswith(present) for section in parts)
-    ]
+    missing = [name for name in CORE_STUDIES if not STUDIES[name].report(out)]
     body = [_section_html(section) for section in parts]
     md = ["# polarwater report", ""]
     for section in parts:

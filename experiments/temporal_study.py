@@ -32,7 +32,7 @@ from polarwater_experiments.runs import (
     seed_means,
     train_and_score,
 )
-from polarwater_experiments.tables import Column, Table
+from polarwater_experiments.tables import Column, Table, round_to_uncertainty
 
 logger = logging.getLogger(__name__)
 
@@ -106,8 +106,8 @@ def format_rows(rows: dict[str, dict[str, Any]]) -> str:
                 ok = gain >= TARGET_PRECISION_GAIN and loss <= TARGET_RECALL_LOSS
                 errors = row.get("se") or {}
                 spread = (
-                    f" gain {gain:+.4f} +- {errors['precision_gain']:.4f}, loss {loss:+.4f} +- "
-                    f"{errors['recall_loss']:.4f} ({row['seeds']} seeds)"
+                    f" gain {round_to_uncertainty(gain, errors['precision_gain'], sign=True)}, loss "
+                    f"{round_to_uncertainty(loss, errors['recall_loss'], sign=True)} ({row['seeds']} seeds)"
                     if errors.get("precision_gain") is not None and errors.get("recall_loss") is not None
                     else ""
                 )
@@ -117,6 +117,13 @@ def format_rows(rows: dict[str, dict[str, Any]]) -> str:
                 )
             lines.append(f"{name:<36}{decision:<16}{cells}{verdict}")
     return "\n".join(lines)
+
+
+def _with_error(value: float | None, se: float | None) -> str | None:
+    """``+0.144 +- 0.006`` (rounded to the error), ``+0.1440`` without one, None without a value."""
+    if value is None:
+        return None
+    return round_to_uncertainty(value, se, sign=True) if se else f"{value:+.4f}"
 
 
 def tracking_table(rows: dict[str, dict[str, Any]]) -> Table:
@@ -137,38 +144,45 @@ def tracking_table(rows: dict[str, dict[str, Any]]) -> Table:
                 name,
                 single["precision"],
                 temporal["precision"],
-                gain,
-                errors.get("precision_gain"),
+                _with_error(gain, errors.get("precision_gain")),
                 single["recall"],
                 temporal["recall"],
-                loss,
-                errors.get("recall_loss"),
+                _with_error(loss, errors.get("recall_loss")),
                 f"{counts.get('attempts', 0) - counts.get('failures', 0):g}/{counts.get('attempts', 0):g}",
                 None if met is None else ("met" if met else "missed"),
             )
         )
-    f3, f4 = "{:.3f}", "{:.4f}"
+    f3 = "{:.3f}"
     return Table(
         "Tracking against single frames"
         + (f", means over {seeds} training seeds" if seeds > 1 else "")
         + f": precision gain (target +{TARGET_PRECISION_GAIN:.2f} or more) and recall loss (target "
-        f"{TARGET_RECALL_LOSS:.2f} or less) of the temporal filter, each with the standard error of the "
-        "per-seed differences, and the ground homographies refined by ECC.",
+        f"{TARGET_RECALL_LOSS:.2f} or less) of the temporal filter, each +- the standard error of the "
+        "per-seed differences (rounded to it), and the ground homographies refined by ECC.",
         (
             Column("dataset / features"),
             Column("single", fmt=f3, group="precision"),
             Column("temporal", fmt=f3, group="precision"),
-            Column("gain", fmt=f4, group="precision"),
-            Column("gain SE", fmt=f4, group="precision"),
+            Column("gain", fmt="{}", group="precision"),
             Column("single", fmt=f3, group="recall"),
             Column("temporal", fmt=f3, group="recall"),
-            Column("loss", fmt=f4, group="recall"),
-            Column("loss SE", fmt=f4, group="recall"),
+            Column("loss", fmt="{}", group="recall"),
             Column("homographies refined"),
             Column("target"),
         ),
         body,
     )
+
+
+def run_tracking(pairs: list[tuple[Path, str]], seeds: int = 1) -> dict[str, dict[str, Any]]:
+    """Score every (dataset, sequence) pair with every feature set, ``seeds`` training seeds each."""
+    rows: dict[str, dict[str, Any]] = {}
+    for data, seq in pairs:
+        cache = geometry_cache(data)  # both feature sets, every seed
+        for label, features in FEATURE_SETS.items():
+            logger.info("%s %s %s, %d training seeds", data, seq, label, seeds)
+            rows[f"{data.name} {seq} {label}"] = study_row(data, seq, features, seeds, cache)
+    return rows
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -180,12 +194,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parser.parse_args(argv)
     if len(args.pairs) % 2:
         parser.error("give DATA SEQ pairs")
-    rows: dict[str, dict[str, Any]] = {}
-    for data, seq in zip(args.pairs[::2], args.pairs[1::2], strict=True):
-        cache = geometry_cache(Path(data))  # both feature sets, every seed
-        for label, features in FEATURE_SETS.items():
-            logger.info("%s %s %s, %d training seeds", data, seq, label, args.seeds)
-            rows[f"{Path(data).name} {seq} {label}"] = study_row(Path(data), seq, features, args.seeds, cache)
+    pairs = [(Path(data), seq) for data, seq in zip(args.pairs[::2], args.pairs[1::2], strict=True)]
+    rows = run_tracking(pairs, args.seeds)
     print(format_rows(rows))
     if args.json is not None:
         write_json(args.json, rows, allow_nan=True)
