@@ -912,7 +912,7 @@ def generalization_tables(result: dict[str, Any]) -> tuple[Any, ...]:
         cells = result["rows"]["held_out"]["with_azimuth"][kind]["per_distance"]
         needed = (worlds_for_target(b["se"], len(result["test_worlds"])) for b in cells)
         label = f"test worlds for SE <= {RANGE_TARGET_SE:g}"
-        range_rows.append((label, kind, *("" if n is None else str(n) for n in needed)))
+        range_rows.append((label, kind, *("" if n is None else f"{n} worlds" for n in needed)))
     ranges = Table(
         "Detection rate per distance bin, with azimuth: mean +- SE over test worlds "
         "(in brackets the worlds with water in the bin). The last rows: the held-out test worlds each bin "
