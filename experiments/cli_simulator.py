@@ -11,7 +11,7 @@ from pathlib import Path
 
 from polarwater_detector.errors import ConfigError
 from polarwater_detector.fileio import ensure_folder
-from polarwater_experiments.studies import OPTIONS, SIZES, STUDIES
+from polarwater_experiments.studies import FAILED, OPTIONS, SIZES, STUDIES
 
 logger = logging.getLogger(__name__)
 
@@ -272,8 +272,10 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     text = study.execute(Path(args.out), size, **options)
     if text:
         print(text)
-    print(f"{study.name} ({size}): results in {args.out}")
-    return 0
+    failed = [line for line in (text or "").splitlines() if line.startswith(FAILED)]
+    verdict = f"; {len(failed)} check(s) FAILED" if failed else ""
+    print(f"{study.name} ({size}): results in {args.out}{verdict}")
+    return 1 if failed else 0
 
 
 def experiment_size(args: argparse.Namespace) -> str:

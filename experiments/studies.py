@@ -13,9 +13,10 @@ presets, which keep their historical names: ``quick``, ``full``, ``full_resoluti
 
 Adding a study is one module and one entry here: the module defines
 ``run(out, setting, **options) -> str`` (it writes its results under ``out`` and returns the lines
-to print) and, for the report, ``sections(out) -> list[Section]``; the entry names both as
-``"module:function"`` strings, resolved when first called, so that the command line starts without
-importing Mitsuba or any study.
+to print; a line starting with :data:`FAILED` is a failed check, and the command exits 1) and,
+for the report, ``sections(out) -> list[Section]``; the entry names both as ``"module:function"``
+strings, resolved when first called, so that the command line starts without importing Mitsuba
+or any study.
 
 >>> sorted(SIZES)
 ['paper', 'reduced', 'test']
@@ -41,6 +42,9 @@ SIZES = {
     "paper": "the paper's operating point: 1280x720 at the measured render budget",
 }
 """The shared size vocabulary: name -> what it means."""
+
+FAILED = "FAILED: "
+"""How a study's printed line marks a failed check; ``polarwater experiment`` then exits 1."""
 
 OPTIONS = {
     "data": "dataset folder(s) to measure instead of rendering one at the size",

@@ -19,6 +19,7 @@ from typing import Any
 
 from polarwater_detector.errors import ConfigError
 from polarwater_detector.fileio import ensure_folder, write_json
+from polarwater_experiments.studies import FAILED
 
 logger = logging.getLogger(__name__)
 
@@ -112,7 +113,7 @@ def run_validate(out: Path, setting: str, sweep: bool = False) -> str:
     if sweep:
         report = run_sweep(config, mi, out)
     lines = [f"finding: {line}" for line in report["findings"] + report.get("sweep", {}).get("findings", [])]
-    lines += [f"FAILED: {line}" for line in failed_checks(report)]
+    lines += [f"{FAILED}{line}" for line in failed_checks(report)]
     return "\n".join(lines)
 
 

@@ -245,6 +245,14 @@ def test_a_new_study_is_one_module_and_one_entry(monkeypatch, tmp_path, capsys):
 
     assert [s.title for s in sections(tmp_path / "results")] == ["Tiny"]
     assert studies.docs_results()["tiny.txt"] == "tiny/tiny.txt"
+    failing = module.read_text().replace("return f'counted", "return 'FAILED: a check\\n' + f'counted")
+    module.write_text(failing)
+    import importlib
+    import sys
+
+    importlib.reload(sys.modules["tiny_study"])
+    assert main(["experiment", "tiny", "--size", "test", "--out", str(tmp_path / "again")]) == 1
+    assert "1 check(s) FAILED" in capsys.readouterr().out
 
 
 def test_a_study_refuses_an_unknown_size_in_its_entry():
