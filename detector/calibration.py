@@ -200,6 +200,23 @@ class StereoCalibration:
         (lx, ly), (rx, ry) = _rectify_maps(self.raw, self.width, self.height)
         return (cv2.remap(left, lx, ly, cv2.INTER_LINEAR), cv2.remap(right, rx, ry, cv2.INTER_LINEAR))
 
+    def left_map(self) -> tuple[np.ndarray, np.ndarray]:
+        """The left view's rectification maps (H, W) float32: each rectified pixel's raw source [px].
+
+        The identity grid without raw ZED data.
+        """
+        if self.raw is None:
+            v, u = np.mgrid[0 : self.height, 0 : self.width].astype(np.float32)
+            return u, v
+        return _rectify_maps(self.raw, self.width, self.height)[0]
+
+    def rectify_left(self, image: np.ndarray) -> np.ndarray:
+        """Rectify one raw left-view plane (H, W) of any float or integer type, bilinearly, as the views."""
+        if self.raw is None:
+            return image
+        lx, ly = self.left_map()
+        return cv2.remap(image, lx, ly, cv2.INTER_LINEAR)
+
     def rectify_mask(self, mask: np.ndarray) -> np.ndarray:
         """Remap a raw left-view mask into the rectified left view (nearest neighbour), as the views.
 

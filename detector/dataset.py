@@ -14,13 +14,18 @@ import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from polarwater_detector import layout
+from polarwater_detector.dofp import DofpReadout, polarization_from_raw, read_raw
 from polarwater_detector.errors import ConfigError, DataError, MissingFileError
 from polarwater_detector.features import RIGS, Polarization
 from polarwater_detector.fileio import npz_bytes, read_json, read_text, write_bytes, write_npy
 from polarwater_detector.images import frame_index, shifted_frame_path
+
+if TYPE_CHECKING:
+    from polarwater_detector.calibration import StereoCalibration
 
 logger = logging.getLogger(__name__)
 
@@ -483,26 +488,58 @@ def _resolve(field: str, base: Path, remaps: list[tuple[str, str]]) -> Path:
     return path if path.is_absolute() else base / path
 
 
-DOFP_STOKES = "dofp_stokes_left"
-"""The layer the DoFP features read: the left view's Stokes images from its raw mosaic (polanalyser's)."""
+DOFP_RAW = "dofp_raw_left"
+"""The layer the DoFP features read: the left view's raw mosaic (uint16 PNG, as the camera gives it).
+
+The simulator's other DoFP layers (angle images, Stokes and DoLP/AoLP from the raw, the truth) are
+outputs for checking and ground truth; the detector demosaics the raw itself
+(:mod:`polarwater_detector.dofp`)."""
 
 
-def dofp_stokes_path(image: str | Path) -> Path | None:
-    """The DoFP Stokes layer of a frame ``<data>/video_<seq>/img_%09d.<ext>``, or None when it has none.
+def dofp_raw_path(image: str | Path) -> Path | None:
+    """The left raw mosaic of a frame ``<data>/video_<seq>/img_%09d.<ext>``, or None when it has none.
 
-    ``gt/<seq>/dofp_stokes_left_%09d.npy`` beside the frame's folder (:mod:`~polarwater_detector.layout`):
-    the S0, S1, S2 a DoFP camera computes from its demosaiced raw, not the noise-free truth.
+    ``gt/<seq>/dofp_raw_left_%09d.png`` beside the frame's folder (:mod:`~polarwater_detector.layout`).
     """
     image = Path(image)
     folder, number = image.parent.name, frame_index(image)
     if not folder.startswith("video_") or number is None:
         return None
-    path = image.parent.parent / layout.gt_path(folder.removeprefix("video_"), DOFP_STOKES, number)
+    path = image.parent.parent / layout.gt_path(folder.removeprefix("video_"), DOFP_RAW, number)
     return path if path.is_file() else None
 
 
-def load_dofp_polarization(image: str | Path, shape: tuple[int, int]) -> Polarization | None:
-    """The left view's DoLP and AoLP from the raw (:class:`~polarwater_detector.features.Polarization`).
+def dofp_readout(data_dir: str | Path, seq: str) -> DofpReadout:
+    """The DoFP camera of sequence ``seq``: ``camera.polarizer.dofp`` of its ``meta/<seq>/scene.json``.
+
+    The simulator records the whole sensor there; a real dataset needs at least the pattern order,
+    e.g. ``{"camera": {"polarizer": {"rig": "dofp", "dofp": {"pattern": [[90, 45], [135, 0]],
+    "adc_bits": 12, "extinction_ratio": 300}}}}`` (:meth:`~polarwater_detector.dofp.DofpReadout.from_record`).
+
+    Raises
+    ------
+    MissingFileError, DataError
+        One line naming the file, if the record is missing or does not describe a DoFP camera.
+    """
+    path = Path(data_dir) / layout.scene_path(seq)
+    if not path.is_file():
+        raise MissingFileError(f"{path}: no record of the DoFP camera (camera.polarizer.dofp) of {seq}")
+    scene = read_json(path, "scene record")
+    polarizer = scene.get("camera", {}).get("polarizer", {}) if isinstance(scene, dict) else {}
+    if not isinstance(polarizer, dict) or "dofp" not in polarizer:
+        raise DataError(f"{path}: camera.polarizer.dofp is missing (the DoFP camera's pattern order)")
+    return DofpReadout.from_record(polarizer["dofp"], str(path))
+
+
+def load_dofp_polarization(
+    image: str | Path,
+    shape: tuple[int, int],
+    readout: DofpReadout | None = None,
+    calib: StereoCalibration | None = None,
+) -> Polarization | None:
+    """The left view's DoLP and AoLP from its raw mosaic (a :class:`~.features.Polarization`).
+
+    The detector demosaics the raw itself (:func:`~polarwater_detector.dofp.polarization_from_raw`).
 
     Parameters
     ----------
@@ -510,24 +547,34 @@ def load_dofp_polarization(image: str | Path, shape: tuple[int, int]) -> Polariz
         The side-by-side frame.
     shape : tuple of int
         The view size ``(H, W)`` [px].
+    readout : DofpReadout, optional
+        The camera's pattern order, colour filter, ADC and analyzer; by default the dataset's record
+        (:func:`dofp_readout`).
+    calib : StereoCalibration, optional
+        With raw ZED data, the raw's Stokes images are rectified as the views are.
 
     Returns
     -------
     Polarization or None
-        None when the frame has no DoFP layer (a films rig, or real data).
+        None when the frame has no raw mosaic (a films rig, or a video).
 
     Raises
     ------
-    DataError
-        If the layer is unreadable or not ``(H, W, 3, C)``.
+    MissingFileError, DataError
+        If the raw or the camera's record is unreadable, or the raw is not ``(H, W)``.
     """
-    path = dofp_stokes_path(image)
+    path = dofp_raw_path(image)
     if path is None:
         return None
-    stokes = _load_array(path, None)
-    if stokes.ndim != 4 or stokes.shape[:3] != (*shape, STOKES_PLANES):
-        raise DataError(f"{path} has shape {stokes.shape}, expected ({shape[0]}, {shape[1]}, 3, C)")
-    return Polarization.from_stokes(stokes)
+    if readout is None:
+        readout = dofp_readout(path.parent.parent.parent, path.parent.name)
+    raw = read_raw(path, readout)
+    if raw.shape != tuple(shape):
+        raise DataError(f"{path} has shape {raw.shape}, expected the view's {tuple(shape)}")
+    try:
+        return polarization_from_raw(raw, readout, calib)
+    except ValueError as exc:  # a colour mosaic whose sides are not multiples of 4
+        raise DataError(f"{path}: {exc}") from exc
 
 
 def dataset_rig(data_dir: str | Path, seq: Names) -> str:

@@ -4,8 +4,9 @@ Names: ``sat_l`` / ``sat_r`` (HSV saturation of the left / warped right view),
 ``val_l`` (HSV value of the left view), all in [0, 1], and ``theta`` / ``psi``
 (reflection / azimuth angle [rad]).
 
-A DoFP rig (issue 22) adds the left view's Stokes images from its raw mosaic
-(:class:`Polarization`): ``dolp``, the degree of linear polarization [-] clipped to [0, 1],
+A DoFP rig (issue 22) adds the left view's polarization, which the detector demosaics from its
+raw mosaic (:class:`Polarization`, :mod:`polarwater_detector.dofp`): ``dolp``, the degree of
+linear polarization [-] clipped to [0, 1],
 and ``aolp_rel``, how well the angle of linear polarization matches that of a horizontal
 specular reflector at the pixel (eq ``aolp_expected``)::
 
@@ -228,8 +229,8 @@ def extract_features(
     wanted = [n for n in POLARIZATION_FEATURES if n in names]
     if wanted and polarization is None:
         raise DataError(
-            f"features {', '.join(wanted)} need a DoFP rig's Stokes images "
-            "(gt/<seq>/dofp_stokes_left_*.npy); this frame has none"
+            f"features {', '.join(wanted)} need a DoFP rig's raw mosaic "
+            "(gt/<seq>/dofp_raw_left_*.png); this frame has none"
         )
     if polarization is not None and wanted:
         if polarization.shape != theta.shape:

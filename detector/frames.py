@@ -107,12 +107,8 @@ class GeometryCache:
             self._frames.move_to_end(key)
             return self._frames[key]
         frame = read_stereo_frame(key, (self.calib.width, self.calib.height))
-        # a DoFP rig's Stokes from the raw; its synthetic views are rectified (no raw ZED maps) already
-        polarization = (
-            load_dofp_polarization(key, (self.calib.height, self.calib.width))
-            if self.calib.raw is None
-            else None
-        )
+        # a DoFP rig's polarization, demosaiced from its raw mosaic (rectified as the views are)
+        polarization = load_dofp_polarization(key, (self.calib.height, self.calib.width), calib=self.calib)
         self.computed += 1
         number = frame_index(key)
         try:

@@ -76,6 +76,11 @@ def check_colour(image: np.ndarray, name: str, key: Path | None = None) -> bool:
     return grey
 
 
+def read_unchanged(path: str | Path, what: str) -> np.ndarray:
+    """An image file as stored (any depth and channels: a 16-bit raw mosaic); errors name it as ``what``."""
+    return _imread(path, cv2.IMREAD_UNCHANGED, what)
+
+
 def _imread(path: str | Path, flags: int, what: str) -> np.ndarray:
     """``cv2.imread`` with one-line errors naming the file.
 

@@ -14,7 +14,7 @@ from polarwater_detector.calibration import (
     frame_view_size,
     load_calibration,
 )
-from polarwater_detector.dataset import dofp_stokes_path, load_dofp_polarization
+from polarwater_detector.dataset import dofp_raw_path, load_dofp_polarization
 from polarwater_detector.errors import CalibrationError, DataError, NoGroundError
 from polarwater_detector.fileio import ensure_folder, write_image
 from polarwater_detector.ground import GroundPlane
@@ -143,14 +143,14 @@ def _check_frame_size(item: tuple[str, str, np.ndarray], calib: StereoCalibratio
 def _frame_polarization(model: WaterModel, origin: str, calib: Any) -> Any:
     """A DoFP frame's polarization for a DoFP model; refuses a frame of the other rig (one line).
 
-    A frame is a DoFP rig's when its dataset holds its ``dofp_stokes_left`` layer
-    (:func:`~polarwater_detector.dataset.dofp_stokes_path`).
+    A frame is a DoFP rig's when its dataset holds its left raw mosaic
+    (:func:`~polarwater_detector.dataset.dofp_raw_path`), which the detector demosaics itself.
     """
-    frame_rig = "dofp" if calib.raw is None and dofp_stokes_path(origin) is not None else "films"
+    frame_rig = "dofp" if dofp_raw_path(origin) is not None else "films"
     model.check_rig(frame_rig, origin)
     if model.rig != "dofp":
         return None
-    return load_dofp_polarization(origin, (calib.height, calib.width))
+    return load_dofp_polarization(origin, (calib.height, calib.width), calib=calib)
 
 
 def _check_nearby_calibration(source: str | Path, model_calib: StereoCalibration) -> None:

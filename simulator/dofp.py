@@ -47,9 +47,10 @@ for the nominal analyzers' angles ``phi_k`` in the per-ray frame::
     I_k = 1/2 [S0 + S1 cos 2 phi_k + S2 sin 2 phi_k],   k = 0, 45, 90, 135 deg
     S0' = (I_0 + I_45 + I_90 + I_135) / 2,   S1' = I_0 - I_90,   S2' = I_45 - I_135   (dofp_sensor_frame)
 
-Demosaicing and Stokes from the raw use polanalyser (:func:`demosaic`,
-:func:`stokes_from_raw`), whose order ``((90, 45), (135, 0))`` is
-:data:`IMX250_PATTERN`; another order is handled by relabelling its outputs.
+Demosaicing and Stokes from the raw are the detector's reading of a raw
+(:mod:`polarwater_detector.dofp`, by polanalyser; :func:`demosaic`, :func:`stokes_from_raw`),
+whose order ``((90, 45), (135, 0))`` is :data:`IMX250_PATTERN`; another order is handled by
+relabelling its outputs. The simulator uses exactly what the detector does on the same raw.
 """
 
 from __future__ import annotations
@@ -58,15 +59,15 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
-
-Pattern = tuple[tuple[float, float], tuple[float, float]]
-
-IMX250_PATTERN: Pattern = ((90.0, 45.0), (135.0, 0.0))
-"""Sony IMX250MZR/MYR's 2x2 order as polanalyser documents it (row 0: 90, 45; row 1: 135, 0) [deg]."""
-
-ANGLES_DEG = (0.0, 45.0, 90.0, 135.0)
-"""The four micro-polarizer angles, in the order :func:`demosaic` returns them [deg]."""
+from polarwater_detector import dofp as readout_model
+from polarwater_detector.dofp import (  # the detector's reading of a raw, re-exported
+    ANGLES_DEG,
+    IMX250_PATTERN,
+    DofpReadout,
+    Pattern,
+    demosaic,  # noqa: F401 (callers demosaic through this module)
+    extinction_efficiency,
+)
 
 DEFAULT_EXTINCTION_RATIO = 300.0
 """Datasheet-like extinction ratio at 525 nm [-] (not verified against Sony's datasheet here).
@@ -79,18 +80,6 @@ array detectors" (2024, arXiv:2405.07864) measure such sensors.
 
 MONO_WEIGHTS = (0.2126, 0.7152, 0.0722)
 """Weights of R, G, B for a mono sensor (Rec. 709 luminance, a stand-in for the IMX250MZR's QE) [-]."""
-
-
-def extinction_efficiency(extinction_ratio: ArrayLike) -> np.ndarray:
-    """Diattenuation ``e = (ER - 1) / (ER + 1)`` of a polarizer of extinction ratio ``ER`` [-].
-
-    >>> float(extinction_efficiency(300.0).round(6))
-    0.993355
-    """
-    ratio = np.asarray(extinction_ratio, dtype=float)
-    if not np.all(np.isfinite(ratio)) or np.any(ratio < 1.0):
-        raise ValueError(f"extinction ratio must be finite and >= 1, got {ratio.tolist()}")
-    return (ratio - 1.0) / (ratio + 1.0)
 
 
 def stokes_to_camera_frame(stokes: np.ndarray) -> np.ndarray:
@@ -115,7 +104,7 @@ def pattern_angles(shape: tuple[int, int], pattern: Pattern = IMX250_PATTERN) ->
     >>> pattern_angles((2, 4)).tolist()
     [[90.0, 45.0, 90.0, 45.0], [135.0, 0.0, 135.0, 0.0]]
     """
-    tile = _check_pattern(pattern)
+    tile = readout_model.check_pattern(pattern)
     height, width = _check_shape(shape)
     return np.tile(tile, ((height + 1) // 2, (width + 1) // 2))[:height, :width]
 
@@ -327,7 +316,7 @@ class DofpSensor:
     noise: bool = True
 
     def __post_init__(self) -> None:
-        _check_pattern(self.pattern)
+        readout_model.check_pattern(self.pattern)
         ratio = np.atleast_1d(np.asarray(self.extinction_ratio, dtype=float))
         if ratio.shape not in ((1,), (3,)) or (ratio.size == 3 and not self.colour):
             raise ValueError("extinction_ratio: one value, or three (R, G, B) for the colour sensor")
@@ -347,6 +336,17 @@ class DofpSensor:
     def full_scale(self) -> int:
         """The DN of a full well."""
         return 2**self.adc_bits - 1
+
+    @property
+    def readout(self) -> DofpReadout:
+        """What reading this sensor's raw needs (:class:`polarwater_detector.dofp.DofpReadout`)."""
+        return DofpReadout(
+            pattern=self.pattern,
+            colour=self.colour,
+            adc_bits=self.adc_bits,
+            transmittance=self.transmittance,
+            extinction_ratio=tuple(np.atleast_1d(self.extinction_ratio).astype(float).tolist()),
+        )
 
     def metadata(self) -> dict[str, Any]:
         """The sensor as JSON-ready values, the pattern order included (for a frame's metadata)."""
@@ -375,61 +375,21 @@ def raw_mosaic(
     )
 
 
-def demosaic(raw: np.ndarray, pattern: Pattern = IMX250_PATTERN, colour: bool = False) -> np.ndarray:
-    """The four angle images (4, H, W) or (4, H, W, 3) RGB, in :data:`ANGLES_DEG` order, by polanalyser.
-
-    polanalyser's bilinear demosaicing (``COLOR_PolarMono``, ``COLOR_PolarRGB``) assumes
-    :data:`IMX250_PATTERN`; the images of another order of the same four angles are its
-    outputs relabelled by position. Values stay in DN (float).
-    """
-    import polanalyser as pa
-
-    raw = np.asarray(raw)
-    if raw.ndim != 2 or raw.dtype not in (np.uint8, np.uint16):
-        raise ValueError(f"expected a raw mosaic (H, W) of uint8 or uint16, got {raw.shape} {raw.dtype}")
-    if raw.shape[0] % (4 if colour else 2) or raw.shape[1] % (4 if colour else 2):
-        raise ValueError(
-            f"a {'colour' if colour else 'mono'} mosaic's sides must be even (x4 colour), got {raw.shape}"
-        )
-    ours = _check_pattern(pattern)
-    if sorted(ours.ravel().tolist()) != list(ANGLES_DEG):
-        raise ValueError(f"demosaicing needs the four angles {ANGLES_DEG} in some order, got {pattern}")
-    images = pa.demosaicing(raw, pa.COLOR_PolarRGB if colour else pa.COLOR_PolarMono)
-    theirs = np.asarray(IMX250_PATTERN)  # images[k] interpolates the positions of ANGLES_DEG[k] there
-    relabelled = {
-        float(ours[i, j]): images[ANGLES_DEG.index(float(theirs[i, j]))] for i in range(2) for j in range(2)
-    }
-    stack = np.stack([relabelled[a] for a in ANGLES_DEG]).astype(float)
-    return stack[..., ::-1] if colour else stack  # polanalyser's colour images are BGR
-
-
 def stokes_from_raw(raw: np.ndarray, sensor: DofpSensor) -> np.ndarray:
     """Stokes images (H, W, 3, C) in the camera frame from a raw mosaic, in full wells.
 
-    Demosaiced by :func:`demosaic`, then :func:`stokes_from_angle_images`.
+    The detector's reading (:func:`polarwater_detector.dofp.stokes_from_raw`) with the sensor's
+    nominal readout: demosaiced by polanalyser, corrected for ``t`` and ``e``.
     """
-    return stokes_from_angle_images(demosaic(raw, sensor.pattern, sensor.colour), sensor)
+    return readout_model.stokes_from_raw(raw, sensor.readout)
 
 
 def stokes_from_angle_images(images: np.ndarray, sensor: DofpSensor) -> np.ndarray:
     """Stokes images (H, W, 3, C) in full wells from the four angle images of :func:`demosaic` [DN].
 
-    Solved by polanalyser's ``calcStokes`` and corrected for the sensor's nominal ``t`` and
-    ``e`` (not for its angle defects or crosstalk, which a real pipeline does not know
-    either). C is 3 (colour) or 1 (mono).
+    :func:`polarwater_detector.dofp.stokes_from_angle_images` with the sensor's nominal readout.
     """
-    import polanalyser as pa
-
-    images = np.asarray(images, dtype=float)
-    if images.shape[0] != len(ANGLES_DEG) or images.ndim != (4 if sensor.colour else 3):
-        raise ValueError(f"expected the four angle images (4, H, W[, 3]), got shape {images.shape}")
-    images = images / sensor.full_scale
-    if not sensor.colour:
-        images = images[..., None]
-    stokes = pa.calcStokes(images, np.radians(ANGLES_DEG))  # (H, W, C, 3)
-    stokes = np.moveaxis(stokes, -1, 2) / sensor.transmittance
-    stokes[:, :, 1:] /= sensor.efficiency
-    return stokes
+    return readout_model.stokes_from_angle_images(images, sensor.readout)
 
 
 def polarization_products(stokes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -450,13 +410,6 @@ def _check_stokes(stokes: np.ndarray) -> np.ndarray:
     if stokes.ndim != 4 or stokes.shape[2] not in (3, 4):
         raise ValueError(f"expected Stokes images (H, W, 3 or 4, C), got shape {stokes.shape}")
     return stokes
-
-
-def _check_pattern(pattern: Pattern) -> np.ndarray:
-    tile = np.asarray(pattern, dtype=float)
-    if tile.shape != (2, 2) or not np.all(np.isfinite(tile)):
-        raise ValueError(f"a pattern is 2x2 finite angles [deg], ((a, b), (c, d)); got {pattern}")
-    return tile
 
 
 def _check_shape(shape: tuple[int, int]) -> tuple[int, int]:

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from polarwater_detector import fileio, layout
 from polarwater_detector.angles import horizon_angles
-from polarwater_detector.dataset import dataset_rig, dofp_stokes_path
+from polarwater_detector.dataset import dataset_rig, dofp_raw_path
+from polarwater_detector.dofp import IMX250_PATTERN
 from polarwater_detector.errors import ConfigError
 from polarwater_detector.evaluate import evaluate, pixel_metrics
 from polarwater_detector.features import (
@@ -144,25 +145,31 @@ def test_polarization_from_stokes_sums_the_colour_bands():
 
 
 def _dofp_copy(films, out):
-    """The films dataset as a DoFP rig's: its scene record says so, its frames carry Stokes from the raw.
+    """The films dataset as a DoFP rig's: its scene record says so, its frames carry a raw mosaic.
 
-    Water is polarized as a specular reflector (DoLP 0.7 at the expected AoLP), the road barely.
+    Water is polarized as a specular reflector (DoLP 0.7 at the expected AoLP), the road barely. The raw
+    (12-bit, polanalyser's IMX250 order, an ideal analyzer) is Malus' law at each pixel's angle, and no
+    Stokes layer is written: the detector demosaics the raw itself.
     """
     shutil.copytree(films, out)
-    fileio.write_json(out / layout.scene_path("synth"), {"camera": {"polarizer": {"rig": "dofp"}}})
+    record = {
+        "camera": {"polarizer": {"rig": "dofp", "dofp": {"pattern": [list(r) for r in IMX250_PATTERN]}}}
+    }
+    fileio.write_json(out / layout.scene_path("synth"), record)
     camera = SyntheticCamera()
     calib = camera.calibration()
     plane = plane_from_pose(calib, camera.height_m, camera.pitch_deg)
     phi = expected_aolp(Horizon(plane.a, plane.b, plane.c), (180, 320), calib.fx, calib.cx, calib.cy)
+    analyzer = np.radians(np.tile(np.asarray(IMX250_PATTERN), (90, 160)))
     rng = np.random.default_rng(3)
     for mask_path in sorted((out / "masks" / "synth").glob("left_mask_*.png")):
         number = int(mask_path.stem.split("_")[-1])
         water = read_mask(mask_path, (180, 320))
         dolp = np.where(water, 0.7, 0.03) + rng.normal(0, 0.02, water.shape)
         aolp = np.where(water, phi, rng.uniform(0, np.pi, water.shape))
-        s0 = np.full(water.shape, 0.3)
-        stokes = np.stack([s0, s0 * dolp * np.cos(2 * aolp), s0 * dolp * np.sin(2 * aolp)], axis=-1)
-        fileio.write_npy(out / layout.gt_path("synth", "dofp_stokes_left", number), stokes[..., None])
+        intensity = 0.3 / 2 * (1 + dolp * np.cos(2 * (analyzer - aolp)))
+        raw = np.round(intensity * 4095).astype(np.uint16)
+        fileio.write_image(out / layout.gt_path("synth", "dofp_raw_left", number), raw)
     return out
 
 
@@ -176,8 +183,9 @@ def rigs(tmp_path_factory):
 def test_training_records_the_rig_and_refuses_the_other_rigs_data(rigs, tmp_path):
     films, dofp = rigs
     assert dataset_rig(films, "synth") == "films" and dataset_rig(dofp, "synth") == "dofp"
-    assert dofp_stokes_path(dofp / layout.image_path("synth", 0, "png")) is not None
-    assert dofp_stokes_path(films / layout.image_path("synth", 0, "png")) is None
+    assert dofp_raw_path(dofp / layout.image_path("synth", 0, "png")) is not None
+    assert dofp_raw_path(films / layout.image_path("synth", 0, "png")) is None
+    assert not list((dofp / "gt" / "synth").glob("dofp_stokes_*"))  # scored without the Stokes layer
     assert feature_rig(DOFP_FEATURES) == "dofp" and feature_rig(DEFAULT_FEATURES) is None
     with pytest.raises(ConfigError, match="need a DoFP rig's data, but synth was recorded by the films rig"):
         train(films, "synth", features=DOFP_FEATURES)
@@ -187,7 +195,7 @@ def test_training_records_the_rig_and_refuses_the_other_rigs_data(rigs, tmp_path
     loaded = load_model(path)
     assert loaded.rig == "dofp" and loaded.source == str(path)
     report = evaluate(loaded, dofp, "synth")
-    assert report["recall"] > 0.8 and report["precision"] > 0.8  # it reads the frames' Stokes layers
+    assert report["recall"] > 0.8 and report["precision"] > 0.8  # it reads the frames' raw mosaics
     with pytest.raises(ConfigError) as error:
         evaluate(loaded, films, "synth")
     message = str(error.value)
