@@ -41,6 +41,8 @@ SENSORS: dict[str, dict[str, Any]] = {
     "datasheet": {"extinction_ratio": 300.0, "angle_sigma_deg": 0.0, "crosstalk": 0.0},
     # a pessimistic sensor (assumed values, not a measured one): ER 300, 2 deg angle defects, 5 % crosstalk
     "defects": {"extinction_ratio": 300.0, "angle_sigma_deg": 2.0, "crosstalk": 0.05},
+    # the datasheet sensor in colour (IMX250MYR-like: RGGB Bayer over the 2x2 super-pixels, a 4x4 period)
+    "colour": {"extinction_ratio": 300.0, "angle_sigma_deg": 0.0, "crosstalk": 0.0, "colour": True},
 }
 """The DoFP sensors the same Stokes are recorded with (``camera.polarizer.dofp`` overrides)."""
 
@@ -51,8 +53,16 @@ ROWS: dict[str, tuple[str, tuple[str, ...]]] = {  # row -> (capture, features)
     "dofp datasheet / S0 only": ("dofp_datasheet", S0_ONLY),
     "dofp ideal / dofp features": ("dofp_ideal", DOFP),
     "dofp defects / dofp features": ("dofp_defects", DOFP),
+    "dofp colour / dofp features": ("dofp_colour", DOFP),
 }
-"""Table I rows: a capture and the feature set trained on it."""
+"""Table I rows: a capture and the feature set trained on it (single-frame scores)."""
+TEMPORAL = "temporal"
+TEMPORAL_ROWS = ("films / paper features", "dofp datasheet / dofp features", "dofp colour / dofp features")
+"""Rows also scored with the paper's temporal filter (:mod:`polarwater_detector.temporal`, each held-out
+world's earlier frames and its expected motion, :func:`~polarwater_experiments.runs.temporal_settings`),
+shown as ``<row>, temporal``."""
+SCORES_VERSION = 2
+"""Kept scores of another version (before the temporal scores) are recomputed."""
 METRICS = ("precision", "recall", "f1")
 
 
@@ -79,7 +89,7 @@ class StudySize:
 
 
 SIZES = {
-    # the slow test's: 160x90, 2 spp, 3 + 4 frames per world, two worlds
+    # the slow test's: 160x90, 2 spp, 3 + 4 frames per world, two worlds (no colour: 90 rows, not 4x4 periods)
     "quick": StudySize(Preset("quick", 160, 90, 2, 0.06), ((1, 30.0), (2, 55.0)), 2, ("datasheet", "ideal")),
     # the docs/results figure: 320x180, 4 spp, 5 + 6 frames per world, three worlds, every sensor
     "reduced": StudySize(
@@ -240,18 +250,36 @@ def common_frames(
 
 
 def _cell(model: Any, folder: Path, world: str, cache: Any, split: str = "test") -> dict[str, Any]:
+    """One (held-out world, seed) score: single-frame, and with the temporal filter as ``temporal``."""
     from polarwater_detector.evaluate import evaluate
+    from polarwater_experiments.runs import temporal_settings
 
-    report = evaluate(model, folder, world, split, cache=cache)
-    return {
-        **{m: report[m] for m in METRICS},
-        "per_distance": [
-            {k: b[k] for k in ("min_m", "max_m", "detection_rate", "water_pixels") if k in b}
-            for b in report["per_distance"]
-        ],
-        "frames": report["frames"],
-        "skipped": report["skipped"],
-    }
+    report = evaluate(
+        model,
+        folder,
+        world,
+        split,
+        temporal=True,
+        cache=cache,
+        temporal_config=temporal_settings(folder, world),
+    )
+
+    def scores(part: dict[str, Any]) -> dict[str, Any]:
+        return {
+            **{m: part[m] for m in METRICS},
+            "per_distance": [
+                {k: b[k] for k in ("min_m", "max_m", "detection_rate", "water_pixels") if k in b}
+                for b in part["per_distance"]
+            ],
+        }
+
+    temporal = scores(report[TEMPORAL]) | {"frames": report["frames"], "skipped": report["skipped"]}
+    return scores(report) | {"frames": report["frames"], "skipped": report["skipped"], TEMPORAL: temporal}
+
+
+def temporal_cells(cells: dict[str, list[dict[str, Any]]]) -> dict[str, list[dict[str, Any]]]:
+    """The temporally filtered scores of each (held-out world, seed) cell, in :func:`summarize_row`'s form."""
+    return {world: [c[TEMPORAL] for c in seeds] for world, seeds in cells.items()}
 
 
 def _mean_se(values: list[float | None]) -> tuple[float | None, float | None]:
@@ -332,9 +360,10 @@ def run_rig_comparison(
         scores = out / "scores" / f"{_slug(row)}.json"
         digest = sha256_file(folders[capture] / (RECAPTURE_FILE if capture != "films" else "manifest.json"))
         record = json.loads(scores.read_text()) if scores.is_file() else {}
-        if record.get("source") != digest or record.get("common") != common:
+        kept = {"source": digest, "common": common, "version": SCORES_VERSION}
+        if any(record.get(k) != v for k, v in kept.items()):
             cache = caches[capture]
-            record = {"source": digest, "common": common, "cells": {}, "common_cells": {}}
+            record = {**kept, "cells": {}, "common_cells": {}}
             for held_out in names:
                 training = [n for n in names if n != held_out]
                 record["cells"][held_out], shared = [], []
@@ -348,9 +377,21 @@ def run_rig_comparison(
                 if shared:
                     record["common_cells"][held_out] = shared
             write_json(scores, record, sort_keys=False, allow_nan=True)
-        rows[row] = {"capture": capture, "features": list(features), **summarize_row(record["cells"])}
-        if record["common_cells"]:
-            rows[row]["common"] = summarize_row(record["common_cells"])
+        kinds = {row: False} | ({f"{row}, {TEMPORAL}": True} if row in TEMPORAL_ROWS else {})
+        for name, temporal in kinds.items():
+            row_cells, row_common = (
+                (temporal_cells(record["cells"]), temporal_cells(record["common_cells"]))
+                if temporal
+                else (record["cells"], record["common_cells"])
+            )
+            rows[name] = {
+                "capture": capture,
+                "features": list(features),
+                TEMPORAL: temporal,
+                **summarize_row(row_cells),
+            }
+            if row_common:
+                rows[name]["common"] = summarize_row(row_common)
     result = {
         "size": size,
         "study": {**asdict(study), "preset": asdict(study.preset)},
@@ -359,7 +400,8 @@ def run_rig_comparison(
         },
         "sensors": {s: SENSORS[s] for s in study.sensors},
         "variant": variant,
-        "protocol": "held-out world: train on the other worlds' training frames, score its test frames",
+        "protocol": "held-out world: train on the other worlds' training frames, score its test frames "
+        "(single frames; the rows marked temporal with the paper's temporal filter over the earlier frames)",
         "rows": rows,
         "findings": [],
     }
@@ -414,6 +456,22 @@ def findings(result: dict[str, Any]) -> list[str]:
             "dofp datasheet / dofp features",
             "dofp defects / dofp features",
         ),
+        "colour - mono DoFP (datasheet sensor, DoFP features)": (
+            "dofp datasheet / dofp features",
+            "dofp colour / dofp features",
+        ),
+        "DoFP - films, both with the temporal filter": (
+            "films / paper features, temporal",
+            "dofp datasheet / dofp features, temporal",
+        ),
+        "temporal filter - single frame (films, paper features)": (
+            "films / paper features",
+            "films / paper features, temporal",
+        ),
+        "temporal filter - single frame (DoFP datasheet, DoFP features)": (
+            "dofp datasheet / dofp features",
+            "dofp datasheet / dofp features, temporal",
+        ),
     }
     notes = []
     films, dofp = "films / paper features", "dofp datasheet / dofp features"
@@ -438,7 +496,7 @@ def findings(result: dict[str, Any]) -> list[str]:
     counts = [
         f"{name} {row['frames']}/{row['frames'] + row['skipped']}"
         for name, row in rows.items()
-        if "frames" in row
+        if "frames" in row and not row.get(TEMPORAL)
     ]
     if counts:
         notes.append(

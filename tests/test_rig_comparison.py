@@ -37,6 +37,33 @@ def test_summary_means_the_cells_and_takes_the_error_over_the_held_out_worlds():
     assert bin_["detection_rate_se"] == pytest.approx(np.std([0.6, 0.1], ddof=1) / np.sqrt(2))
 
 
+def _world_row(f1_a, f1_b, **extra):
+    worlds = {"world_a": f1_a, "world_b": f1_b}
+    per_world = {w: {"precision": 0.5, "recall": 0.5, "f1": f} for w, f in worlds.items()}
+    return {"per_world": per_world, "frames": 4, "skipped": 1, **extra}
+
+
+def test_findings_pair_the_temporal_and_the_colour_rows_world_by_world():
+    rows = {
+        "films / paper features": _world_row(0.5, 0.6),
+        "films / paper features, temporal": _world_row(0.6, 0.8, temporal=True),
+        "dofp datasheet / dofp features": _world_row(0.6, 0.6),
+        "dofp colour / dofp features": _world_row(0.7, 0.9),
+    }
+    notes = rig_comparison.findings({"rows": rows})
+    temporal = next(n for n in notes if n.startswith("temporal filter - single frame (films"))
+    assert "f1 +0.150 +- 0.050 (2 held-out worlds)" in temporal  # differences 0.1 and 0.2
+    colour = next(n for n in notes if n.startswith("colour - mono DoFP"))
+    assert "f1 +0.200 +- 0.100" in colour
+    counts = next(n for n in notes if n.startswith("test frames scored"))
+    assert "temporal" not in counts and "films / paper features 4/5" in counts  # the same frames, once
+
+
+def test_temporal_cells_take_each_cells_filtered_scores():
+    cells = {"world_a": [{"f1": 0.1, "temporal": {"f1": 0.3}}, {"f1": 0.2, "temporal": {"f1": 0.4}}]}
+    assert rig_comparison.temporal_cells(cells) == {"world_a": [{"f1": 0.3}, {"f1": 0.4}]}
+
+
 def test_the_sizes_and_the_command_line_size_check():
     from polarwater_experiments.cli_simulator import EXPERIMENT_SIZES
 
@@ -44,6 +71,9 @@ def test_the_sizes_and_the_command_line_size_check():
     quick = SIZES["quick"].preset
     assert quick.width * quick.height <= 320 * 180 and len(SIZES["quick"].worlds) >= 2
     assert set(SIZES["reduced"].sensors) == set(rig_comparison.SENSORS)
+    assert rig_comparison.SENSORS["colour"]["colour"] and "colour" not in SIZES["quick"].sensors
+    reduced = SIZES["reduced"].preset
+    assert reduced.width % 4 == 0 and reduced.height % 4 == 0  # the colour mosaic's 4x4 period
     from polarwater_experiments.cli import main
 
     assert main(["experiment", "rig_comparison", "--size", "paper", "--out", "/nonexistent/x"]) == 2
@@ -66,7 +96,11 @@ def test_quick_rig_comparison_captures_the_same_stokes_twice_and_scores_both_rig
         "dofp datasheet / dofp features",
         "dofp datasheet / S0 only",
         "dofp ideal / dofp features",
+        "films / paper features, temporal",  # the same cells through the paper's temporal filter
+        "dofp datasheet / dofp features, temporal",
     }
+    assert [n for n, r in rows.items() if r["temporal"]] == [n for n in rows if n.endswith(", temporal")]
+    assert any("temporal filter - single frame (films" in f for f in result["findings"])
     for row in rows.values():
         for metric in ("precision", "recall", "f1"):
             assert row[metric] is None or 0.0 <= row[metric] <= 1.0
