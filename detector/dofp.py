@@ -82,8 +82,8 @@ class DofpReadout:
 
     Attributes
     ----------
-    pattern : tuple of tuple of float
-        The 2x2 micro-polarizer angles [deg], row 0 then row 1.
+    pattern : Pattern
+        The analyzers' angles [deg] of the super-pixel's row 0, then row 1.
     colour : bool
         IMX250MYR-like colour sensor (RGGB over the 2x2 super-pixels, a 4x4 period) or mono.
     adc_bits : int

@@ -340,13 +340,9 @@ class DofpSensor:
     @property
     def readout(self) -> DofpReadout:
         """What reading this sensor's raw needs (:class:`polarwater_detector.dofp.DofpReadout`)."""
-        return DofpReadout(
-            pattern=self.pattern,
-            colour=self.colour,
-            adc_bits=self.adc_bits,
-            transmittance=self.transmittance,
-            extinction_ratio=tuple(np.atleast_1d(self.extinction_ratio).astype(float).tolist()),
-        )
+        ratio = tuple(np.atleast_1d(self.extinction_ratio).astype(float).tolist())
+        shared = ("pattern", "colour", "adc_bits", "transmittance")
+        return DofpReadout(**{name: getattr(self, name) for name in shared}, extinction_ratio=ratio)
 
     def metadata(self) -> dict[str, Any]:
         """The sensor as JSON-ready values, the pattern order included (for a frame's metadata)."""

@@ -134,35 +134,30 @@ def test_bad_records_and_raws_are_one_line_naming_the_file(tmp_path):
     assert load_dofp_polarization(tmp_path / "elsewhere" / "img_000000000.png", SHAPE) is None
 
 
-SN1994_LIKE = """[LEFT_CAM_HD]
+ROLLED_ZED = """[LEFT_CAM_HD]
 cx=657.9
 cy=378.7
 fx=699.9
 fy=699.9
 k1=-0.173
-k2=0.0275
-
 [RIGHT_CAM_HD]
-cx=670.9
-cy=375.0
-fx=700.0
-fy=700.0
-k1=-0.1726
-k2=0.0274
-
+cx=662.0
+cy=372.5
+fx=701.5
+fy=701.5
+k1=-0.168
 [STEREO]
-BaseLine=120.05
-CV_HD=-0.00064
-RX_HD=0.0056
+BaseLine=119.9
 RZ_HD=-0.05
 """
+"""A ZED-like raw calibration (barrel distortion like SN1994's) whose cameras are rolled 2.9 deg apart."""
 
 
 def test_a_raw_zed_calibration_rectifies_the_stokes_and_turns_the_angle_with_the_image(tmp_path):
     """A horizontal field in the raw view is, once rectified, along the image of the raw's x axis."""
     from polarwater_detector.calibration import _raw_to_rectified_map
 
-    (tmp_path / "SN1.conf").write_text(SN1994_LIKE)
+    (tmp_path / "SN1.conf").write_text(ROLLED_ZED)
     calib = read_zed_conf(tmp_path / "SN1.conf")
     height, width = calib.height, calib.width
     stokes = np.zeros((height, width, 3, 1), np.float32)
