@@ -6,14 +6,18 @@ images kept (float32, ``render.stokes_layers``); the renderer's own images are t
 again with a DoFP sensor (:mod:`polarwater_simulator.dofp`: mosaic, polanalyser demosaic, Stokes from
 the raw), so only the sensor differs; the Monte-Carlo denoiser is off for both (the DoFP capture has
 none) and each records with its own sensor's shot and read noise (:data:`RENDER`). Sensors
-(:data:`SENSORS`) separate what the extinction ratio and the angle defects cost.
+(:data:`SENSORS`) separate what the extinction ratio and the angle defects cost, and what colour adds
+(the IMX250MYR-like sensor: a Bayer colour per polarizer super-pixel, so S0's saturation is a feature).
+The detector reads each DoFP capture as it would a real camera's, from the raw mosaic
+(:mod:`polarwater_detector.dofp`).
 
 Table I is scored under the held-out-world protocol: for each world, train on the other worlds'
 training frames and score its test frames, for each training seed; every cell is one (held-out world,
 seed). Means are over the cells; ``se`` is the standard error over the held-out worlds of their seed
 means (the world-to-world scatter), ``seed_se`` the training seeds' (mean over worlds). The range
 curve is the same cells' detection rate per distance bin, and the sun-zenith axis the held-out
-worlds' scores against their sun's zenith.
+worlds' scores against their sun's zenith. Each cell is scored single-frame and with the paper's temporal
+filter (each test frame after its earlier frames on disk, :data:`TEMPORAL_ROWS`), from one model.
 """
 
 from __future__ import annotations
@@ -546,7 +550,8 @@ def format_rig_comparison(result: dict[str, Any]) -> str:
 
 RIG_CAPTION = (
     "The films rig and the DoFP rig on the same rendered worlds (held-out world protocol). Left: precision, "
-    "recall and F1 per row, error bars one standard error over the held-out worlds. Middle: detection rate "
+    "recall and F1 per row (single frame; rows ending in 'temporal': the same models through the paper's "
+    "temporal filter), error bars one standard error over the held-out worlds. Middle: detection rate "
     "against distance. Right: F1 of each held-out world against its sun zenith. Look at whether the DoFP "
     "features' bars clear the films rig's and the S0-only baseline's by more than their error bars."
 )
@@ -567,7 +572,7 @@ def plot_rig_comparison(result: dict[str, Any], path: str | Path) -> Path:
     from polarwater_experiments.figures import save_figure
 
     rows = result["rows"]
-    fig, axes = plt.subplots(1, 3, figsize=(16, 4.6))
+    fig, axes = plt.subplots(1, 3, figsize=(19, 4.6))
     width = 0.8 / max(len(rows), 1)
     for i, (name, row) in enumerate(rows.items()):
         x = np.arange(len(METRICS)) + (i - (len(rows) - 1) / 2) * width
@@ -584,11 +589,12 @@ def plot_rig_comparison(result: dict[str, Any], path: str | Path) -> Path:
         axes[2].plot(zenith, f1, marker="o", label=name)
     axes[0].set(xticks=range(len(METRICS)), xticklabels=METRICS, ylim=(0, 1), ylabel="fraction")
     axes[0].set_title("Table I, held-out worlds")
-    axes[0].legend(fontsize=7)
     axes[1].set(xscale="log", xlabel="distance [m]", ylabel="detection rate [fraction]", ylim=(0, 1.05))
     axes[1].set_title("detection rate against distance")
     axes[2].set(xlabel="held-out world's sun zenith [deg]", ylabel="F1 [fraction]", ylim=(0, 1.05))
     axes[2].set_title("sun-zenith axis (seed means)")
+    if rows:  # one legend for the three panels, beside them (the bars would hide behind it)
+        axes[2].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     path = save_figure(fig, path)
     plt.close(fig)
     return path
