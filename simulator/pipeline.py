@@ -101,7 +101,10 @@ class SequenceRenderer:
         cfg = self.config
         cameras = self.world.cameras(frame)
         seeds = view_seeds(cfg.seed, frame)
-        stokes = render_stereo(self.pose, cameras, cfg.render.spp, seeds, guides=cfg.render.denoise)
+        budget = cfg.render
+        stokes = render_stereo(
+            self.pose, cameras, budget.spp, seeds, budget.denoise, budget.sky_spp, budget.max_depth
+        )
         noise = stream(cfg.seed, "noise", frame)
         recorded = capture_stereo(stokes, cameras, self.capture, noise, self.dofp_angles)
         truth_start = time.perf_counter()
@@ -183,6 +186,7 @@ def frame_meta(
         "objects": described["objects"],
         "seed": config.seed,
         "spp": config.render.spp,
+        **({"sky_spp": config.render.sky_spp} if config.render.sky_spp is not None else {}),
         "variant": variant,
         "exposure": exposure,
         "software": software_versions(),

@@ -145,13 +145,25 @@ def render_stereo(
     spp: int,
     seeds: tuple[int, int],
     guides: bool = False,
+    sky_spp: int | None = None,
+    max_depth: int = 8,
 ) -> StereoStokes:
-    """Render the left and right cameras of a stereo pair with the scene's sensor 0 (and their guides)."""
+    """Render the left and right cameras of a stereo pair with the scene's sensor 0 (and their guides).
+
+    With ``sky_spp`` below ``spp``, the direct-sky pixels get ``sky_spp`` samples and the rest
+    ``spp`` (:func:`polarwater_simulator.sample_split.render_stokes_split`; ``max_depth`` is the
+    scene integrator's); else every pixel gets ``spp`` through ``mi.render``.
+    """
+    from polarwater_simulator.sample_split import render_stokes_split
+
     start = time.perf_counter()
     views, aux = [], []
     for camera, seed in zip(cameras, seeds, strict=True):
         pose.move(camera)
-        views.append(render_stokes(pose.scene, spp=spp, seed=seed))
+        if sky_spp is not None and sky_spp < spp:
+            views.append(render_stokes_split(pose.scene, spp, sky_spp, seed, max_depth))
+        else:
+            views.append(render_stokes(pose.scene, spp=spp, seed=seed))
         if guides:
             aux.append(render_guides(pose.scene, pose.guide_integrator, seed=seed))
     pair = (aux[0], aux[1]) if guides else None

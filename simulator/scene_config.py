@@ -529,6 +529,9 @@ class RenderConfig(Strict):
     # 8 bounces lose 0.01 % of the light on water and nothing on the road against 16 (same file)
     max_depth: Annotated[int, Field(ge=2, le=64)] = 8
     denoise: bool = True
+    # samples per pixel of the direct-sky pixels (every ray of the pixel leaves the scene, with a
+    # margin: polarwater_simulator.sample_split); null: `spp` like every other pixel
+    sky_spp: Annotated[int, Field(ge=1, le=65536)] | None = None
     # OIDN's filter quality: `high` unless docs/results/denoise_quality.md shows a cheaper one within
     # the budget rule (water (H-V)/(H+V) error <= 0.02)
     denoise_quality: Literal["high", "balanced", "fast"] = "high"
@@ -541,6 +544,12 @@ class RenderConfig(Strict):
     guides: bool = False
     layout: Literal["real", "compact"] = "real"
     image_format: Literal["ppm", "png"] | None = None
+
+    @model_validator(mode="after")
+    def _sky_within_budget(self) -> RenderConfig:
+        if self.sky_spp is not None and self.sky_spp > self.spp:
+            raise ValueError(f"sky_spp ({self.sky_spp}) must not exceed spp ({self.spp})")
+        return self
 
     @property
     def optional_layers(self) -> tuple[str, ...]:

@@ -57,6 +57,23 @@ def test_encode_matches_the_srgb_transfer_function():
     np.testing.assert_array_equal(sm.encode_8bit(lin), np.round(np.clip(srgb, 0, 1) * 255).astype(np.uint8))
 
 
+def test_srgb_encode_is_colours_cctf_bit_for_bit():
+    """The direct transfer function gives colour-science's values exactly (old path), and so its 8 bits."""
+    import colour
+
+    rng = np.random.default_rng(4)
+    lin = np.concatenate(
+        [
+            rng.uniform(-0.5, 1.5, 200_000),
+            rng.uniform(0.0, 0.01, 50_000),
+            [0.0, 0.0031308, 1.0, np.nextafter(0, 1), 0.5, 2.0],
+        ]
+    )
+    old = colour.cctf_encoding(np.clip(lin, 0.0, 1.0), function="sRGB")
+    np.testing.assert_array_equal(sm.srgb_encode(lin), old)
+    np.testing.assert_array_equal(sm.encode_8bit(lin), np.round(old * 255.0).astype(np.uint8))
+
+
 def test_shot_noise_statistics():
     rng = np.random.default_rng(2)
     signal = np.full((200, 200, 3), 0.25)
