@@ -12,6 +12,9 @@ Measures, on one loaded scene and as medians over ``--frames`` frames:
   emitter (same scene otherwise);
 * frames per hour of a whole sequence with :func:`generate` (scene loading
   included), locally and with the Ray backend on this machine (loopback);
+* with ``--sky-spp N``: the same pairs with the direct-sky pixels at N spp
+  (``render.sky_spp``, :mod:`polarwater_simulator.sample_split`), their CPU time against
+  today's renderer in the same run, and the per-region sample split;
 * bytes per frame on disk, per layer (:func:`polarwater_simulator.manifest.layer_bytes`
   of the frames the pair timings wrote), against a target of at most 20 MB.
 """
@@ -19,6 +22,7 @@ Measures, on one loaded scene and as medians over ``--frames`` frames:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import tempfile
 import time
@@ -33,6 +37,7 @@ from polarwater_simulator.backend import active_variant, load_mitsuba
 from polarwater_simulator.generate import generate
 from polarwater_simulator.manifest import layer_bytes
 from polarwater_simulator.pipeline import SequenceRenderer
+from polarwater_simulator.sample_split import direct_sky_mask
 from polarwater_simulator.scene_config import RenderConfig
 
 TARGET_OVERHEAD = 1.15
@@ -115,6 +120,35 @@ def frames_per_hour(config: Any, variant: str, backend: str) -> float:
     return 3600.0 * len(summary.rendered) / summary.seconds
 
 
+def with_sky_spp(renderer: SequenceRenderer, sky_spp: int) -> SequenceRenderer:
+    """The same loaded scene, rendering with ``render.sky_spp`` set."""
+    config = renderer.config
+    render = config.render.model_copy(update={"sky_spp": sky_spp})
+    return dataclasses.replace(renderer, config=config.model_copy(update={"render": render}))
+
+
+def sky_split(
+    renderer: SequenceRenderer, args: argparse.Namespace, variant: str, today_cpu_s: float
+) -> dict[str, float]:
+    """Pairs at ``args.sky_spp`` on the direct sky: CPU s against today's, and the sample split."""
+    split = with_sky_spp(renderer, args.sky_spp)
+    with tempfile.TemporaryDirectory() as out:
+        split.render_frame(0, Path(out), variant)  # compile its kernels once
+        cpu = statistics.median(
+            split.render_frame(f, Path(out), variant)["cpu_s"] for f in range(args.frames)
+        )
+    renderer.pose.move(renderer.world.cameras(0)[0])
+    sky = float(direct_sky_mask(renderer.scene).mean())
+    samples = sky * args.sky_spp + (1 - sky) * args.spp
+    print(
+        f"[dataset] samples where they matter (render.sky_spp {args.sky_spp}): direct sky {100 * sky:.1f} % "
+        f"of the pixels at {args.sky_spp} spp, the rest at {args.spp}: {samples:.1f} samples a pixel "
+        f"({100 * samples / args.spp:.0f} % of today's); pair {cpu:.1f} CPU-s against today's "
+        f"{today_cpu_s:.1f} in this run ({today_cpu_s / cpu:.2f}x the frames per CPU-hour; target 2x)"
+    )
+    return {"sky_fraction": sky, "sky_spp_cpu_s": cpu, "sky_spp_speedup": today_cpu_s / cpu}
+
+
 def main(argv: list[str] | None = None) -> dict[str, float]:
     """Run the benchmark and print its lines; returns the figures."""
     default = RenderConfig()
@@ -126,6 +160,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--frames", type=int, default=3, help="pairs to take medians over")
     parser.add_argument("--sequence", type=int, default=4, help="frames of the frames-per-hour runs (>= 4)")
     parser.add_argument("--no-ray", dest="ray", action="store_false")
+    parser.add_argument("--sky-spp", type=int, default=None, help="also time render.sky_spp at this value")
     args = parser.parse_args(argv)
     mi = load_mitsuba()
     variant = active_variant()
@@ -171,6 +206,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     figures.update({f"bytes_{layer}": size for layer, size in sizes.items()})
     figures.update(bare_cpu_s=bare_cpu, cpu_overhead=cpu_ratio)
     figures.update(one_view_1spp_s=one, per_spp_s=per_spp, python_sky_s=python_sky, builtin_sky_s=builtin_sky)
+    if args.sky_spp is not None:
+        figures.update(sky_split(renderer, args, variant, med["cpu_s"]))
     sequence = _config(args, args.sequence)
     backends = ("local", "ray") if args.ray else ("local",)
     for backend in backends:

@@ -73,7 +73,7 @@ def direct_sky_mask(scene: Any, grid: int = SKY_GRID, margin: int = SKY_MARGIN_P
     dr.sync_thread()
     if margin:
         hit = ndimage.binary_dilation(hit, structure=np.ones((3, 3), bool), iterations=margin)
-    return ~hit
+    return np.logical_not(hit)
 
 
 def sample_counts(sky: np.ndarray, spp: int, sky_spp: int) -> np.ndarray:
@@ -135,7 +135,7 @@ def render_stokes_counts(scene: Any, counts: np.ndarray, seed: int, max_depth: i
     inverse = dr.select(pdf != 0, dr.rcp(pdf), 0)
     sums = dr.zeros(mi.Float, height * width * 12)
     for component in range(4):
-        rgb = mi.spectrum_to_srgb(spec[component, 0] * inverse, ray.wavelengths, mi.Bool(True))
+        rgb = mi.spectrum_to_srgb(spec[component, 0] * inverse, ray.wavelengths)
         for channel in range(3):
             dr.scatter_reduce(dr.ReduceOp.Add, sums, rgb[channel], index * 12 + 3 * component + channel)
     image = np.array(sums).reshape(height * width, 12) / flat[:, None]

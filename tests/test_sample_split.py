@@ -75,3 +75,15 @@ def test_counts_and_config_are_checked(renderer):
         render_stokes_counts(renderer.scene, np.zeros((27, 48)), 0, 3)
     with pytest.raises(ConfigError, match="sky_spp"):
         parse_scene({"name": "x", "render": {"spp": 4, "sky_spp": 8}})
+
+
+def test_a_frame_renders_with_sky_spp_and_says_so(tiny_scene, mi, tmp_path):
+    import json
+
+    from polarwater_simulator.pipeline import SequenceRenderer
+
+    config = parse_scene(tiny_scene(render={"spp": 2, "sky_spp": 1}, drive={"frames": 1}))
+    renderer = SequenceRenderer.create(config, mi)
+    renderer.render_frame(0, tmp_path, mi.variant())
+    meta = json.loads((tmp_path / config.sequence.paths(0)["meta"]).read_text())
+    assert meta["spp"] == 2 and meta["sky_spp"] == 1
