@@ -137,7 +137,7 @@ def _ground(mi: Any, world: World) -> dict[str, Any]:
     holes = [p.rim_outline() + np.asarray(p.centre) for p in world.puddles]
     textures = world.textures
     road_bsdf = (
-        materials.lane_markings(g.road_width_m, seeds=textures)
+        materials.lane_markings(g.road_width_m, seeds=textures, fade=g.wear.marking_fade)
         if g.markings
         else materials.ground(g.kind, seeds=textures)
     )
@@ -187,6 +187,9 @@ def scene_dict(mi: Any, world: World, camera: PinholeCamera, light: Illumination
         mesh = shapes.flat_polygon(patch.outline, np.asarray(patch.centre), confusers.PATCH_HEIGHT_M)
         bsdf = confusers.material(patch.kind, cfg.ground.kind, world.textures)
         entries[f"confuser_{i}_{patch.kind}"] = make_mesh(mi, f"confuser_{i}_{patch.kind}", mesh, bsdf)
+    from polarwater_simulator import families
+
+    entries.update(families.scene_entries(mi, world))
     return entries
 
 

@@ -220,9 +220,17 @@ def ground(kind: str, wet: bool = False, seeds: TextureSeeds = FIXED_TEXTURES) -
 
 
 def lane_markings(
-    road_width_m: float, dash_m: float = 3.0, period_m: float = 12.0, seeds: TextureSeeds = FIXED_TEXTURES
+    road_width_m: float,
+    dash_m: float = 3.0,
+    period_m: float = 12.0,
+    seeds: TextureSeeds = FIXED_TEXTURES,
+    fade: float = 0.0,
 ) -> dict[str, Any]:
-    """Asphalt blended with white paint: a dashed centre line and two edge lines."""
+    """Asphalt blended with white paint: a dashed centre line and two edge lines.
+
+    ``fade`` in [0, 1] is the share of paint worn off (``ground.wear.marking_fade``): the
+    paint's blend weight is ``1 - fade``.
+    """
     import mitsuba as mi
 
     nx, ny = 240, 140
@@ -232,6 +240,8 @@ def lane_markings(
     centre = (np.abs(yy) < 0.06) & (xx < dash_m)
     edges = np.abs(np.abs(yy) - (road_width_m / 2 - 0.25)) < 0.075
     weight = (centre | edges).astype(np.float32)[..., None]
+    if fade > 0:
+        weight = weight * np.float32(1.0 - fade)
     to_uv = (
         mi.ScalarTransform4f().scale([1 / period_m, 1 / road_width_m, 1]).translate([0, road_width_m / 2, 0])
     )

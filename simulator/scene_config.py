@@ -426,12 +426,31 @@ class CameraConfig(Strict):
         )
 
 
+class WearConfig(Strict):
+    """Road wear (``polarwater_simulator.road_wear``); none by default.
+
+    Counts of cracks, sealed patches, damp patches, manhole and drain covers, spread over the
+    first ``distance_m`` ahead of the start; ``tyre_tracks`` the darkening of the polished
+    wheel paths (0: none) and ``marking_fade`` the share of paint worn off the markings [-].
+    """
+
+    cracks: Annotated[int, Field(ge=0, le=1000)] = 0
+    sealed_patches: Annotated[int, Field(ge=0, le=200)] = 0
+    damp_patches: Annotated[int, Field(ge=0, le=200)] = 0
+    manholes: Annotated[int, Field(ge=0, le=50)] = 0
+    drains: Annotated[int, Field(ge=0, le=100)] = 0
+    tyre_tracks: Fraction = 0.0
+    marking_fade: Fraction = 0.0
+    distance_m: Annotated[float, Field(ge=5.0, le=2000.0)] = 120.0
+
+
 class GroundConfig(Strict):
     """The ground surface and road layout [m].
 
     ``tiling`` lays the ground textures: ``stochastic`` (Heitz & Neyret's tiling and blending, no
     tile repeats; ``polarwater_simulator.stochastic_texture``) or ``repeat`` (the former plain
-    tiles, a visible checkerboard at 1280x720).
+    tiles, a visible checkerboard at 1280x720). ``wear`` marks the road (off by default; a scene
+    that leaves it so keeps its former record).
     """
 
     kind: Literal["asphalt", "gravel"] = "asphalt"
@@ -441,6 +460,11 @@ class GroundConfig(Strict):
     verges: bool = True
     verge_width_m: Annotated[float, Field(ge=0.0, le=50.0)] = 6.0
     length_m: Annotated[float, Field(ge=10.0, le=2000.0)] = 200.0
+    wear: WearConfig = WearConfig()
+
+    @model_serializer(mode="wrap")
+    def _record(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return without_defaults(self, handler(self), ("wear",))
 
 
 class PuddleSpot(Strict):
@@ -469,14 +493,83 @@ class PuddleConfig(Strict):
     free_tail_m: Annotated[float, Field(ge=0.0, le=5000.0)] = 0.0
 
 
+def without_defaults(model: BaseModel, record: dict[str, Any], keys: Iterable[str]) -> dict[str, Any]:
+    """``record`` without the ``keys`` whose value in ``model`` is their default.
+
+    A scene that leaves a newer section at its default then keeps the record (``scene.json``)
+    it had before the section existed, so existing datasets stay valid.
+    """
+    for key in keys:
+        if getattr(model, key) == type(model).model_fields[key].default:
+            record.pop(key, None)
+    return record
+
+
+class BuildingOffsetRange(Range):
+    """Set-backs of buildings from the road edge [m]."""
+
+    bounds = (1.0, 200.0)
+
+
+class VehicleConfig(Strict):
+    """Lofted cars with glass cabins (``polarwater_simulator.vehicles``); none by default.
+
+    ``parked`` cars stand on the verges, ``oncoming`` ones in the other lane facing the rig,
+    ``distance_m`` ahead of the first rig position.
+    """
+
+    parked: Annotated[int, Field(ge=0, le=50)] = 0
+    oncoming: Annotated[int, Field(ge=0, le=20)] = 0
+    distance_m: DistanceRange = DistanceRange(min=5.0, max=150.0)
+
+
+class VegetationConfig(Strict):
+    """Branching trees with instanced leaf clusters, bushes and hedges (``polarwater_simulator.vegetation``).
+
+    ``offset_m`` is the trees' distance beyond the road edge (bushes stand nearer); none by default.
+    """
+
+    trees: Annotated[int, Field(ge=0, le=200)] = 0
+    bushes: Annotated[int, Field(ge=0, le=300)] = 0
+    hedges: Annotated[int, Field(ge=0, le=30)] = 0
+    offset_m: OffsetRange = OffsetRange(min=1.5, max=10.0)
+
+
+class StructureConfig(Strict):
+    """Buildings with glass windows, fences, guard rails and signs (``polarwater_simulator.structures``).
+
+    ``building_offset_m`` is the buildings' set-back from the road edge; none by default.
+    """
+
+    buildings: Annotated[int, Field(ge=0, le=40)] = 0
+    fences: Annotated[int, Field(ge=0, le=30)] = 0
+    guard_rails: Annotated[int, Field(ge=0, le=30)] = 0
+    signs: Annotated[int, Field(ge=0, le=60)] = 0
+    building_offset_m: BuildingOffsetRange = BuildingOffsetRange(min=6.0, max=30.0)
+
+
 class ObjectConfig(Strict):
-    """Objects above the ground: kerbs, poles, cars, trees."""
+    """Objects above the ground: kerbs, poles, box cars, sphere trees, and the procedural families.
+
+    ``vehicles``, ``vegetation`` and ``structures`` (the families of issue 21, each drawn from
+    its own random stream) are off by default, and a scene that leaves them so keeps its
+    former record.
+    """
 
     kerbs: bool = False
     poles: Annotated[int, Field(ge=0, le=100)] = 0
     cars: Annotated[int, Field(ge=0, le=50)] = 0
     trees: Annotated[int, Field(ge=0, le=200)] = 0
     tree_offset_m: OffsetRange = OffsetRange(min=1.0, max=6.0)
+    vehicles: VehicleConfig = VehicleConfig()
+    vegetation: VegetationConfig = VegetationConfig()
+    structures: StructureConfig = StructureConfig()
+
+    FAMILIES: ClassVar[tuple[str, ...]] = ("vehicles", "vegetation", "structures")
+
+    @model_serializer(mode="wrap")
+    def _record(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return without_defaults(self, handler(self), self.FAMILIES)
 
 
 class ConfuserConfig(Strict):

@@ -6,7 +6,8 @@ sizes; :mod:`polarwater_simulator.builder` turns those into Mitsuba objects. The
 runs along +x from x = 0; +y is to the left of the car; z is up.
 
 Random streams: each family of random draws (puddles, poles, cars, trees,
-ripples, textures, noise, confusers) has its own child of
+ripples, textures, noise, confusers, and the procedural families: vehicles,
+vegetation, structures, road wear) has its own child of
 ``numpy.random.SeedSequence(seed)`` (:func:`stream`), so that changing one
 family (turning objects off, adding trees) leaves every other where it was.
 Puddles keep a fixed clearance from each other (:data:`PUDDLE_CLEARANCE_M`,
@@ -35,7 +36,21 @@ TREE_TRUNK = (0.2, 3.5)
 TREE_CANOPY_M = (2.0, 3.2)
 PUDDLE_CLEARANCE_M = 0.25  # [m] kept free around each puddle's outline when placing them
 # one child seed per family, by position: append new families, never reorder
-STREAMS = ("puddles", "poles", "cars", "trees", "ripples", "textures", "noise", "confusers", "dofp_defects")
+STREAMS = (
+    "puddles",
+    "poles",
+    "cars",
+    "trees",
+    "ripples",
+    "textures",
+    "noise",
+    "confusers",
+    "dofp_defects",
+    "vehicles",
+    "vegetation",
+    "structures",
+    "road_wear",
+)
 
 
 def stream(seed: int, family: str, *sub: int) -> np.random.Generator:
@@ -121,7 +136,7 @@ class Solid:
 
 @dataclass(frozen=True)
 class World:
-    """A scene's random draws: sun, puddles, solids and confusers."""
+    """A scene's random draws: sun, puddles, solids, confusers, family assets and road wear."""
 
     config: SceneConfig
     sun: SunPosition
@@ -129,6 +144,8 @@ class World:
     puddles: list[Puddle]
     solids: list[Solid] = field(default_factory=list)
     patches: list[Any] = field(default_factory=list)  # confusers.Patch
+    placements: list[Any] = field(default_factory=list)  # assets.Placement
+    marks: list[Any] = field(default_factory=list)  # road_wear.Mark
 
     @property
     def rig(self) -> StereoRig:
@@ -151,7 +168,8 @@ class World:
         return self.rig.cameras(x=self.rig_x(frame))
 
     def describe(self) -> dict[str, Any]:
-        """Describe the sun and everything placed, for the frame metadata."""
+        """Describe the sun and everything placed, for the frame metadata (families where there are any)."""
+        families = {"assets": self.placements, "wear": self.marks}
         return {
             "sun": {
                 "zenith_deg": self.sun.zenith_deg,
@@ -161,6 +179,7 @@ class World:
             "puddles": [p.describe() for p in self.puddles],
             "objects": [s.describe() for s in self.solids],
             "confusers": [p.describe() for p in self.patches],
+            **{key: [item.describe() for item in items] for key, items in families.items() if items},
         }
 
 
@@ -302,4 +321,22 @@ def build_world(config: SceneConfig) -> World:
     obstacles = [(np.asarray(p.centre), float(np.max(np.hypot(*p.outline.T))) + clearance) for p in puddles]
     patches = confusers.place_patches(config, obstacles, rng)
     solids = place_solids(config) + confusers.shadow_casters(config, direction, rng)
-    return World(config, sun, direction, puddles, solids, patches)
+    placements, marks = place_families(config, obstacles)
+    return World(config, sun, direction, puddles, solids, patches, placements, marks)
+
+
+def place_families(config: SceneConfig, obstacles: list[tuple[np.ndarray, float]]) -> tuple[list, list]:
+    """The procedural families' placements and the road's wear marks, each family from its own stream.
+
+    ``obstacles`` (centre, reach) are the puddles with their clearance: oncoming cars and wear
+    marks keep off them.
+    """
+    from polarwater_simulator import road_wear, structures, vegetation, vehicles
+
+    placements = (
+        vehicles.place_vehicles(config, obstacles, stream(config.seed, "vehicles"))
+        + vegetation.place_vegetation(config, stream(config.seed, "vegetation"))
+        + structures.place_structures(config, stream(config.seed, "structures"))
+    )
+    marks = road_wear.place_marks(config, obstacles, stream(config.seed, "road_wear"))
+    return placements, marks

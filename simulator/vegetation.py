@@ -1,0 +1,248 @@
+"""Trees with branching limbs and instanced leaf clusters; bushes and hedges.
+
+A tree's wood is grown by a small recursive branching rule (a stochastic, parametric
+L-system in the spirit of Prusinkiewicz & Lindenmayer, *The Algorithmic Beauty of Plants*,
+1990): each limb is a tapered tube, and at its end it forks into ``children`` limbs turned by
+``spread_deg`` about a random azimuth, shorter by ``ratio``, thinner by ``ratio ** 1.5``
+(close to Leonardo's rule of cross-sections). Conifers grow whorls of drooping branches up a
+single stem instead, shorter towards the top (a cone). Each limb tip carries a leaf cluster:
+one of :data:`CLUSTER_VARIANTS` clusters of a species, :data:`CARDS` small two-sided leaf
+cards scattered in a unit ball, stored once as a ``shapegroup`` and instanced (scaled, turned)
+at every tip, bush and hedge. Leaves are ``pplastic`` (a waxy cuticle polarizes a little),
+bark is ``diffuse``.
+
+Species (:data:`SPECIES`): ``broadleaf`` (a spreading crown), ``conifer`` (a cone) and
+``poplar`` (a narrow column). A tree's shape follows from its species and a seed drawn from
+the ``vegetation`` stream, so the same seed grows the same tree, byte for byte.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+from functools import cache
+
+import numpy as np
+from polarwater_simulator.assets import Asset, Placement, frame_of, parts, tube
+from polarwater_simulator.scene_config import SceneConfig
+
+CARDS = 60
+CARD_SIZE = (0.28, 0.16)  # leaf-spray card in units of the cluster radius
+CLUSTER_VARIANTS = 3
+HEDGE_SPACING_M = 0.45
+
+
+@dataclass(frozen=True)
+class Species:
+    """Growth: trunk height and radius [m], fork depth, children, spread [deg], ratio, cluster radius [m]."""
+
+    trunk_m: tuple[float, float]
+    trunk_radius_m: tuple[float, float]
+    depth: int
+    children: int
+    spread_deg: tuple[float, float]
+    ratio: float
+    cluster_m: tuple[float, float]
+    whorls: bool = False
+
+
+SPECIES = {
+    "broadleaf": Species((2.0, 3.5), (0.15, 0.3), 3, 3, (28.0, 50.0), 0.72, (0.7, 1.1)),
+    "conifer": Species((7.0, 12.0), (0.15, 0.25), 1, 5, (95.0, 110.0), 0.0, (0.45, 0.7), whorls=True),
+    "poplar": Species((3.0, 5.0), (0.15, 0.25), 3, 3, (10.0, 22.0), 0.8, (0.55, 0.8)),
+}
+
+
+@dataclass(frozen=True)
+class Tree:
+    """A grown tree: limbs (start, end, start and end radius) and leaf-cluster tips (position, radius) [m]."""
+
+    limbs: tuple[tuple[np.ndarray, np.ndarray, float, float], ...]
+    tips: tuple[tuple[np.ndarray, float], ...]
+
+
+def _turn(direction: np.ndarray, spread_rad: float, azimuth_rad: float) -> np.ndarray:
+    u, v = frame_of(direction)
+    out = np.cos(spread_rad) * direction + np.sin(spread_rad) * (
+        np.cos(azimuth_rad) * u + np.sin(azimuth_rad) * v
+    )
+    return out / np.linalg.norm(out)
+
+
+def _fork(
+    sp: Species, rng: np.random.Generator, start, direction, length, radius, depth, limbs, tips
+) -> None:
+    end = start + direction * length
+    limbs.append((start, end, radius, radius * sp.ratio**1.5))
+    if depth == 0:
+        tips.append((end, float(rng.uniform(*sp.cluster_m))))
+        return
+    offset = rng.uniform(0, 2 * np.pi)
+    for k in range(sp.children):
+        azimuth = offset + 2 * np.pi * k / sp.children + rng.normal(0, 0.3)
+        child = _turn(direction, np.radians(rng.uniform(*sp.spread_deg)), azimuth)
+        child = child + np.array([0.0, 0.0, 0.15])  # phototropism: limbs bend up a little
+        _fork(
+            sp,
+            rng,
+            end,
+            child / np.linalg.norm(child),
+            length * sp.ratio * rng.uniform(0.85, 1.15),
+            radius * sp.ratio**1.5,
+            depth - 1,
+            limbs,
+            tips,
+        )
+    if depth <= 1:
+        tips.append((end, float(rng.uniform(*sp.cluster_m)) * 0.8))
+
+
+def _whorls(sp: Species, rng: np.random.Generator, height: float, radius: float, limbs, tips) -> None:
+    limbs.append((np.zeros(3), np.array([0.0, 0.0, height]), radius, 0.03))
+    base = 1.2
+    levels = np.arange(base, height - 0.3, 0.55)
+    for h in levels:
+        reach = 0.3 + 2.2 * (height - h) / (height - base)
+        offset = rng.uniform(0, 2 * np.pi)
+        for k in range(sp.children):
+            direction = _turn(
+                np.array([0.0, 0.0, 1.0]),
+                np.radians(rng.uniform(*sp.spread_deg)),
+                offset + 2 * np.pi * k / sp.children + rng.normal(0, 0.2),
+            )
+            start = np.array([0.0, 0.0, h])
+            end = start + direction * reach
+            limbs.append((start, end, 0.035, 0.012))
+            for t in (0.45, 1.0):
+                tips.append((start + (end - start) * t, float(rng.uniform(*sp.cluster_m)) * (0.6 + 0.4 * t)))
+    tips.append((np.array([0.0, 0.0, height]), float(sp.cluster_m[0])))
+
+
+@cache
+def grow(species: str, seed: int) -> Tree:
+    """Grow a tree of ``species`` from ``seed`` (the same seed gives the same tree).
+
+    >>> a, b = grow("broadleaf", 4), grow("broadleaf", 4)
+    >>> len(a.limbs) == 1 + 3 + 9 + 27, len(a.tips) > 27, a is b
+    (True, True, True)
+    >>> tips = np.array([t for t, _ in grow("conifer", 1).tips])
+    >>> bool(tips[:, 2].max() > 6.0)
+    True
+    """
+    sp = SPECIES[species]
+    rng = np.random.default_rng(seed)
+    height, radius = float(rng.uniform(*sp.trunk_m)), float(rng.uniform(*sp.trunk_radius_m))
+    limbs: list = []
+    tips: list = []
+    if sp.whorls:
+        _whorls(sp, rng, height, radius, limbs, tips)
+    else:
+        trunk = np.array([rng.normal(0, 0.05), rng.normal(0, 0.05), 1.0])
+        _fork(sp, rng, np.zeros(3), trunk / np.linalg.norm(trunk), height, radius, sp.depth, limbs, tips)
+    return Tree(tuple(limbs), tuple(tips))
+
+
+def wood_asset(species: str, seed: int) -> Asset:
+    """The trunk and limbs of a grown tree, as one ``bark`` mesh."""
+    tree = grow(species, seed)
+    meshes = [tube(a, b, (ra, max(rb, 0.01)), sides=6 if ra > 0.05 else 4) for a, b, ra, rb in tree.limbs]
+    return parts({"bark": meshes})
+
+
+def cluster_asset(species: str, variant: int) -> Asset:
+    """A leaf cluster of radius 1: :data:`CARDS` two-sided cards at random in the unit ball.
+
+    >>> asset = cluster_asset("broadleaf", 0)
+    >>> asset[0].material, asset[0].faces.shape
+    ('leaf_broadleaf', (120, 3))
+    """
+    rng = np.random.default_rng(zlib.crc32(f"{species}:{variant}".encode()))
+    centres = rng.normal(size=(CARDS, 3))
+    centres *= (rng.uniform(size=(CARDS, 1)) ** (1 / 3)) / np.linalg.norm(centres, axis=1, keepdims=True)
+    vertices, faces = [], []
+    w, h = CARD_SIZE
+    for k, centre in enumerate(centres):
+        u, v = frame_of(rng.normal(size=3))
+        corners = (
+            centre + np.array([-w, w, w, -w])[:, None] / 2 * u + np.array([-h, -h, h, h])[:, None] / 2 * v
+        )
+        vertices.append(corners)
+        faces.append(np.array([[0, 1, 2], [0, 2, 3]]) + 4 * k)
+    mesh = (np.vstack(vertices).astype(np.float32), np.vstack(faces).astype(np.uint32))
+    return parts({f"leaf_{species}": [mesh]})
+
+
+def build(key: str) -> Asset:
+    """The asset of a key ``wood:<species>:<seed>`` or ``leaves:<species>:<variant>``."""
+    kind, species, number = key.split(":")
+    if kind == "wood":
+        return wood_asset(species, int(number))
+    if kind == "leaves":
+        return cluster_asset(species, int(number))
+    raise ValueError(f"unknown vegetation asset {key!r}")
+
+
+def _cluster(species: str, rng: np.random.Generator, position: np.ndarray, radius: float) -> Placement:
+    key = f"leaves:{species}:{int(rng.integers(CLUSTER_VARIANTS))}"
+    return Placement(
+        "vegetation", key, tuple(map(float, position)), float(rng.uniform(0, 360)), (radius,) * 3
+    )
+
+
+def tree(species: str, seed: int, x: float, y: float, rng: np.random.Generator) -> list[Placement]:
+    """A tree's wood and its leaf clusters, standing at (x, y)."""
+    base = np.array([x, y, 0.0])
+    placements = [Placement("vegetation", f"wood:{species}:{seed}", (x, y, 0.0))]
+    for tip, radius in grow(species, seed).tips:
+        placements.append(_cluster(species, rng, base + tip, radius))
+    return placements
+
+
+def bush(x: float, y: float, rng: np.random.Generator) -> list[Placement]:
+    """A bush: 6 to 14 broadleaf clusters in a half ball of radius 0.5 to 1.2 m on the ground."""
+    size = float(rng.uniform(0.5, 1.2))
+    out = []
+    for _ in range(int(rng.integers(6, 15))):
+        offset = rng.normal(size=3)
+        offset = offset / np.linalg.norm(offset) * size * rng.uniform(0.2, 0.8)
+        offset[2] = abs(offset[2]) + 0.25
+        out.append(
+            _cluster("broadleaf", rng, np.array([x, y, 0.0]) + offset, size * float(rng.uniform(0.45, 0.7)))
+        )
+    return out
+
+
+def hedge(x0: float, length: float, y: float, rng: np.random.Generator) -> list[Placement]:
+    """A hedge from x0 along the road: clusters every 0.45 m, 2 deep, up to 1 to 2 m high."""
+    height = float(rng.uniform(1.0, 2.0))
+    out = []
+    for x in np.arange(x0, x0 + length, HEDGE_SPACING_M):
+        for z in np.arange(0.35, height - 0.2, 0.45):
+            for dy in (-0.22, 0.22):
+                jitter = rng.normal(0, 0.06, 3)
+                out.append(_cluster("broadleaf", rng, np.array([x, y + dy, z]) + jitter, 0.42))
+    return out
+
+
+def place_vegetation(config: SceneConfig, rng: np.random.Generator) -> list[Placement]:
+    """Trees, bushes and hedges beyond both road edges (``objects.vegetation``), along the whole ground."""
+    veg, g = config.objects.vegetation, config.ground
+    half = g.road_width_m / 2
+    start = config.drive.start_m - 20.0
+    names = sorted(SPECIES)
+    placed: list[Placement] = []
+    for _ in range(veg.trees):
+        side = float(rng.choice([1.0, -1.0]))
+        x = float(rng.uniform(start, g.length_m))
+        y = side * (half + float(rng.uniform(veg.offset_m.min, veg.offset_m.max)))
+        placed += tree(names[int(rng.integers(len(names)))], int(rng.integers(2**31)), x, y, rng)
+    for _ in range(veg.bushes):
+        side = float(rng.choice([1.0, -1.0]))
+        y = side * (half + float(rng.uniform(veg.offset_m.min, veg.offset_m.max)) * 0.6 + 0.8)
+        placed += bush(float(rng.uniform(start, g.length_m)), y, rng)
+    for _ in range(veg.hedges):
+        side = float(rng.choice([1.0, -1.0]))
+        length = float(rng.uniform(8.0, 30.0))
+        x0 = float(rng.uniform(start, g.length_m - length))
+        placed += hedge(x0, length, side * (half + float(rng.uniform(1.5, 3.0))), rng)
+    return placed
