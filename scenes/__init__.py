@@ -59,13 +59,13 @@ def scenario_names() -> list[str]:
     """The shipped scenarios' names, sorted.
 
     >>> scenario_names()
-    ['off_road', 'on_road']
+    ['off_road', 'off_road_rich', 'on_road', 'on_road_rich']
     """
     return sorted(p.stem for p in SCENARIOS_DIR.glob("*.yaml"))
 
 
 def resolve_scenario(scenario: str | Path) -> Path:
-    """A scenario file given as a path, or a shipped scenario's name (``on_road``, ``off_road``).
+    """A scenario file given as a path, or a shipped scenario's name (``on_road``, ``on_road_rich``, ...).
 
     Raises
     ------

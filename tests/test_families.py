@@ -174,7 +174,7 @@ def test_oncoming_cars_and_wear_keep_off_the_puddles():
         assert np.all(np.hypot(v[:, 0] - centre[0], v[:, 1] - centre[1]) > reach - 1e-6)
 
 
-def test_wear_materials_are_the_ground_models_and_polarize():
+def test_wear_materials_are_the_ground_models_and_polarize(mi):
     from polarwater_simulator.materials import TextureSeeds
 
     for kind in road_wear.WEAR_KINDS:
@@ -297,3 +297,20 @@ def test_a_branching_tree_shades_the_road_from_the_sun(mi, tiny_scene):
     blocked = np.array(loaded.ray_test(ray))
     dr.eval()
     assert blocked.mean() > 0.3  # the crown shades part of the road
+    from polarwater_simulator.render import render_stokes
+
+    def road_radiance(wld):  # mean S0 of the road patch, seen from 1.2 m straight above
+        entries = builder.scene_dict(mi, wld, wld.cameras(0)[0], illumination(wld))
+        entries["sensor"] = {
+            "type": "perspective",
+            "fov": 60.0,
+            "to_world": mi.ScalarTransform4f().look_at(
+                origin=list(ground + np.array([0.0, 0.0, 1.2])), target=list(ground), up=[1, 0, 0]
+            ),
+            "film": {"type": "hdrfilm", "width": 8, "height": 8, "pixel_format": "rgb"},
+            "sampler": {"type": "independent", "sample_count": 8},
+        }
+        return float(render_stokes(mi.load_dict(entries), spp=8)[..., 0, 1].mean())
+
+    shaded, open_sky = road_radiance(w), road_radiance(w0)
+    assert shaded < (1.0 - 0.5 * blocked.mean()) * open_sky, (shaded, open_sky)

@@ -200,17 +200,37 @@ def test_solar_time_draws_a_uniform_solar_hour():
 # -- the shipped scenarios cover the shipped scenes ----------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ["on_road", "off_road"])
-def test_a_shipped_scenarios_ranges_cover_its_shipped_scene(name):
+RICH_REPLACED = ("objects.trees", "objects.cars")
+"""Keys the rich scenarios set to 0: their branching trees and lofted cars replace these."""
+FAMILY_KEYS = ("objects.vehicles.", "objects.vegetation.", "objects.structures.", "ground.wear.")
+"""The families' keys: off in the shipped scenes (their plain point), drawn on in the rich scenarios."""
+
+
+@pytest.mark.parametrize(
+    ("name", "base"),
+    [
+        ("on_road", "on_road"),
+        ("off_road", "off_road"),
+        ("on_road_rich", "on_road"),
+        ("off_road_rich", "off_road"),
+    ],
+)
+def test_a_shipped_scenarios_ranges_cover_its_shipped_scene(name, base):
     scenario = sc.load_scenario(name)
-    scene = load_scene(resolve(name))
-    assert scenario_names() == ["off_road", "on_road"]
+    scene = load_scene(resolve(base))
+    assert scenario_names() == ["off_road", "off_road_rich", "on_road", "on_road_rich"]
     covered = 0
     for path, draw in scenario.draws.items():
         value = scene
         for key in path.split("."):
             value = getattr(value, key, None)
         if value is None or path.startswith(("drive.frames", "render.")):  # size and storage, not the world
+            continue
+        if name.endswith("_rich") and path in RICH_REPLACED:
+            assert draw.candidates() == [0], path
+            continue
+        if path.startswith(FAMILY_KEYS):  # the rich worlds' additions: the shipped scene has none
+            assert name.endswith("_rich") and max(draw.candidates()) > 0, path
             continue
         candidates = draw.candidates()
         if isinstance(draw, sc.SolarTime):
@@ -227,6 +247,29 @@ def test_a_shipped_scenarios_ranges_cover_its_shipped_scene(name):
             assert min(candidates) <= value <= max(candidates), (path, value, candidates)
         covered += 1
     assert covered >= 20
+
+
+@pytest.mark.parametrize("name", ["on_road", "off_road"])
+def test_a_rich_scenario_draws_its_plain_scenarios_worlds_plus_the_families(name):
+    from polarwater_simulator.world import build_world
+
+    plain, rich = sc.load_scenario(name), sc.load_scenario(f"{name}_rich")
+    assert plain.config.seed == rich.config.seed and plain.base == rich.base
+    shared = {p: d for p, d in rich.draws.items() if p not in RICH_REPLACED and p in plain.draws}
+    unused = {"objects.tree_offset_m.min", "objects.tree_offset_m.max"}  # the sphere trees' offsets
+    assert set(plain.draws) - set(RICH_REPLACED) - unused == set(shared)
+    assert all(shared[p] == plain.draws[p] for p in shared)
+    families = {p for p in rich.draws if p.startswith(FAMILY_KEYS)}
+    assert len(families) >= 10
+    for index in (0, 1):
+        a, b = sc.draw_world(plain, index), sc.draw_world(rich, index)
+        assert a.config.seed == b.config.seed
+        assert {k: v for k, v in a.drawn.items() if k in shared} == {
+            k: v for k, v in b.drawn.items() if k in shared
+        }
+        wa, wb = build_world(a.config), build_world(b.config)
+        assert [p.centre for p in wa.puddles] == [p.centre for p in wb.puddles]  # the same puddles
+        assert wa.placements == [] and len(wb.placements) > 0
 
 
 def test_the_benchmark_scenarios_list_twenty_frames_per_world():
