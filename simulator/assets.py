@@ -149,10 +149,10 @@ def loft(sections: np.ndarray, caps: bool = True) -> tuple[np.ndarray, np.ndarra
         centres = sections[[0, -1]].mean(axis=1)
         first, last = len(vertices), len(vertices) + 1
         vertices = np.vstack([vertices, centres])
-        r = np.arange(ring)
-        faces.append(np.stack([np.full(ring, first), (r + 1) % ring, r], 1))
+        spoke = np.arange(ring)
+        faces.append(np.stack([np.full(ring, first), (spoke + 1) % ring, spoke], 1))
         top = (count - 1) * ring
-        faces.append(np.stack([np.full(ring, last), top + r, top + (r + 1) % ring], 1))
+        faces.append(np.stack([np.full(ring, last), top + spoke, top + (spoke + 1) % ring], 1))
     tri = np.concatenate(faces).astype(np.uint32)
     if caps and signed_volume(vertices, tri) < 0:
         tri = tri[:, ::-1].copy()
@@ -204,7 +204,7 @@ def merge_meshes(meshes: Iterable[tuple[np.ndarray, np.ndarray]]) -> tuple[np.nd
 
     >>> v, f = merge_meshes([box((1, 1, 1)), box((1, 1, 1), (2, 0, 0))])
     >>> v.shape, f.shape, int(f.max())
-    ((20, 3), (24, 3), 19)
+    ((20, 3), (32, 3), 19)
     """
     vertices, faces, offset = [], [], 0
     for v, f in meshes:

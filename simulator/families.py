@@ -62,8 +62,8 @@ def scene_entries(mi: Any, world: Any) -> dict[str, Any]:
         obstacles = [
             (np.asarray(p.centre), float(np.max(np.hypot(*p.rim_outline().T)))) for p in world.puddles
         ]
-        mesh = road_wear.tracks(cfg, obstacles, x_range)
-        if mesh is not None:
+        strips = road_wear.tracks(cfg, obstacles, x_range)
+        if strips is not None:
             bsdf = road_wear.track_material(kind, cfg.ground.wear.tyre_tracks, textures)
-            entries["wear_tyre_tracks"] = _mesh_entry(mi, "wear_tyre_tracks", mesh, bsdf)
+            entries["wear_tyre_tracks"] = _mesh_entry(mi, "wear_tyre_tracks", strips, bsdf)
     return entries

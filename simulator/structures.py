@@ -16,6 +16,8 @@ the verge's outer edge, guard rails 0.6 m beyond the road edge, signs 0.8 m beyo
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from polarwater_simulator.assets import (
     ROOF_COLOURS,
@@ -39,7 +41,8 @@ SIGN_SHAPES = ("square", "disc", "triangle")
 
 def _windows(width: float, depth: float, floors: int) -> tuple[list, list]:
     """Recess and pane quads (as thin boxes) on all four walls of a building centred on the origin."""
-    recesses, panes = [], []
+    recesses: list[Any] = []
+    panes: list[Any] = []
     w, h = WINDOW_M
     for floor in range(floors):
         z = floor * FLOOR_M + 1.4

@@ -185,7 +185,11 @@ def build(key: str) -> Asset:
 def _cluster(species: str, rng: np.random.Generator, position: np.ndarray, radius: float) -> Placement:
     key = f"leaves:{species}:{int(rng.integers(CLUSTER_VARIANTS))}"
     return Placement(
-        "vegetation", key, tuple(map(float, position)), float(rng.uniform(0, 360)), (radius,) * 3
+        "vegetation",
+        key,
+        (float(position[0]), float(position[1]), float(position[2])),
+        float(rng.uniform(0, 360)),
+        (radius, radius, radius),
     )
 
 
