@@ -26,8 +26,8 @@ import numpy as np
 from polarwater_simulator.assets import Asset, Placement, frame_of, parts, tube
 from polarwater_simulator.scene_config import SceneConfig
 
-CARDS = 60
-CARD_SIZE = (0.28, 0.16)  # leaf-spray card in units of the cluster radius
+CARDS = 150
+CARD_SIZE = (0.42, 0.26)  # leaf-spray card in units of the cluster radius
 CLUSTER_VARIANTS = 3
 HEDGE_SPACING_M = 0.45
 
@@ -76,6 +76,7 @@ def _fork(
     limbs.append((start, end, radius, radius * sp.ratio**1.5))
     if depth == 0:
         tips.append((end, float(rng.uniform(*sp.cluster_m))))
+        tips.append(((start + end) / 2, float(rng.uniform(*sp.cluster_m)) * 0.8))  # leaves along the twig
         return
     offset = rng.uniform(0, 2 * np.pi)
     for k in range(sp.children):
@@ -154,7 +155,7 @@ def cluster_asset(species: str, variant: int) -> Asset:
 
     >>> asset = cluster_asset("broadleaf", 0)
     >>> asset[0].material, asset[0].faces.shape
-    ('leaf_broadleaf', (120, 3))
+    ('leaf_broadleaf', (300, 3))
     """
     rng = np.random.default_rng(zlib.crc32(f"{species}:{variant}".encode()))
     centres = rng.normal(size=(CARDS, 3))

@@ -50,6 +50,11 @@ def main() -> None:
     mi = load_mitsuba(choose_variant())
     overrides = {"camera": {"width": width, "height": height, "focal_px": 720.0 * width / 1280}}
     results = {}
+    for name in ("on_road", "off_road"):  # warm the texture caches, so that no row pays for them
+        warm = scenario.draw_world(scenario.load_scenario(name), 0, overrides=overrides).config
+        builder.load_scene(
+            mi, build_world(warm), build_world(warm).cameras(0)[0], illumination(build_world(warm))
+        )
     for name in ("on_road", "off_road"):
         for index in range(args.worlds):
             row = {}
@@ -57,7 +62,9 @@ def main() -> None:
                 world = scenario.draw_world(scenario.load_scenario(scen), index, overrides=overrides)
                 row[label] = measure(mi, world.config, args.spp)
                 print(name, index, label, json.dumps(row[label]), flush=True)
-            row["ratio"] = {k: row["rich"][k] / row["plain"][k] for k in ("load_s", "first_render_s", "pair_s")}
+            row["ratio"] = {
+                k: row["rich"][k] / row["plain"][k] for k in ("load_s", "first_render_s", "pair_s")
+            }
             print(name, index, "ratio", json.dumps(row["ratio"]), flush=True)
             results[f"{name}_{index}"] = row
     print(json.dumps(results, indent=1))
