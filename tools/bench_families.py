@@ -41,6 +41,7 @@ def measure(mi, config, spp: int) -> dict[str, float]:
 
 
 def main() -> None:
+    """Measure every plain and rich world and print the rows and the ratios."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", default="160x90")
     parser.add_argument("--spp", type=int, default=8)
