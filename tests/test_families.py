@@ -314,3 +314,16 @@ def test_a_branching_tree_shades_the_road_from_the_sun(mi, tiny_scene):
 
     shaded, open_sky = road_radiance(w), road_radiance(w0)
     assert shaded < (1.0 - 0.5 * blocked.mean()) * open_sky, (shaded, open_sky)
+
+
+def test_the_gallery_writes_a_row_per_world_and_its_captions(mi, tmp_path):
+    from polarwater_experiments import gallery
+
+    out = tmp_path / "gallery.png"
+    captions = gallery.gallery("on_road_rich", 1, (64, 36), 1, out)
+    import cv2
+
+    image = cv2.imread(str(out))
+    assert image.shape == (36, 4 * 64, 3)
+    assert len(captions) == 1 and "on_road_rich_aaa" in captions[0] and "cars" in captions[0]
+    assert captions[0] in out.with_suffix(".md").read_text()

@@ -1,0 +1,134 @@
+"""A gallery of rich-scenario worlds: left (H film), right (V film), DoLP and the water mask, captioned.
+
+``python -m polarwater_experiments.gallery --scenario on_road_rich --worlds 3 --size 400x225
+--spp 16 --out docs/results/gallery_rich.png`` renders the first listed frame of each world
+(its left and right views as the polarizer films see them, ``(S0 +- S1) / 2``, the left view's
+degree of linear polarization of the green band, and the exact water mask over the left view
+in blue), one world a row, and writes the PNG and a ``.md`` with each row's caption (what was
+drawn: sun, cars, trees, buildings, wear marks, water share). What to look at: glass (car and
+house windows) is bright in the DoLP column, like the water; leaves and paint are not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+LOG = logging.getLogger(__name__)
+
+
+def _tonemap(linear: np.ndarray, white: float) -> np.ndarray:
+    """8-bit sRGB-ish (gamma 2.2) of a linear RGB image scaled so that ``white`` maps to 1."""
+    return (np.clip(linear / max(white, 1e-12), 0.0, 1.0) ** (1 / 2.2) * 255).astype(np.uint8)
+
+
+def caption(index: int, world, water_share: float) -> str:
+    """One row's caption: world name, sun, how many of each family, water share of the view."""
+    families = Counter(p.asset.split(":")[0] for p in world.placements)
+    trees = families["wood"]
+    sun = world.sun.zenith_deg
+    return (
+        f"row {index + 1}: {world.config.name}, sun zenith {sun:.0f} deg; cars {families['car']}, "
+        f"trees {trees}, buildings {families['building']}, signs {families['sign']}, "
+        f"wear marks {len(world.marks)}; water {100 * water_share:.1f} % of the view"
+    )
+
+
+def render_row(mi, config) -> tuple[np.ndarray, float, object]:
+    """Row (left | right | DoLP | mask over left) of the first listed frame, its water share and world."""
+    from polarwater_simulator import builder
+    from polarwater_simulator.groundtruth import ground_truth, shape_ids
+    from polarwater_simulator.pipeline import illumination, view_seeds
+    from polarwater_simulator.render import SensorPose, perp_par, render_stereo
+    from polarwater_simulator.world import build_world
+
+    world = build_world(config)
+    frame = config.sequence.history_frames
+    cameras = world.cameras(frame)
+    scene = builder.load_scene(mi, world, cameras[0], illumination(world))
+    pose = SensorPose(scene)
+    stokes = render_stereo(pose, cameras, config.render.spp, view_seeds(config.seed, frame))
+    pose.move(cameras[0])
+    ids = shape_ids(scene)
+    truth = ground_truth(
+        scene,
+        cameras[0],
+        config.camera.baseline_m,
+        {ids[f"water_{p.instance}"]: p.instance for p in world.puddles},
+    )
+    left = perp_par(np.moveaxis(stokes.left, 2, -1))[0]
+    right = perp_par(np.moveaxis(stokes.right, 2, -1))[1]
+    white = float(np.percentile(left, 99.5))
+    s = stokes.left[..., 1]
+    dolp = np.clip(np.hypot(s[..., 1], s[..., 2]) / np.maximum(s[..., 0], 1e-12), 0.0, 1.0)
+    mask = _tonemap(left, white).copy()
+    water = truth.mask > 0
+    mask[water] = (0.4 * mask[water] + 0.6 * np.array([40, 90, 255])).astype(np.uint8)
+    tiles = [
+        _tonemap(left, white),
+        _tonemap(right, white),
+        np.repeat((dolp * 255).astype(np.uint8)[..., None], 3, 2),
+        mask,
+    ]
+    return np.concatenate(tiles, axis=1), float(water.mean()), world
+
+
+def gallery(scenario: str, worlds: int, size: tuple[int, int], spp: int, out: Path) -> list[str]:
+    """Render ``worlds`` rows of ``scenario`` at ``size`` (width, height); write ``out`` and its ``.md``."""
+    from polarwater_detector.fileio import write_image, write_text
+    from polarwater_simulator import scenario as scenarios
+    from polarwater_simulator.backend import choose_variant, load_mitsuba
+
+    mi = load_mitsuba(choose_variant())
+    loaded = scenarios.load_scenario(scenario)
+    width, height = size
+    overrides = {
+        "camera": {"width": width, "height": height, "focal_px": 720.0 * width / 1280},
+        "render": {"spp": spp},
+    }
+    rows, captions = [], []
+    for index in range(worlds):
+        LOG.info("gallery: world %d of %d", index + 1, worlds)
+        config = scenarios.draw_world(loaded, index, overrides=overrides).config
+        row, share, world = render_row(mi, config)
+        rows.append(row)
+        captions.append(caption(index, world, share))
+    image = np.concatenate(rows, axis=0)
+    write_image(out, image)
+    lines = [
+        f"# Gallery: {scenario}, {worlds} worlds at {width}x{height}, {spp} spp",
+        "",
+        "Columns: left view (horizontal film), right view (vertical film), DoLP of the left view "
+        "(green band, black 0 to white 1), the exact water mask in blue over the left view. "
+        "What to look at: window glass of cars and houses is bright in the DoLP column, as water is "
+        "(a polarization detector's false positive); leaves, paint and the verges are not.",
+        "",
+        *[f"- {c}" for c in captions],
+        "",
+    ]
+    write_text(out.with_suffix(".md"), "\n".join(lines))
+    return captions
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: see the module docstring."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="on_road_rich")
+    parser.add_argument("--worlds", type=int, default=3)
+    parser.add_argument("--size", default="400x225")
+    parser.add_argument("--spp", type=int, default=16)
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    width, height = (int(v) for v in args.size.lower().split("x"))
+    for line in gallery(args.scenario, args.worlds, (width, height), args.spp, args.out):
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
