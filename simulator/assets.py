@@ -278,9 +278,11 @@ def scene_entries(
     ``instanced=False`` (default) moves a copy of each asset's parts into the world and merges
     them into one mesh per family and material; ``instanced=True`` makes a ``shapegroup`` per
     asset and an ``instance`` per placement. On the LLVM variant every instance costs render
-    time of its own (45 fence posts as instances doubled a small frame's render time, against
-    +20 % merged), while merged copies cost only memory (a leaf cluster is 120 triangles), so
-    the default merges. Parts of one material share one BSDF object.
+    time of its own: at 64x36 and 1 spp, 2 fences (about 45 instances) took a warm on_road
+    render from 0.5 to 1.1 CPU-s as instances and left it at 0.4 merged, and 12 trees, 10
+    bushes and 2 hedges (1380 leaf-cluster instances) did not finish in 3 minutes as instances
+    and took 0.5 CPU-s merged. Merged copies cost only memory (a leaf cluster is 300
+    triangles), so the default merges. Parts of one material share one BSDF object.
     """
     bsdfs: dict[str, Any] = {}
     built: dict[str, Asset] = {}
