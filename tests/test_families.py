@@ -8,6 +8,8 @@ made of materials that polarize where the real surface does (window glass far mo
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 import pytest
 from polarwater_detector.errors import ConfigError
@@ -327,3 +329,15 @@ def test_the_gallery_writes_a_row_per_world_and_its_captions(mi, tmp_path):
     assert image.shape == (36, 4 * 64, 3)
     assert len(captions) == 1 and "on_road_rich_aaa" in captions[0] and "cars" in captions[0]
     assert captions[0] in out.with_suffix(".md").read_text()
+
+
+def test_placed_assets_merge_per_material_or_instance_one_group_per_asset(mi):
+    placements = vegetation.tree("broadleaf", 3, 5.0, 4.0, np.random.default_rng(1))
+    merged = assets.scene_entries(mi, placements, families.build)
+    assert set(merged) == {"vegetation_bark", "vegetation_leaf_broadleaf"}
+    faces = sum(len(p.faces) for pl in placements for p in families.build(pl.asset))
+    assert sum(m.face_count() for m in merged.values()) == faces  # every copy is there
+    instanced = assets.scene_entries(mi, placements, families.build, instanced=True)
+    kinds = Counter(entry["type"] for entry in instanced.values())
+    assert kinds == {"shapegroup": len({p.asset for p in placements}), "instance": len(placements)}
+    assert kinds["shapegroup"] <= 1 + vegetation.CLUSTER_VARIANTS < kinds["instance"]
