@@ -98,7 +98,7 @@ def gallery(scenario: str, worlds: int, size: tuple[int, int], spp: int, out: Pa
         rows.append(row)
         captions.append(caption(index, world, share))
     image = np.concatenate(rows, axis=0)
-    write_image(out, image)
+    write_image(out, np.ascontiguousarray(image[..., ::-1]))  # OpenCV writes BGR
     lines = [
         f"# Gallery: {scenario}, {worlds} worlds at {width}x{height}, {spp} spp",
         "",

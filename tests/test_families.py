@@ -341,3 +341,8 @@ def test_placed_assets_merge_per_material_or_instance_one_group_per_asset(mi):
     kinds = Counter(entry["type"] for entry in instanced.values())
     assert kinds == {"shapegroup": len({p.asset for p in placements}), "instance": len(placements)}
     assert kinds["shapegroup"] <= 1 + vegetation.CLUSTER_VARIANTS < kinds["instance"]
+
+
+@pytest.mark.parametrize("name", ["on_road", "off_road"])
+def test_the_shipped_scenes_get_no_family_entry_in_the_mitsuba_scene(mi, name):
+    assert families.scene_entries(mi, build_world(scene(name))) == {}
