@@ -190,13 +190,37 @@ def tube(start: np.ndarray, end: np.ndarray, radii: tuple[float, float], sides: 
     >>> bool(abs(signed_volume(v, f) - np.pi * 0.25 * 2.0) < 0.02)
     True
     """
-    start, end = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
-    u, v = frame_of(end - start)
-    rings = [
-        centre + circle(radius, sides) @ np.stack([u, v])
-        for centre, radius in ((start, radii[0]), (end, radii[1]))
-    ]
-    return loft(np.stack(rings))
+    return tubes(np.asarray([start]), np.asarray([end]), np.asarray([radii]), sides)
+
+
+def tubes(starts: np.ndarray, ends: np.ndarray, radii: np.ndarray, sides: int = 6) -> Any:
+    """Many capped, tapered cylinders (N, 3) to (N, 3) with end radii (N, 2) [m], as one mesh, at once.
+
+    Every tube has the topology of the first one, which :func:`loft` turns outward; their rings
+    all run the same way about their own axis, so that turn holds for every tube.
+
+    >>> v, f = tubes(np.zeros((2, 3)), np.array([[0, 0, 1.0], [1.0, 0, 0]]), np.full((2, 2), 0.1), sides=8)
+    >>> v.shape, f.shape, bool(signed_volume(v, f) > 0)
+    ((36, 3), (64, 3), True)
+    """
+    starts, ends = np.asarray(starts, dtype=float), np.asarray(ends, dtype=float)
+    radii = np.asarray(radii, dtype=float)
+    axis = ends - starts
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    helper = np.where(np.abs(axis[:, 2:3]) > 0.9, [[1.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]])
+    u = np.cross(axis, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(axis, u)
+    ring = circle(1.0, sides)  # (sides, 2)
+    offsets = ring[None, :, 0:1] * u[:, None] + ring[None, :, 1:2] * v[:, None]  # (N, sides, 3)
+    rings = np.stack(
+        [starts[:, None] + radii[:, 0:1, None] * offsets, ends[:, None] + radii[:, 1:2, None] * offsets], 1
+    )  # (N, 2, sides, 3)
+    template_vertices, template = loft(rings[0])
+    per = len(template_vertices)
+    vertices = np.concatenate([rings.reshape(len(rings), 2 * sides, 3), np.stack([starts, ends], 1)], 1)
+    faces = template[None] + (per * np.arange(len(rings), dtype=np.uint32))[:, None, None]
+    return vertices.reshape(-1, 3).astype(np.float32), faces.reshape(-1, 3).astype(np.uint32)
 
 
 def merge_meshes(meshes: Iterable[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:

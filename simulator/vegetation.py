@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
-from polarwater_simulator.assets import Asset, Placement, frame_of, parts, tube
+from polarwater_simulator.assets import Asset, Placement, frame_of, parts, tubes
 from polarwater_simulator.scene_config import SceneConfig
 
 CARDS = 150
@@ -146,7 +146,10 @@ def grow(species: str, seed: int) -> Tree:
 def wood_asset(species: str, seed: int) -> Asset:
     """The trunk and limbs of a grown tree, as one ``bark`` mesh."""
     tree = grow(species, seed)
-    meshes = [tube(a, b, (ra, max(rb, 0.01)), sides=6 if ra > 0.05 else 4) for a, b, ra, rb in tree.limbs]
+    starts, ends = (np.array([limb[k] for limb in tree.limbs]) for k in (0, 1))
+    radii = np.array([(limb[2], max(limb[3], 0.01)) for limb in tree.limbs])
+    thick = radii[:, 0] > 0.05  # trunk and limbs: 6 sides; twigs: 4
+    meshes = [tubes(starts[m], ends[m], radii[m], sides) for m, sides in ((thick, 6), (~thick, 4)) if m.any()]
     return parts({"bark": meshes})
 
 
