@@ -20,6 +20,21 @@ import numpy as np
 
 LOG = logging.getLogger(__name__)
 
+SCENARIOS = ("on_road_rich", "off_road_rich")
+"""The scenarios the study's gallery shows, one figure each."""
+SIZES = {
+    "test": (1, 160, 90, 4),
+    "reduced": (3, 400, 225, 16),
+    "paper": (3, 1280, 720, 16),
+}
+"""Worlds, width [px], height [px] and spp of the gallery at each size of the study registry."""
+COLUMNS = (
+    "Columns: left view (horizontal film), right view (vertical film), DoLP of the left view "
+    "(green band, black 0 to white 1), the exact water mask in blue over the left view. "
+    "Look at the DoLP column: window glass of cars and houses is bright there, as water is "
+    "(a polarization detector's false positive); leaves, paint and the verges are not."
+)
+
 
 def _tonemap(linear: np.ndarray, white: float) -> np.ndarray:
     """8-bit sRGB-ish (gamma 2.2) of a linear RGB image scaled so that ``white`` maps to 1."""
@@ -102,16 +117,43 @@ def gallery(scenario: str, worlds: int, size: tuple[int, int], spp: int, out: Pa
     lines = [
         f"# Gallery: {scenario}, {worlds} worlds at {width}x{height}, {spp} spp",
         "",
-        "Columns: left view (horizontal film), right view (vertical film), DoLP of the left view "
-        "(green band, black 0 to white 1), the exact water mask in blue over the left view. "
-        "What to look at: window glass of cars and houses is bright in the DoLP column, as water is "
-        "(a polarization detector's false positive); leaves, paint and the verges are not.",
+        COLUMNS,
         "",
         *[f"- {c}" for c in captions],
         "",
     ]
     write_text(out.with_suffix(".md"), "\n".join(lines))
     return captions
+
+
+def run(out: Path, setting: str) -> str:
+    """The study: a gallery of each of :data:`SCENARIOS` at ``SIZES[setting]``, and ``gallery.json``.
+
+    ``gallery.json`` records, per scenario, the figure's file, its size and each row's caption
+    (the report's caption is built from it).
+    """
+    from polarwater_detector.fileio import ensure_folder, write_json
+
+    worlds, width, height, spp = SIZES[setting]
+    folder = ensure_folder(out)
+    record = {}
+    for scenario in SCENARIOS:
+        png = folder / f"gallery_{scenario}.png"
+        rows = gallery(scenario, worlds, (width, height), spp, png)
+        record[scenario] = {"figure": png.name, "width": width, "height": height, "spp": spp, "rows": rows}
+    write_json(folder / "gallery.json", record)
+    return "\n".join(f"{name}: {row}" for name, entry in record.items() for row in entry["rows"])
+
+
+def figure_caption(scenario: str, entry: dict) -> str:
+    """The report's caption of one scenario's gallery, from its ``gallery.json`` entry.
+
+    >>> figure_caption("on_road_rich", {"width": 400, "height": 225, "spp": 16, "rows": ["row 1: a"]})[:45]
+    'on_road_rich at 400x225, 16 spp, one world a '
+    """
+    rows = "; ".join(entry["rows"])
+    where = f"{scenario} at {entry['width']}x{entry['height']}, {entry['spp']} spp"
+    return f"{where}, one world a row. {COLUMNS} {rows}."
 
 
 def main(argv: list[str] | None = None) -> int:

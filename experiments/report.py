@@ -226,6 +226,21 @@ table1_sections = _one_file(
 """Table I and the ground-truth check of the fitted geometry."""
 
 
+def gallery_sections(out: Path) -> list[Section | None]:
+    """The rich scenarios' gallery, one figure per scenario, captioned from ``gallery.json``."""
+    from polarwater_experiments.gallery import figure_caption
+
+    def build(record: dict[str, Any]) -> Section:
+        figures = tuple(
+            Figure(out / "gallery" / entry["figure"], figure_caption(name, entry))
+            for name, entry in record.items()
+            if (out / "gallery" / entry["figure"]).is_file()
+        )
+        return Section("Gallery of the rich scenarios", figures=figures)
+
+    return [_from_file(out / "gallery" / "gallery.json", "gallery record", build)]
+
+
 def examples_sections(out: Path) -> list[Section | None]:
     """The example frames, where drawn."""
     examples = out / "examples.png"

@@ -320,6 +320,21 @@ _ALL = (
         docs={"image_statistics.json": "image_statistics/image_statistics.json"},
         options=("data",),
     ),
+    Study(
+        "gallery",
+        "frames of the rich scenarios: left, right, DoLP and the water mask, one world a row",
+        "polarwater_experiments.gallery",
+        {"test": "test", "reduced": "reduced", "paper": "paper"},
+        run="polarwater_experiments.gallery:run",
+        sections=f"{REPORT}:gallery_sections",
+        folder="gallery",
+        docs={
+            "gallery.json": "gallery/gallery.json",
+            "gallery_on_road_rich.png": "gallery/gallery_on_road_rich.png",
+            "gallery_off_road_rich.png": "gallery/gallery_off_road_rich.png",
+        },
+        default_size="reduced",
+    ),
     _study(
         "ablations",
         "the on-road scene with one thing changed, scored with three feature sets",

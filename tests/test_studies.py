@@ -102,6 +102,7 @@ def test_each_setting_is_a_key_of_its_module_presets():
     from polarwater_experiments import (
         ablations,
         denoise_quality,
+        gallery,
         generalization,
         range_study,
         realism,
@@ -123,6 +124,7 @@ def test_each_setting_is_a_key_of_its_module_presets():
         "ablations": ablations.ABLATION_PRESETS,
         "budget": PLANS,
         "denoise_quality": denoise_quality.SIZES,
+        "gallery": gallery.SIZES,
         "sky": study_runs.SKY_SPP,
         "detector_bench": study_runs.DETECTOR_BENCH_FRAMES,
         "dataset_bench": study_runs.DATASET_BENCH_ARGS,
