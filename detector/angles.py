@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 from polarwater_detector.ground import Horizon, ground_rows
+from polarwater_detector.kernels import horizon_angle_rows
 
 
 def reflection_angle(
@@ -77,7 +78,8 @@ def horizon_angles(
     ``OR . OI4 = q + t t_h``, so alpha is the angle between the 2-vectors ``(sqrt(q), t)``
     and ``(sqrt(q), t_h)`` and ``theta = pi/2 - alpha = arctan2(q + t t_h, RI4 sqrt(q))``
     (the cosine rule without its cancellation near the horizon); ``psi = arctan(s / sqrt(f^2 + t_h^2))``.
-    Only the rows holding ground pixels are evaluated, in float32.
+    Only the rows holding ground pixels are evaluated, in float32, by the compiled
+    :func:`~polarwater_detector.kernels.horizon_angle_rows`.
 
     Parameters
     ----------
@@ -95,25 +97,27 @@ def horizon_angles(
     """
     if focal_px <= 0:
         raise ValueError(f"focal_px must be positive, got {focal_px}")
-    theta, psi = (np.full(below.shape, np.nan, dtype=np.float32) for _ in range(2))
     rows = ground_rows(below)
     norm = math.hypot(horizon.a, horizon.b)
-    cos_w, sin_w = horizon.b / norm, -horizon.a / norm  # omega = atan2(-a, b)
-    u = np.arange(below.shape[1], dtype=np.float32)
-    v = np.arange(rows.start, rows.stop, dtype=np.float32)[:, None]
-    s = (u - np.float32(cx)) * np.float32(cos_w) + (v - np.float32(cy)) * np.float32(sin_w)  # I2I4
-    ri4 = u * np.float32(horizon.a / norm) + (v * np.float32(horizon.b / norm) + np.float32(horizon.c / norm))
     t_h = -(horizon.a * cx + horizon.b * cy + horizon.c) / norm  # signed; CI2 = |t_h|
-    q = np.square(s)
-    q += np.float32(focal_px**2)
-    dot = ri4 * np.float32(t_h)  # q + t t_h with t = t_h + RI4
-    dot += q
-    dot += np.float32(t_h**2)
-    np.sqrt(q, out=q)
-    q *= ri4
-    np.copyto(theta[rows], np.arctan2(dot, q), where=below[rows])
-    s *= np.float32(1.0 / math.sqrt(focal_px**2 + t_h**2))
-    np.copyto(psi[rows], np.arctan(s, out=s), where=below[rows])
+    coefficients = (
+        horizon.b / norm,  # cos omega, omega = atan2(-a, b)
+        -horizon.a / norm,  # sin omega
+        horizon.a / norm,
+        horizon.b / norm,
+        horizon.c / norm,
+        cx,
+        cy,
+        focal_px**2,
+        t_h,
+        t_h**2,
+        1.0 / math.sqrt(focal_px**2 + t_h**2),
+    )
+    theta, psi = (np.empty(below.shape, dtype=np.float32) for _ in range(2))
+    for angle in (theta, psi):  # NaN outside the ground's rows; the kernel writes those rows
+        angle[: rows.start] = np.nan
+        angle[rows.stop :] = np.nan
+    theta[rows], psi[rows] = horizon_angle_rows(below, rows, coefficients)
     return theta, psi
 
 

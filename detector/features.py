@@ -239,7 +239,9 @@ def extract_features(
             if expected is None:
                 raise ValueError("aolp_rel needs the expected AoLP of water (expected_aolp)")
             channels["aolp_rel"] = aolp_match(polarization.aolp[band], expected[band])
-    planes = (np.empty if rows is None else np.zeros)((len(names), *theta.shape), dtype=np.float32)
+    planes = np.empty((len(names), *theta.shape), dtype=np.float32)
+    planes[:, : band.start] = 0.0  # only the rows outside the band: zeroing all would double the writes
+    planes[:, band.stop :] = 0.0
     for plane, name in zip(planes, names, strict=True):
         if channels[name].dtype == np.uint8:
             _unit(channels[name], out=plane[band])

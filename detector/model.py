@@ -32,6 +32,7 @@ from polarwater_detector.config import DEFAULT_PIPELINE, PipelineConfig, pipelin
 from polarwater_detector.errors import ConfigError, MissingFileError, ModelFormatError, TrainingDataError
 from polarwater_detector.features import RIGS, feature_rig, parse_features
 from polarwater_detector.fileio import limit_message, write_npz
+from polarwater_detector.kernels import mixture_log_densities
 
 if TYPE_CHECKING:  # scikit-learn is imported when a model is trained, not with the package
     from sklearn.mixture import GaussianMixture
@@ -71,7 +72,8 @@ class GaussianMixtureParams:
     weights: np.ndarray
     means: np.ndarray
     covariances: np.ndarray
-    _affine: np.ndarray = field(init=False, repr=False, compare=False)
+    _whiten: np.ndarray = field(init=False, repr=False, compare=False)
+    _bias: np.ndarray = field(init=False, repr=False, compare=False)
     _log_norm: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -97,15 +99,15 @@ class GaussianMixtureParams:
         object.__setattr__(self, "weights", w)
         object.__setattr__(self, "means", m)
         object.__setattr__(self, "covariances", c)
-        # Affine whitening [sqrt(1/2) L_k^-1 | -sqrt(1/2) L_k^-1 a_k] stacked over k (K F rows, F + 1 cols):
-        # applied to (x, 1), the squares of component k's F rows sum to (x - a_k)^T S_k^-1 (x - a_k) / 2.
+        # Whitening W_k = sqrt(1/2) L_k^-1 (lower-triangular) and b_k = -W_k a_k: the squares of
+        # W_k x + b_k sum to (x - a_k)^T S_k^-1 (x - a_k) / 2.
         whiten = np.sqrt(0.5) * np.linalg.inv(chol)
-        affine = np.concatenate([whiten, -np.einsum("kij,kj->ki", whiten, m)[:, :, None]], axis=2)
-        object.__setattr__(self, "_affine", affine.reshape(-1, m.shape[1] + 1).astype(np.float32))
+        object.__setattr__(self, "_whiten", np.tril(whiten).astype(np.float32))
+        object.__setattr__(self, "_bias", (-np.einsum("kij,kj->ki", whiten, m)).astype(np.float32))
         # log pi_k - (F log 2 pi + log|S_k|) / 2
         log_det = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=1, axis2=2)), axis=1)
         log_norm = np.log(w) - 0.5 * (m.shape[1] * np.log(2 * np.pi) + log_det)
-        object.__setattr__(self, "_log_norm", log_norm[:, None].astype(np.float32))
+        object.__setattr__(self, "_log_norm", log_norm.astype(np.float32))
 
     @classmethod
     def from_sklearn(cls, gmm: GaussianMixture) -> GaussianMixtureParams:
@@ -117,17 +119,13 @@ class GaussianMixtureParams:
         return log_likelihoods((self,), x)[0]
 
 
-_BLOCK_PIXELS = (
-    2048  # pixels per block of log_likelihoods: its (K F, block) float32 temporaries stay in cache
-)
-
-
 def log_likelihoods(mixtures: Sequence[GaussianMixtureParams], x: np.ndarray) -> np.ndarray:
     """Log-densities of several mixtures over the same rows, in one float32 pass over the data.
 
-    Per block of pixels one matrix product whitens the block for every component of every
-    mixture (``y = sqrt(1/2) L_k^-1 (x - a_k)`` with ``S_k = L_k L_k^T``), and a log-sum-exp
-    over each mixture's components gives ``log p(x) = log sum_k pi_k N(x; a_k, S_k)``.
+    Per pixel and component the whitened ``y = sqrt(1/2) L_k^-1 (x - a_k)`` (with ``S_k = L_k L_k^T``)
+    gives ``log pi_k N(x; a_k, S_k)``, and a log-sum-exp over each mixture's components gives
+    ``log p(x) = log sum_k pi_k N(x; a_k, S_k)``, in the compiled
+    :func:`~polarwater_detector.kernels.mixture_log_densities`.
 
     Parameters
     ----------
@@ -149,37 +147,13 @@ def log_likelihoods(mixtures: Sequence[GaussianMixtureParams], x: np.ndarray) ->
     dims = mixtures[0].means.shape[1]
     if x.ndim != 2 or x.shape[1] != dims or any(m.means.shape[1] != dims for m in mixtures):
         raise ValueError(f"expected (N, {dims}) features, got {x.shape}")
-    columns = np.asarray(x, dtype=np.float32).T  # (F, N), copied block by block
-    affine = np.concatenate([m._affine for m in mixtures])
-    log_norm = np.concatenate([m._log_norm for m in mixtures])
-    bounds = np.cumsum([0] + [m.weights.size for m in mixtures])
-    out = np.empty((len(mixtures), x.shape[0]), dtype=np.float32)
-    homogeneous = np.ones((dims + 1, _BLOCK_PIXELS), dtype=np.float32)  # (x, 1) per pixel
-    log_norm_block = np.repeat(log_norm, _BLOCK_PIXELS, axis=1)
-    for start in range(0, x.shape[0], _BLOCK_PIXELS):
-        block = slice(start, start + _BLOCK_PIXELS)
-        size = columns[:, block].shape[1]
-        homogeneous[:dims, :size] = columns[:, block]
-        y = affine @ homogeneous[:, :size]
-        np.square(y, out=y)
-        # log pi_k N(x; a_k, S_k) per component row; then log-sum-exp within each mixture
-        per_component = np.subtract(
-            log_norm_block[:, :size], y.reshape(log_norm.shape[0], dims, size).sum(axis=1)
-        )
-        for m in range(len(mixtures)):
-            out[m, block] = _log_sum_exp(per_component[bounds[m] : bounds[m + 1]])
-    return out
-
-
-def _log_sum_exp(rows: np.ndarray) -> np.ndarray:
-    """``log sum_k exp(rows[k])`` per column, stable for finite rows; overwrites ``rows``."""
-    top = rows.max(axis=0)
-    rows -= top
-    np.exp(rows, out=rows)
-    total = rows.sum(axis=0)
-    np.log(total, out=total)
-    total += top
-    return total
+    return mixture_log_densities(
+        np.asarray(x, dtype=np.float32).T,  # (F, N), copied only when its columns are not contiguous
+        np.concatenate([m._whiten for m in mixtures]),
+        np.concatenate([m._bias for m in mixtures]),
+        np.concatenate([m._log_norm for m in mixtures]),
+        np.cumsum([0] + [m.weights.size for m in mixtures]),
+    )
 
 
 @dataclass(frozen=True)

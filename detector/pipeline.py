@@ -59,11 +59,13 @@ class FrameGeometry:
     theta, psi : numpy.ndarray
         ``(H, W)`` float32 reflection and azimuth angles [rad], NaN above the horizon.
     timings : dict of str to float
-        Seconds spent per stage.
+        Seconds spent per stage (wall clock).
     polarization : Polarization or None
         A DoFP rig's left-view DoLP and AoLP from the raw mosaic (rectified grid); None for films.
     focal_px, cx, cy : float
         The rectified left camera [px], for the expected AoLP of water (0: unknown).
+    cpu_timings : dict of str to float
+        Process CPU seconds per stage (all threads), beside ``timings``.
     """
 
     left: np.ndarray
@@ -78,6 +80,7 @@ class FrameGeometry:
     focal_px: float = 0.0
     cx: float = 0.0
     cy: float = 0.0
+    cpu_timings: dict[str, float] = field(default_factory=dict, compare=False)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -128,11 +131,16 @@ class Detection:
     log_likelihood_ratio : numpy.ndarray
         ``(H, W)`` float32 ``log p(x | water) - log p(x | not water)`` [nats], ``-inf`` above the horizon.
     timings : dict of str to float
-        Seconds spent per stage (``features``, ``classify``).
+        Seconds spent per stage (``features``, ``classify``), wall clock.
+    rescored_fraction : float
+        Share of the ground pixels scored again, pixel by pixel, near the decision
+        (:attr:`PipelineConfig.classify_refine`) [-]; 0 without it.
     """
 
     log_likelihood_ratio: np.ndarray
     timings: dict[str, float] = field(default_factory=dict, compare=False)
+    rescored_fraction: float = field(default=0.0, compare=False)
+    cpu_timings: dict[str, float] = field(default_factory=dict, compare=False)
 
     @property
     def mask(self) -> np.ndarray:
@@ -146,14 +154,17 @@ class Detection:
 
 
 class _Stopwatch:
-    def __init__(self, timings: dict[str, float]) -> None:
-        self.timings = timings
-        self.start = time.perf_counter()
+    """Wall-clock and process CPU seconds per stage, added up when a stage runs twice."""
+
+    def __init__(self, timings: dict[str, float], cpu: dict[str, float]) -> None:
+        self.timings, self.cpu = timings, cpu
+        self.start, self.start_cpu = time.perf_counter(), time.process_time()
 
     def lap(self, stage: str) -> None:
-        now = time.perf_counter()
-        self.timings[stage] = self.timings.get(stage, 0.0) + now - self.start  # a stage may run twice
-        self.start = now
+        now, now_cpu = time.perf_counter(), time.process_time()
+        self.timings[stage] = self.timings.get(stage, 0.0) + now - self.start
+        self.cpu[stage] = self.cpu.get(stage, 0.0) + now_cpu - self.start_cpu
+        self.start, self.start_cpu = now, now_cpu
 
 
 def process_geometry(
@@ -200,13 +211,15 @@ def process_geometry(
         raise TypeError(f"calib must be a StereoCalibration, got {type(calib).__name__}")
     left, right = _views(frame, (calib.width, calib.height), name)
     timings: dict[str, float] = {}
-    watch = _Stopwatch(timings)
+    cpu: dict[str, float] = {}
+    watch = _Stopwatch(timings, cpu)
     left, right = calib.rectify(left, right)
     watch.lap("rectify")
     shape = left.shape[:2]
     tracked = config.refine if config.track_refine is None else config.track_refine
     plane = None if start is None else refine_ground_plane(left, right, start, tracked, config.plane)
     timings.update(disparity=0.0, plane=0.0)
+    cpu.update(disparity=0.0, plane=0.0)
     if plane is None or plane is start:  # no start, or its refinement is not trusted: SGBM
         watch.lap("refine")
         rows = triangle_rows(shape, config.plane) if config.disparity_region == "triangle" else None
@@ -247,6 +260,7 @@ def process_geometry(
         calib.fx,
         calib.cx,
         calib.cy,
+        cpu,
     )
 
 
@@ -266,20 +280,23 @@ def classify(geometry: FrameGeometry, model: WaterModel, step: int | None = None
     if step < 1:
         raise ValueError(f"step must be a positive integer, got {step}")
     timings: dict[str, float] = {}
-    watch = _Stopwatch(timings)
+    cpu: dict[str, float] = {}
+    watch = _Stopwatch(timings, cpu)
     features = geometry.features(model.features)
     watch.lap("features")
     config = model.config
     margin = config.refine_margin if config.classify_refine else None
-    llr = _classify(model, features, geometry.ground, step, margin)
+    llr, rescored = _classify(model, features, geometry.ground, step, margin)
     watch.lap("classify")
-    return Detection(llr, timings)
+    return Detection(llr, timings, rescored / max(np.count_nonzero(geometry.ground), 1), cpu)
 
 
 def _classify(
     model: WaterModel, features: np.ndarray, ground: np.ndarray, step: int = 1, refine: float | None = None
-) -> np.ndarray:
-    """Log-likelihood ratio of the ground pixels, ``-inf`` elsewhere (see ``PipelineConfig.classify_step``).
+) -> tuple[np.ndarray, int]:
+    """Log-likelihood ratio of the ground pixels (``-inf`` elsewhere), and the pixels scored again.
+
+    See ``PipelineConfig.classify_step``; the count is that of the pixels scored again near the decision.
 
     Whole rows spanning the ground are scored straight from the feature-major planes of
     :func:`~polarwater_detector.features.extract_features` (no gather); the pixels above a tilted horizon
@@ -287,7 +304,8 @@ def _classify(
     its bottom-right pixel, which lies below the horizon whenever any pixel of the block does
     (for horizons within 45 degrees of the rows); a block without a finite ratio counts as not water.
     With ``refine`` [nats], blocks within ``refine`` of the decision or next to a block of the other
-    sign are scored again pixel by pixel (:attr:`PipelineConfig.classify_refine`).
+    sign are scored again pixel by pixel (:attr:`PipelineConfig.classify_refine`), all but the pixel
+    that represented the block (its ratio is exact already).
     """
     llr = np.full(ground.shape, -np.inf, dtype=np.float32)
     rows = ground_rows(ground)
@@ -297,26 +315,38 @@ def _classify(
         planes = planes[:, picks[0][:, None], picks[1]]
     count, height, width = planes.shape
     band = model.log_likelihood_ratio(planes.reshape(count, -1).T).reshape(height, width)
+    rescored = 0
     if step > 1:
         coarse = np.nan_to_num(band, nan=-np.inf)
         band = coarse.repeat(step, axis=0).repeat(step, axis=1)[: rows.stop - rows.start, : features.shape[1]]
         if refine is not None:
-            _rescore_near_decision(model, features[rows], coarse, band, step, refine)
+            rescored = _rescore_near_decision(model, features[rows], coarse, band, step, refine)
     np.copyto(llr[rows], band, where=ground[rows])
-    return llr
+    return llr, rescored
 
 
 def _rescore_near_decision(
     model: WaterModel, features: np.ndarray, coarse: np.ndarray, band: np.ndarray, step: int, margin: float
-) -> None:
-    """Overwrite ``band`` with exact ratios in the blocks of ``coarse`` near the decision or a boundary."""
+) -> int:
+    """Overwrite ``band`` with exact ratios in the blocks of ``coarse`` near the decision or a boundary.
+
+    Returns the number of pixels scored.
+    """
+    pixels = _near_decision(coarse, step, margin)[: band.shape[0], : band.shape[1]]
+    pixels[step - 1 :: step, step - 1 :: step] = False  # a block's scored pixel holds its exact ratio
+    if pixels.any():
+        band[pixels] = model.log_likelihood_ratio(np.moveaxis(features, -1, 0)[:, pixels].T)
+    return int(np.count_nonzero(pixels))
+
+
+def _near_decision(coarse: np.ndarray, step: int, margin: float) -> np.ndarray:
+    """Pixels of the blocks of ``coarse`` within ``margin`` of the decision or beside one of other sign."""
     water = (coarse > 0).astype(np.uint8)
     kernel = np.ones((3, 3), np.uint8)
     boundary = cv2.dilate(water, kernel) != cv2.erode(water, kernel)
     blocks = boundary | (np.abs(coarse) < margin)
-    pixels = blocks.repeat(step, axis=0).repeat(step, axis=1)[: band.shape[0], : band.shape[1]]
-    if pixels.any():
-        band[pixels] = model.log_likelihood_ratio(features[pixels])
+    pixels: np.ndarray = blocks.repeat(step, axis=0).repeat(step, axis=1)
+    return pixels
 
 
 def _views(

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import itertools
 import logging
+import time
+from collections.abc import Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +24,7 @@ from polarwater_detector.fileio import ensure_folder, write_image
 from polarwater_detector.ground import GroundPlane
 from polarwater_detector.images import count_frames, iter_frames
 from polarwater_detector.model import WaterModel
-from polarwater_detector.pipeline import PipelineConfig, classify, process_geometry
+from polarwater_detector.pipeline import Detection, FrameGeometry, PipelineConfig, classify, process_geometry
 from polarwater_detector.temporal import TemporalConfig, TemporalFilter
 from tqdm import tqdm
 
@@ -98,25 +102,16 @@ def predict(
     out_dir = ensure_folder(out_dir)
     history = TemporalFilter(calib, TemporalConfig() if temporal_config is None else temporal_config, model)
     written, flagged = 0, []
-    previous: GroundPlane | None = None  # with config.track_plane: the start of the next frame's plane
     frames = itertools.chain([first], frames)
-    for name, origin, frame in tqdm(frames, total=count_frames(source), disable=not progress, unit="frame"):
-        if not given:
-            _check_frame_size((name, origin, frame), calib)
-        polarization = _frame_polarization(model, origin, calib)
-        try:
-            start = previous if config.track_plane else None
-            geometry = process_geometry(
-                frame, calib, config, name=origin, start=start, polarization=polarization
-            )
-        except NoGroundError as exc:
-            previous = None
+    bar = tqdm(total=count_frames(source), disable=not progress, unit="frame")
+    for result in detect_frames(model, frames, calib, config, check_size=not given):
+        bar.update()
+        if result.geometry is None or result.detection is None:
             history.update(None, None)
-            logger.warning("%s: skipped, %s", name, exc)
-            flagged.append({"frame": name, "reason": str(exc)})
+            logger.warning("%s: skipped, %s", result.name, result.flagged)
+            flagged.append({"frame": result.name, "reason": result.flagged})
             continue
-        previous = geometry.plane
-        detection = classify(geometry, model)
+        geometry, detection, name = result.geometry, result.detection, result.name
         log_ratio = history.update(geometry, detection) if temporal else detection.log_likelihood_ratio
         assert log_ratio is not None  # the frame has ground
         mask, ratio = log_ratio > 0, ratio_image(log_ratio)
@@ -126,7 +121,115 @@ def predict(
             write_image(out_dir / f"rectified_mask_{name}.png", mask.astype(np.uint8) * 255)
             write_image(out_dir / f"rectified_ratio_{name}.png", ratio)
         written += 1
+    bar.close()
     return {"frames": written, "flagged": flagged, "calibration": provenance}
+
+
+@dataclass(frozen=True)
+class DetectedFrame:
+    """One frame as :func:`detect_frames` ran it.
+
+    Attributes
+    ----------
+    name, origin : str
+        The frame's output name and where it came from (a file, or a video and its frame number).
+    geometry : FrameGeometry or None
+        Its geometry; None when the frame has no usable ground (``flagged`` says why).
+    detection : Detection or None
+        The model's verdict; None with ``geometry``.
+    flagged : str or None
+        Why the frame was skipped.
+    tracked : bool
+        The plane refinement started from the previous frame's plane and kept its result (no SGBM).
+    decode_s, decode_cpu_s : float
+        Wall-clock and process CPU seconds spent reading and decoding the frame [s].
+    """
+
+    name: str
+    origin: str
+    geometry: FrameGeometry | None
+    detection: Detection | None
+    flagged: str | None
+    tracked: bool
+    decode_s: float
+    decode_cpu_s: float
+
+    def stage_seconds(self, cpu: bool = False) -> dict[str, float]:
+        """Seconds per stage, ``decode`` first, wall clock or (``cpu``) process CPU time [s]."""
+        parts: list[dict[str, float]] = [{"decode": self.decode_cpu_s if cpu else self.decode_s}]
+        for stage in (self.geometry, self.detection):
+            if stage is not None:
+                parts.append(stage.cpu_timings if cpu else stage.timings)
+        return {key: value for part in parts for key, value in part.items()}
+
+
+def detect_frames(
+    model: WaterModel,
+    frames: Iterable[tuple[str, str, np.ndarray]],
+    calib: StereoCalibration,
+    config: PipelineConfig | None = None,
+    check_size: bool = True,
+) -> Iterator[DetectedFrame]:
+    """Geometry and detection of consecutive frames, the plane tracked from one frame to the next.
+
+    The loop :func:`predict` runs (and ``bench_detector`` times): each frame is decoded, its plane
+    refined from the previous frame's with ``config.track_plane`` (a frame without ground starts
+    the next one from SGBM again), and classified. The next frame is read and decoded in a second
+    thread meanwhile (OpenCV's decoders release the GIL); ``decode_s`` is the time the loop waited
+    for it.
+
+    Parameters
+    ----------
+    model : WaterModel
+        Trained model.
+    frames : iterable of (str, str, numpy.ndarray)
+        ``(name, origin, side-by-side frame)`` as :func:`~polarwater_detector.images.iter_frames` yields
+        them (decoding happens as the next one is taken, and is timed).
+    calib : StereoCalibration
+        The frames' calibration.
+    config : PipelineConfig, optional
+        Pipeline settings; default the model's.
+    check_size : bool
+        Refuse a frame whose size is not the calibration's (one line, :class:`DataError`).
+    """
+    config = model.config if config is None else config
+    previous: GroundPlane | None = None  # with config.track_plane: the start of the next frame's plane
+    source = iter(frames)
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="decode") as reader:
+        upcoming = reader.submit(next, source, None)
+        while True:
+            start_s, start_cpu = time.perf_counter(), time.process_time()
+            item = upcoming.result()  # a read error is raised here, in the caller's thread
+            if item is None:
+                return
+            upcoming = reader.submit(next, source, None)  # decoded while this frame is processed
+            decode = (time.perf_counter() - start_s, time.process_time() - start_cpu)
+            result = _detect_frame(model, item, calib, config, check_size, previous, decode)
+            previous = None if result.geometry is None else result.geometry.plane
+            yield result
+
+
+def _detect_frame(
+    model: WaterModel,
+    item: tuple[str, str, np.ndarray],
+    calib: StereoCalibration,
+    config: PipelineConfig,
+    check_size: bool,
+    previous: GroundPlane | None,
+    decode: tuple[float, float],
+) -> DetectedFrame:
+    """One frame of :func:`detect_frames`; ``previous`` is the last frame's plane (None: SGBM)."""
+    name, origin, frame = item
+    if check_size:
+        _check_frame_size(item, calib)
+    polarization = _frame_polarization(model, origin, calib)
+    start = previous if config.track_plane else None
+    try:
+        geometry = process_geometry(frame, calib, config, name=origin, start=start, polarization=polarization)
+    except NoGroundError as exc:
+        return DetectedFrame(name, origin, None, None, str(exc), False, *decode)
+    tracked = start is not None and geometry.timings.get("disparity", 0.0) == 0.0
+    return DetectedFrame(name, origin, geometry, classify(geometry, model), None, tracked, *decode)
 
 
 def _check_frame_size(item: tuple[str, str, np.ndarray], calib: StereoCalibration) -> None:

@@ -35,15 +35,18 @@ def warp_right_to_left(right: np.ndarray, plane: GroundPlane, rows: slice | None
     first, last = (0, height) if rows is None else (rows.start, rows.stop)
     # output row r of the band is image row first + r: shift the source row by -first
     inverse = np.array([[1.0 - plane.a, -plane.b, -plane.c - plane.b * first], [0.0, 1.0, first]])
-    band = cv2.warpAffine(
+    out = np.empty_like(right)
+    out[:first] = 0
+    out[last:] = 0
+    band = out[first:last]  # contiguous rows: OpenCV writes the warp into it in place
+    warped = cv2.warpAffine(
         right,
         inverse,
         (width, last - first),
+        dst=band,
         flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
         borderMode=cv2.BORDER_REPLICATE,
     )
-    if rows is None:
-        return band
-    out = np.zeros_like(right)
-    out[first:last] = band
+    if warped is not band and not np.shares_memory(warped, band):  # OpenCV allocated anew
+        band[...] = warped
     return out

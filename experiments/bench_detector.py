@@ -1,22 +1,32 @@
-"""Benchmark: frames per second of ``predict`` at 1280x720 per view, per stage, exact and approximate.
+"""Benchmark: frames per second of ``predict`` at 1280x720 on rendered sequences, per stage; and a unit bench.
 
-Each setting of :data:`SETTINGS` (the exact pipeline, then approximations added one at a time up to
-:data:`~polarwater_detector.config.FAST_PIPELINE`) is timed on a synthetic puddled road
-(:mod:`polarwater_detector.testing`): :func:`~polarwater_detector.pipeline.process_geometry` then
-:func:`~polarwater_detector.pipeline.classify`, median over the timed frames (the machine may be
-shared; the load average is printed). With ``--data DIR --seq S`` every setting is also trained and
-scored on that dataset's splits, which gives the speed/accuracy curve: each metric against the exact
-pipeline's (target: within 0.005), as means over ``--seeds`` trainings (one training's precision
-scatters by about 0.02), and the test frames' planes against the generator's truth.
+The main figure times rendered video as :func:`~polarwater_detector.predict.predict` runs it
+(:func:`~polarwater_detector.predict.detect_frames`, the loop it shares): every frame of a sequence's
+folder decoded, its plane tracked from the previous frame's, the first frame (and any frame the
+tracking gives up on) seeded by SGBM, and classified by a model trained with the fast settings
+(:data:`~polarwater_detector.config.FAST_PIPELINE`) on the sequence's train split. Without ``--data``
+short sequences of both shipped scenes are rendered first, at 1280x720 and the scenes' measured budget
+(16 spp + OIDN), into ``--out`` (a temporary folder by default; a rerun reuses its frames).
+Reported per scene: the median frame time (wall clock and process CPU, all threads, the frame's
+decode included), per-stage medians, the share of ground pixels scored again near the decision,
+and the frames seeded by SGBM. The compiled kernels are compiled (or loaded) once before timing.
 
-Run ``python -m polarwater_experiments.bench_detector [--frames N] [--data DIR --seq S [--seeds K]]
-[--only TEXT ...] [--json FILE]``.
+``--settings`` adds the unit benchmark: each setting of :data:`SETTINGS` (the exact pipeline, then
+approximations added one at a time up to the fast settings) on one analytic test frame
+(:mod:`polarwater_detector.testing`), with the tracked start moved by a fixed offset; with
+``--data DIR --seq S`` every setting is also trained and scored on that dataset's splits, which gives
+the speed/accuracy curve: each metric against the exact pipeline's (target: within 0.005), as means
+over ``--seeds`` trainings, and the test frames' planes against the generator's truth.
+
+Run ``python -m polarwater_experiments.bench_detector [--data DIR ...] [--render-frames N] [--out DIR]
+[--passes P] [--settings [--frames N] [--seq S] [--seeds K] [--only TEXT ...]] [--json FILE]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import os
 import tempfile
 import time
@@ -136,18 +146,175 @@ def score_setting(data: Path, seq: str, config: PipelineConfig, seeds: int = 1) 
     }
 
 
+SEQUENCE_SCENES = ("on_road", "off_road")
+"""The shipped scenes whose rendered sequences are timed when no ``--data`` is given."""
+RENDER_FRAMES = 6
+"""Frames rendered per scene by default: the first (seeded by SGBM) and five tracked ones."""
+
+
+def render_sequences(out: Path, frames: int = RENDER_FRAMES) -> list[tuple[Path, str]]:
+    """Render short sequences of the shipped scenes at 1280x720 and their measured budget.
+
+    Compact layout without history frames and without the Stokes layers (the detector reads the
+    frames and masks only); consecutive frames, as a video. A rerun reuses the frames on disk.
+
+    Returns
+    -------
+    list of (pathlib.Path, str)
+        ``(dataset folder, sequence)`` per scene.
+    """
+    from polarwater_experiments.runs import render as render_scene
+    from polarwater_experiments.runs import scene
+    from polarwater_simulator.backend import active_variant, load_mitsuba
+
+    load_mitsuba()
+    datasets = []
+    for name in SEQUENCE_SCENES:
+        config = scene(
+            name,
+            {
+                "drive": {"frames": frames, "history_frames": 0},
+                "render": {"layout": "compact", "stokes_layers": False},
+            },
+        )
+        datasets.append((render_scene(config, Path(out) / name, active_variant()), config.name))
+    return datasets
+
+
+def dataset_sequences(data: Path) -> list[tuple[Path, str]]:
+    """``(data, sequence)`` for every sequence of a dataset with a train split list.
+
+    Raises
+    ------
+    DataError
+        If the folder holds no ``<seq>_train.txt``.
+    """
+    from polarwater_detector.errors import DataError
+
+    names = sorted(p.name[: -len("_train.txt")] for p in Path(data).glob("*_train.txt"))
+    if not names:
+        raise DataError(f"{data}: no <seq>_train.txt split list; not a rendered dataset")
+    return [(Path(data), name) for name in names]
+
+
+def time_sequence(model: Any, data: Path, seq: str, passes: int = 3) -> dict[str, Any]:
+    """Median seconds per frame and per stage of ``predict``'s loop over a sequence's frame folder.
+
+    Each pass runs :func:`~polarwater_detector.predict.detect_frames` over every frame of
+    ``video_<seq>`` in order, from an untracked start (so every pass counts an SGBM-seeded first
+    frame). A frame's time is its decode plus its stages. The kernels are compiled before timing.
+    """
+    from polarwater_detector.calibration import load_calibration
+    from polarwater_detector.images import iter_frames
+    from polarwater_detector.predict import detect_frames
+
+    calib = load_calibration(data)
+    folder = Path(data) / f"video_{seq}"
+    for _ in detect_frames(model, itertools.islice(iter_frames(folder), 1), calib):
+        pass  # compile (or load) the kernels, outside the timing
+    totals: list[float] = []
+    cpu: list[float] = []
+    stages: dict[str, list[float]] = {}
+    stages_cpu: dict[str, list[float]] = {}
+    rescored: list[float] = []
+    seeded = flagged = 0
+    for _ in range(passes):
+        for frame in detect_frames(model, iter_frames(folder), calib):
+            wall, process = frame.stage_seconds(), frame.stage_seconds(cpu=True)
+            totals.append(sum(wall.values()))
+            cpu.append(sum(process.values()))
+            for stage in wall:
+                stages.setdefault(stage, []).append(wall[stage])
+                stages_cpu.setdefault(stage, []).append(process[stage])
+            if frame.detection is None:
+                flagged += 1
+                continue
+            rescored.append(frame.detection.rescored_fraction)
+            seeded += not frame.tracked
+    return {
+        "frames": len(totals),
+        "passes": passes,
+        "frame_s": float(np.median(totals)),
+        "frame_cpu_s": float(np.median(cpu)),
+        "frame_mean_s": float(np.mean(totals)),
+        "stages_s": {stage: float(np.median(times)) for stage, times in stages.items()},
+        "stages_cpu_s": {stage: float(np.median(times)) for stage, times in stages_cpu.items()},
+        "rescored_fraction": float(np.median(rescored)) if rescored else None,
+        "seeded": seeded,
+        "flagged": flagged,
+    }
+
+
+def bench_sequences(
+    datasets: list[tuple[Path, str]], passes: int = 3, score: bool = False, seeds: int = 1
+) -> dict[str, Any]:
+    """Train a fast model on each sequence's train split and time :func:`time_sequence` on it.
+
+    With ``score`` the fast settings are also scored against the exact ones on the sequence's test
+    split (:func:`score_setting`; ``largest_change`` is the largest metric change, target 0.005).
+    """
+    results: dict[str, Any] = {}
+    for data, seq in datasets:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = train(data, seq, "train", config=FAST_PIPELINE)
+        entry = time_sequence(model, data, seq, passes)
+        entry["data"] = str(data)
+        if score:
+            exact, fast = (
+                score_setting(data, seq, config, seeds) for config in (PipelineConfig(), FAST_PIPELINE)
+            )
+            entry.update(exact=exact, fast=fast, largest_change=largest_gap(fast, exact))
+        results[seq] = entry
+    return results
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    """Print the frame rate and stage times of every setting and, with ``--data``, its accuracy."""
+    """Print the frame rate and stage times on rendered sequences and, with ``--settings``, the unit bench."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--frames", type=int, default=15, help="frames timed per setting")
-    parser.add_argument("--data", type=Path, default=None, help="rendered dataset for the accuracy curve")
-    parser.add_argument("--seq", default=None, help="its sequence name (with --data)")
+    parser.add_argument(
+        "--data",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="rendered datasets to time (default: render both scenes)",
+    )
+    parser.add_argument("--render-frames", type=int, default=RENDER_FRAMES, help="frames per rendered scene")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="where to render (default: a temporary folder)"
+    )
+    parser.add_argument("--passes", type=int, default=3, help="passes over each sequence (medians over all)")
+    parser.add_argument("--score", action="store_true", help="score fast against exact on each sequence")
+    parser.add_argument("--settings", action="store_true", help="also the unit bench of every setting")
+    parser.add_argument("--frames", type=int, default=15, help="test frames timed per setting (--settings)")
+    parser.add_argument("--seq", default=None, help="sequence of the first --data scoring the settings")
     parser.add_argument("--json", type=Path, default=None, help="write the results as JSON")
     parser.add_argument("--seeds", type=int, default=1, help="training seeds per scored setting (means)")
     parser.add_argument(
         "--only", nargs="+", default=None, metavar="TEXT", help="run only the settings whose name holds TEXT"
     )
     args = parser.parse_args(argv)
+    load_before = os.getloadavg()[0]
+    results: dict[str, Any] = {"cpus": os.cpu_count()}
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.data is None:
+            datasets = render_sequences(args.out or Path(tmp), args.render_frames)
+        else:
+            datasets = [pair for data in args.data for pair in dataset_sequences(data)]
+        results["sequences"] = bench_sequences(datasets, args.passes, args.score, args.seeds)
+    if args.settings:
+        results["settings"] = bench_settings(args)
+    results["load_average_1min"] = (load_before, os.getloadavg()[0])
+    if args.settings and args.data is not None and args.seq is not None:
+        results["data"] = f"{args.data[0].name} ({args.seq})"
+    print(format_bench(results))
+    if args.json is not None:
+        write_json(args.json, results, allow_nan=True)
+    return results
+
+
+def bench_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The unit bench: every chosen setting timed on the test frame and, with ``--data --seq``, scored."""
     chosen = {
         name: config
         for name, config in SETTINGS.items()
@@ -157,21 +324,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     frame = render(
         camera, (EllipticalPuddle(0.5, 8.0, 1.0, 2.0), EllipticalPuddle(-2.0, 15.0, 1.5, 3.0))
     ).side_by_side()
-    load_before = os.getloadavg()[0]
-    results: dict[str, Any] = {"settings": {}, "cpus": os.cpu_count()}
+    settings: dict[str, Any] = {}
     for name, config in chosen.items():
         entry: dict[str, Any] = {"config": dataclasses.asdict(config)}
         entry.update(time_setting(frame, camera, config, args.frames))
-        if args.data is not None:
-            entry.update(score_setting(args.data, args.seq, config, args.seeds))
-        results["settings"][name] = entry
-    results["load_average_1min"] = (load_before, os.getloadavg()[0])
-    if args.data is not None:
-        results["data"] = f"{args.data.name} ({args.seq})"
-    print(format_bench(results))
-    if args.json is not None:
-        write_json(args.json, results, allow_nan=True)
-    return results
+        if args.data is not None and args.seq is not None:
+            entry.update(score_setting(args.data[0], args.seq, config, args.seeds))
+        settings[name] = entry
+    return settings
 
 
 BENCH_CAPTION = (
@@ -220,6 +380,69 @@ def _ordered(results: dict[str, Any]) -> dict[str, Any]:
 
 
 def bench_tables(results: dict[str, Any]) -> tuple[Table, ...]:
+    """The rendered sequences' speed (wall clock and CPU), then the unit bench's settings when run."""
+    tables = sequence_tables(results) if results.get("sequences") else ()
+    return tables + (settings_tables(results) if results.get("settings") else ())
+
+
+def sequence_tables(results: dict[str, Any]) -> tuple[Table, Table]:
+    """Per rendered sequence: fps, the gap to the target, rescored share, stage medians in wall and CPU ms."""
+    sequences = results["sequences"]
+    timed = {stage for entry in sequences.values() for stage in entry["stages_s"]}
+    stages = [s for s in ("decode", *STAGES) if s in timed] + sorted(timed - {"decode", *STAGES})
+    load = results["load_average_1min"]
+    scored = any("largest_change" in entry for entry in sequences.values())
+    wall = Table(
+        f"predict on rendered 1280x720 sequences (fast model trained on each sequence's train split; every "
+        f"frame decoded, the plane tracked from the previous frame), medians per frame on {results['cpus']} "
+        f"CPUs (1-min load average {load[0]:.1f} before, {load[1]:.1f} after); target {TARGET_FPS:.0f} fps. "
+        "Stages in wall-clock ms.",
+        (
+            Column("sequence"),
+            Column("frames timed"),
+            Column("SGBM-seeded"),
+            Column("fps", unit="1/s", fmt="{:.1f}"),
+            Column("fps from CPU time", unit="1/s", fmt="{:.1f}"),
+            Column("speed-up to target", unit="x", fmt="{:.2f}"),
+            Column("rescored", unit="% of ground", fmt="{:.1f}"),
+            *((Column("largest change from exact", unit="fraction", fmt="{:.3f}"),) if scored else ()),
+            *(Column(stage, unit="ms", fmt="{:.1f}", group="stage") for stage in stages),
+        ),
+        [
+            (
+                seq,
+                entry["frames"],
+                entry["seeded"],
+                1.0 / entry["frame_s"],
+                1.0 / entry["frame_cpu_s"],
+                TARGET_FPS * entry["frame_s"],
+                None if entry["rescored_fraction"] is None else 100.0 * entry["rescored_fraction"],
+                *((entry.get("largest_change"),) if scored else ()),
+                *(1e3 * entry["stages_s"].get(stage, 0.0) for stage in stages),
+            )
+            for seq, entry in sequences.items()
+        ],
+    )
+    cpu = Table(
+        "The same frames in process CPU ms (all threads) per stage, medians.",
+        (
+            Column("sequence"),
+            Column("frame", unit="ms", fmt="{:.1f}"),
+            *(Column(stage, unit="ms", fmt="{:.1f}", group="stage") for stage in stages),
+        ),
+        [
+            (
+                seq,
+                1e3 * entry["frame_cpu_s"],
+                *(1e3 * entry["stages_cpu_s"].get(stage, 0.0) for stage in stages),
+            )
+            for seq, entry in sequences.items()
+        ],
+    )
+    return wall, cpu
+
+
+def settings_tables(results: dict[str, Any]) -> tuple[Table, ...]:
     """Speed per stage of every setting, and, when scored, its metrics against the exact pipeline's."""
     settings = _ordered(results)
     timed = {stage for entry in settings.values() for stage in entry["stages_s"]}
@@ -294,9 +517,29 @@ def plot_bench(results: dict[str, Any], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    if not results.get("settings"):  # rendered sequences only: their fps against the target
+        names = list(results["sequences"])
+        ax.barh(
+            names, [1.0 / results["sequences"][n]["frame_s"] for n in names], color="C0", label="wall clock"
+        )
+        ax.plot(
+            [1.0 / results["sequences"][n]["frame_cpu_s"] for n in names],
+            names,
+            "o",
+            mfc="none",
+            color="k",
+            label="from CPU time",
+        )
+        ax.axvline(TARGET_FPS, ls=":", color="k")
+        ax.set_xlabel("frames per second at 1280x720 [1/s]")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        write_figure(path, fig, dpi=100)
+        plt.close(fig)
+        return Path(path)
     settings = _ordered(results)
     exact = settings["exact"]
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
     for index, (name, entry) in enumerate(settings.items()):
         gap = largest_gap(entry, exact)
         if gap is None:

@@ -133,12 +133,13 @@ def test_classify_rows_and_decimation(roll):
     theta, psi = horizon_angles(horizon, ground, F, calib.cx, calib.cy)
     features = extract_features(smooth, np.roll(smooth, 3, axis=1), theta, psi)
     model = _model(features, ground)
-    llr = _classify(model, features, ground)
+    llr, rescored = _classify(model, features, ground)
+    assert rescored == 0
     np.testing.assert_array_equal(
         llr[ground], model.log_likelihood_ratio(features[ground])
     )  # the gathered pixels
     assert np.isneginf(llr[~ground]).all() and ground_rows(ground).stop == H
-    coarse = _classify(model, features, ground, step=2)
+    coarse, _ = _classify(model, features, ground, step=2)
     assert np.isfinite(coarse[ground]).all() and np.isneginf(coarse[~ground]).all()
     rows = ground_rows(ground)
     rep_v = rows.start + np.minimum(
