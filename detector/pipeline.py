@@ -311,18 +311,33 @@ def _classify(
     rows = ground_rows(ground)
     planes = np.moveaxis(features[rows], -1, 0)  # (F, rows, W) view
     if step > 1:
-        picks = [np.minimum(np.arange(step - 1, n + step - 1, step), n - 1) for n in planes.shape[1:]]
-        planes = planes[:, picks[0][:, None], picks[1]]
+        planes = _block_representatives(planes, step)
     count, height, width = planes.shape
     band = model.log_likelihood_ratio(planes.reshape(count, -1).T).reshape(height, width)
     rescored = 0
     if step > 1:
         coarse = np.nan_to_num(band, nan=-np.inf)
-        band = coarse.repeat(step, axis=0).repeat(step, axis=1)[: rows.stop - rows.start, : features.shape[1]]
+        size = (rows.stop - rows.start, features.shape[1])
+        band = cv2.resize(coarse, (width * step, height * step), interpolation=cv2.INTER_NEAREST)
+        band = band[: size[0], : size[1]]  # nearest neighbour at an integer scale: each block's ratio
         if refine is not None:
             rescored = _rescore_near_decision(model, features[rows], coarse, band, step, refine)
     np.copyto(llr[rows], band, where=ground[rows])
     return llr, rescored
+
+
+def _block_representatives(planes: np.ndarray, step: int) -> np.ndarray:
+    """``(F, ceil(R / step), ceil(W / step))`` planes at each block's bottom-right pixel (edge-clipped)."""
+    picked = planes[:, step - 1 :: step, step - 1 :: step]
+    extra = [n % step != 0 for n in planes.shape[1:]]  # a partial last block: its last pixel
+    if extra[0]:
+        picked = np.concatenate([picked, planes[:, -1:, step - 1 :: step]], axis=1)
+    if extra[1]:
+        last = planes[:, step - 1 :: step, -1:]
+        if extra[0]:
+            last = np.concatenate([last, planes[:, -1:, -1:]], axis=1)
+        picked = np.concatenate([picked, last], axis=2)
+    return np.ascontiguousarray(picked)
 
 
 def _rescore_near_decision(
@@ -330,23 +345,27 @@ def _rescore_near_decision(
 ) -> int:
     """Overwrite ``band`` with exact ratios in the blocks of ``coarse`` near the decision or a boundary.
 
+    The pixels are gathered by their coordinates, block by block, without a mask of the band.
     Returns the number of pixels scored.
     """
-    pixels = _near_decision(coarse, step, margin)[: band.shape[0], : band.shape[1]]
-    pixels[step - 1 :: step, step - 1 :: step] = False  # a block's scored pixel holds its exact ratio
-    if pixels.any():
-        band[pixels] = model.log_likelihood_ratio(np.moveaxis(features, -1, 0)[:, pixels].T)
-    return int(np.count_nonzero(pixels))
+    block_v, block_u = np.nonzero(_near_decision(coarse, margin))
+    offsets = [(dv, du) for dv in range(step) for du in range(step) if (dv, du) != (step - 1, step - 1)]
+    v = (block_v[None, :] * step + np.array([o[0] for o in offsets])[:, None]).ravel()
+    u = (block_u[None, :] * step + np.array([o[1] for o in offsets])[:, None]).ravel()
+    inside = (v < band.shape[0]) & (u < band.shape[1])  # a block's scored pixel is exact already
+    v, u = v[inside], u[inside]
+    if v.size:
+        band[v, u] = model.log_likelihood_ratio(np.moveaxis(features, -1, 0)[:, v, u].T)
+    return int(v.size)
 
 
-def _near_decision(coarse: np.ndarray, step: int, margin: float) -> np.ndarray:
-    """Pixels of the blocks of ``coarse`` within ``margin`` of the decision or beside one of other sign."""
+def _near_decision(coarse: np.ndarray, margin: float) -> np.ndarray:
+    """Blocks of ``coarse`` within ``margin`` of the decision or beside one of the other sign."""
     water = (coarse > 0).astype(np.uint8)
     kernel = np.ones((3, 3), np.uint8)
     boundary = cv2.dilate(water, kernel) != cv2.erode(water, kernel)
-    blocks = boundary | (np.abs(coarse) < margin)
-    pixels: np.ndarray = blocks.repeat(step, axis=0).repeat(step, axis=1)
-    return pixels
+    blocks: np.ndarray = boundary | (np.abs(coarse) < margin)
+    return blocks
 
 
 def _views(

@@ -12,7 +12,7 @@ from polarwater_detector.features import extract_features
 from polarwater_detector.geometry import plane_from_pose
 from polarwater_detector.ground import Horizon, PlaneFitConfig, ground_rows, ground_triangle, triangle_box
 from polarwater_detector.model import GaussianMixtureParams, WaterModel, log_likelihoods
-from polarwater_detector.pipeline import PipelineConfig, _classify
+from polarwater_detector.pipeline import PipelineConfig, _classify, _near_decision
 from sklearn.mixture import GaussianMixture
 
 W, H, F = 320, 180, 180.0
@@ -44,6 +44,25 @@ def test_log_likelihoods_match_sklearn_score_samples():
     assert log_likelihoods(params, x[:0]).shape == (2, 0)
     with pytest.raises(ValueError, match=r"\(N, 5\)"):
         log_likelihoods(params, x[:, :3])
+
+
+@pytest.mark.parametrize("dims", [1, 6])
+def test_log_likelihoods_match_sklearn_for_other_feature_counts(dims):
+    """The kernel is compiled per feature count: one feature, and the DoFP rig's six."""
+    rng = np.random.default_rng(dims)
+    x = np.vstack([rng.normal(0.2, 0.05, (1500, dims)), rng.normal(0.6, 0.2, (1500, dims))])
+    gmm = GaussianMixture(4, covariance_type="full", random_state=0).fit(x)
+    got = log_likelihoods([GaussianMixtureParams.from_sklearn(gmm)], x.astype(np.float32))[0]
+    np.testing.assert_allclose(got, gmm.score_samples(x), rtol=1e-4, atol=1e-4)
+
+
+def test_log_likelihoods_carry_nan_features_to_nan():
+    """Pixels above a tilted horizon have NaN angles: their densities are NaN, not a number."""
+    fits, x = _mixtures()
+    x = x[:10].copy()
+    x[3, 4] = np.nan
+    got = log_likelihoods([GaussianMixtureParams.from_sklearn(g) for g in fits], x)
+    assert np.isnan(got[:, 3]).all() and np.isfinite(np.delete(got, 3, axis=1)).all()
 
 
 def _reference_angles(horizon, shape, f, cx, cy):
@@ -151,3 +170,39 @@ def test_classify_rows_and_decimation(roll):
     np.testing.assert_array_equal(coarse[rows][ground[rows]], llr[rep_v[:, None], rep_u][ground[rows]])
     with pytest.raises(ValueError, match="classify_step"):
         PipelineConfig(classify_step=0)
+
+
+@pytest.mark.parametrize("roll", [0.0, 25.0])
+def test_refined_scoring_is_exact_near_the_decision(roll):
+    """Blocks near the decision or a boundary get the exact ratios; the count is the pixels scored again."""
+    calib = StereoCalibration(fx=F, fy=F, cx=159.5, cy=89.5, baseline_m=0.12, width=W - 1, height=H - 1)
+    plane = plane_from_pose(calib, 1.6, 4.0, roll)
+    horizon = Horizon(plane.a, plane.b, plane.c)
+    shape = (H - 1, W - 1)  # odd: partial last blocks in both directions
+    ground = horizon.below(shape)
+    rng = np.random.default_rng(2)
+    smooth = cv2.GaussianBlur(rng.integers(0, 256, (*shape, 3), dtype=np.uint8), (9, 9), 3)
+    theta, psi = horizon_angles(horizon, ground, F, calib.cx, calib.cy)
+    features = extract_features(smooth, np.roll(smooth, 3, axis=1), theta, psi)
+    model = _model(features, ground)
+    exact, _ = _classify(model, features, ground)
+    coarse, _ = _classify(model, features, ground, step=2)
+    refined, rescored = _classify(model, features, ground, step=2, refine=2.0)
+    rows = ground_rows(ground)
+    planes = np.moveaxis(features[rows], -1, 0)
+    picks = [np.minimum(np.arange(1, n + 1, 2), n - 1) for n in planes.shape[1:]]  # each block's last pixel
+    grid = planes[:, picks[0][:, None], picks[1]]
+    band = model.log_likelihood_ratio(grid.reshape(5, -1).T).reshape(grid.shape[1:])
+    assert rescored > 0
+    # the blocks to rescore, from this independent coarse grid
+    blocks = _near_decision(np.nan_to_num(band, nan=-np.inf), 2.0)
+    near = np.zeros(shape, bool)
+    near[rows] = blocks.repeat(2, axis=0).repeat(2, axis=1)[: rows.stop - rows.start, : shape[1]]
+    representative = np.zeros(shape, bool)  # full blocks' scored pixels are not scored twice
+    representative[rows][1::2, 1::2] = True
+    assert rescored == np.count_nonzero(near[rows] & ~representative[rows])
+    picked = near & ground
+    np.testing.assert_array_equal(refined[picked], exact[picked])
+    elsewhere = ground & ~near
+    np.testing.assert_array_equal(refined[elsewhere & (coarse != exact)], coarse[elsewhere & (coarse != exact)])
+    assert ((refined > 0) != (exact > 0)).sum() < ((coarse > 0) != (exact > 0)).sum()
