@@ -38,7 +38,7 @@ import numpy as np
 from polarwater_detector.config import FAST_PIPELINE, PipelineConfig
 from polarwater_detector.fileio import write_figure, write_json
 from polarwater_detector.ground import GroundPlane, PlaneFitConfig
-from polarwater_detector.intrinsics import Intrinsics
+from polarwater_detector.intrinsics import Intrinsics, zed_focal_px
 from polarwater_detector.pipeline import classify, process_geometry
 from polarwater_detector.plane_refinement import PlaneRefineConfig
 from polarwater_detector.stereo import StereoConfig
@@ -152,8 +152,10 @@ RENDER_FRAMES = 6
 """Frames rendered per scene by default: the first (seeded by SGBM) and five tracked ones."""
 
 
-def render_sequences(out: Path, frames: int = RENDER_FRAMES) -> list[tuple[Path, str]]:
-    """Render short sequences of the shipped scenes at 1280x720 and their measured budget.
+def render_sequences(
+    out: Path, frames: int = RENDER_FRAMES, size: tuple[int, int] | None = None
+) -> list[tuple[Path, str]]:
+    """Render short sequences of the shipped scenes at 1280x720 (or ``size``) and their measured budget.
 
     Compact layout without history frames and without the Stokes layers (the detector reads the
     frames and masks only); consecutive frames, as a video. A rerun reuses the frames on disk.
@@ -168,15 +170,15 @@ def render_sequences(out: Path, frames: int = RENDER_FRAMES) -> list[tuple[Path,
     from polarwater_simulator.backend import active_variant, load_mitsuba
 
     load_mitsuba()
+    overrides: dict[str, Any] = {
+        "drive": {"frames": frames, "history_frames": 0},
+        "render": {"layout": "compact", "stokes_layers": False},
+    }
+    if size is not None:
+        overrides["camera"] = {"width": size[0], "height": size[1], "focal_px": zed_focal_px(size[0])}
     datasets = []
     for name in SEQUENCE_SCENES:
-        config = scene(
-            name,
-            {
-                "drive": {"frames": frames, "history_frames": 0},
-                "render": {"layout": "compact", "stokes_layers": False},
-            },
-        )
+        config = scene(name, overrides)
         datasets.append((render_scene(config, Path(out) / name, active_variant()), config.name))
     return datasets
 
