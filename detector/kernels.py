@@ -18,6 +18,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numba
 import numpy as np
@@ -26,7 +27,8 @@ from numba.core import types
 from numba.extending import intrinsic
 
 _FLAGS = {"nsz", "arcp", "contract", "afn", "reassoc"}
-_JIT: dict[str, object] = {"fastmath": _FLAGS, "nogil": True, "error_model": "numpy"}
+_compiled = numba.njit(fastmath=_FLAGS, nogil=True, error_model="numpy")
+_inlined = numba.njit(fastmath=_FLAGS, nogil=True, error_model="numpy", inline="always")
 
 
 @intrinsic
@@ -39,8 +41,8 @@ def _float_from_bits(typingctx: object, bits: types.Type) -> tuple[object, Calla
     return types.float32(types.int32), codegen
 
 
-@numba.njit(**_JIT, inline="always")
-def _exp_nonpositive(x: float) -> float:  # pragma: no cover - compiled
+@_inlined
+def _exp_nonpositive(x: Any) -> Any:  # pragma: no cover - compiled
     """``exp(x)`` for ``x <= 0`` (Cody-Waite reduction, Cephes ``expf``; 0 below -87)."""
     x = max(x, np.float32(-87.0))
     k = math.floor(x * np.float32(1.4426950408889634) + np.float32(0.5))
@@ -67,11 +69,11 @@ def _exp_nonpositive(x: float) -> float:  # pragma: no cover - compiled
         + r
         + np.float32(1.0)
     )
-    return m * _float_from_bits((np.int32(k) + np.int32(127)) << np.int32(23))
+    return m * _float_from_bits((np.int32(k) + np.int32(127)) << np.int32(23))  # type: ignore[call-arg]
 
 
-@numba.njit(**_JIT, inline="always")
-def _atan(x: float) -> float:  # pragma: no cover - compiled
+@_inlined
+def _atan(x: Any) -> Any:  # pragma: no cover - compiled
     """``arctan(x)`` [rad] (Cephes ``atanf``: reduced to ``|t| <= tan(pi/8)``, a degree-9 polynomial)."""
     a = abs(x)
     big = a > np.float32(2.414213562373095)
@@ -90,7 +92,7 @@ def _atan(x: float) -> float:  # pragma: no cover - compiled
 def _mixture_kernel(dims: int) -> Callable[..., None]:
     """The log-density kernel for ``dims`` features (compiled on its first call)."""
 
-    @numba.njit(**_JIT)
+    @_compiled
     def kernel(
         x: np.ndarray,
         whiten: np.ndarray,
@@ -130,7 +132,7 @@ def _mixture_kernel(dims: int) -> Callable[..., None]:
             for p in range(count):
                 top[p] += math.log(total[p])
 
-    return kernel  # type: ignore[no-any-return]
+    return kernel
 
 
 def mixture_log_densities(
@@ -182,7 +184,7 @@ def mixture_log_densities(
     return out
 
 
-@numba.njit(**_JIT)
+@_compiled
 def _angles_kernel(
     below: np.ndarray, first_row: int, coefficients: np.ndarray, theta: np.ndarray, psi: np.ndarray
 ) -> None:  # pragma: no cover - compiled

@@ -288,7 +288,8 @@ def classify(geometry: FrameGeometry, model: WaterModel, step: int | None = None
     margin = config.refine_margin if config.classify_refine else None
     llr, rescored = _classify(model, features, geometry.ground, step, margin)
     watch.lap("classify")
-    return Detection(llr, timings, rescored / max(np.count_nonzero(geometry.ground), 1), cpu)
+    ground_pixels = int(np.count_nonzero(geometry.ground))
+    return Detection(llr, timings, rescored / max(ground_pixels, 1), cpu)
 
 
 def _classify(

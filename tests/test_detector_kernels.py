@@ -204,5 +204,6 @@ def test_refined_scoring_is_exact_near_the_decision(roll):
     picked = near & ground
     np.testing.assert_array_equal(refined[picked], exact[picked])
     elsewhere = ground & ~near
-    np.testing.assert_array_equal(refined[elsewhere & (coarse != exact)], coarse[elsewhere & (coarse != exact)])
+    changed = elsewhere & (coarse != exact)
+    np.testing.assert_array_equal(refined[changed], coarse[changed])
     assert ((refined > 0) != (exact > 0)).sum() < ((coarse > 0) != (exact > 0)).sum()
