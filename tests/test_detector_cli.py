@@ -5,6 +5,7 @@ import json
 import cv2
 import numpy as np
 import pytest
+from polarwater_detector.errors import DataError
 from polarwater_detector.intrinsics import Intrinsics
 from polarwater_detector.testing import SyntheticCamera, write_dataset
 from polarwater_experiments.cli import main
@@ -100,3 +101,31 @@ def test_train_stores_the_named_pipeline_settings(trained, tmp_path):
     assert load_model(fast).config.track_plane > 0 == load_model(exact).config.track_plane
     assert main(["predict", str(fast), str(data / "video_synth"), "--out", str(tmp_path / "p")]) == 0
     assert len(list((tmp_path / "p").glob("mask_*.png"))) == 4
+    # predict's loop: the first frame seeded by SGBM, the next ones tracked, and each one the same
+    # ratios as the pipeline's stages run by hand from the same starts
+    from polarwater_detector.calibration import load_calibration
+    from polarwater_detector.images import iter_frames
+    from polarwater_detector.pipeline import classify, process_geometry
+    from polarwater_detector.predict import detect_frames
+
+    model, calib = load_model(fast), load_calibration(data)
+    results = list(detect_frames(model, iter_frames(data / "video_synth"), calib))
+    assert [r.tracked for r in results] == [False, True, True, True]
+    previous = None
+    for result, (_, origin, frame) in zip(results, iter_frames(data / "video_synth"), strict=True):
+        geometry = process_geometry(frame, calib, model.config, name=origin, start=previous)
+        previous = geometry.plane
+        np.testing.assert_array_equal(
+            result.detection.log_likelihood_ratio, classify(geometry, model).log_likelihood_ratio
+        )
+        stages = result.stage_seconds(cpu=True)
+        assert set(stages) >= {"decode", "refine", "angles", "features", "classify"}
+        assert 0 <= result.detection.rescored_fraction < 1
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    for index, source in enumerate(sorted((data / "video_synth").iterdir())[:2]):
+        (broken / source.name).write_bytes(source.read_bytes() if index == 0 else b"not a png")
+    frames = detect_frames(model, iter_frames(broken), calib)
+    assert next(frames).geometry is not None
+    with pytest.raises(DataError, match="img_"):  # the read error of the prefetched frame, in this thread
+        next(frames)
