@@ -4,7 +4,9 @@ Both run in float32 in one pass over the pixels, with no BLAS call (a BLAS threa
 machine spins: the 50 x 6 whitening products of the earlier numpy version took 0.66 s a frame
 instead of 0.03 s at a load average of 7 on 2 cores). Each kernel is compiled for its feature count
 (a closure constant, so the compiler unrolls the small loops and vectorises the loop over pixels),
-on first use, about 0.3 s. The transcendental functions are written out as polynomials (Cody-Waite
+on first use (a few seconds) and cached on disk beside the module (numba's ``cache=True``; the
+cache's key holds the closure's constants), so later processes load it in about 0.5 s. The
+transcendental functions are written out as polynomials (Cody-Waite
 ``exp`` and Cephes ``atan``, within a few float32 ulps) so that they vectorise too; the libm calls
 they replace are scalar. The floating-point flags allow reassociation and contraction, not
 the assumption that no value is NaN or infinite (pixels above a tilted horizon carry NaN angles).
@@ -27,7 +29,7 @@ from numba.core import types
 from numba.extending import intrinsic
 
 _FLAGS = {"nsz", "arcp", "contract", "afn", "reassoc"}
-_compiled = numba.njit(fastmath=_FLAGS, nogil=True, error_model="numpy")
+_compiled = numba.njit(fastmath=_FLAGS, nogil=True, error_model="numpy", cache=True)
 _inlined = numba.njit(fastmath=_FLAGS, nogil=True, error_model="numpy", inline="always")
 
 
