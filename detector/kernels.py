@@ -1,14 +1,15 @@
 """Compiled per-pixel kernels of the hot stages: mixture log-densities and the horizon angles.
 
 Both run in float32 in one pass over the pixels, with no BLAS call (a BLAS thread pool on a loaded
-machine spins: the 50 x 6 whitening products of the earlier numpy version took 0.66 s a frame
-instead of 0.03 s at a load average of 7 on 2 cores). Each kernel is compiled for its feature count
+machine spins: with the earlier numpy version's 50 x 6 whitening products, the fast pipeline's
+classification of the 1280x720 test frame took 1.6 s with OpenBLAS's threads and 0.06 s with one, at
+a load average of 7 on 2 cores). Each kernel is compiled for its feature count
 (a closure constant, so the compiler unrolls the small loops and vectorises the loop over pixels),
 on first use (a few seconds) and cached on disk beside the module (numba's ``cache=True``; the
 cache's key holds the closure's constants), so later processes load it in about 0.5 s. The
-transcendental functions are written out as polynomials (Cody-Waite
-``exp`` and Cephes ``atan``, within a few float32 ulps) so that they vectorise too; the libm calls
-they replace are scalar. The floating-point flags allow reassociation and contraction, not
+transcendental functions are written out as polynomials (Cody-Waite ``exp`` and Cephes ``atan``,
+within a few float32 ulps) so that they vectorise too; the libm calls they replace are scalar. The
+floating-point flags allow reassociation and contraction, not
 the assumption that no value is NaN or infinite (pixels above a tilted horizon carry NaN angles).
 
 References: W. J. Cody and W. Waite, *Software Manual for the Elementary Functions* (1980);
