@@ -15,6 +15,7 @@ import argparse
 import logging
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -136,16 +137,18 @@ def run(out: Path, setting: str) -> str:
 
     worlds, width, height, spp = SIZES[setting]
     folder = ensure_folder(out)
-    record = {}
+    record: dict[str, dict[str, Any]] = {}
+    lines: list[str] = []
     for scenario in SCENARIOS:
         png = folder / f"gallery_{scenario}.png"
         rows = gallery(scenario, worlds, (width, height), spp, png)
         record[scenario] = {"figure": png.name, "width": width, "height": height, "spp": spp, "rows": rows}
+        lines += [f"{scenario}: {row}" for row in rows]
     write_json(folder / "gallery.json", record)
-    return "\n".join(f"{name}: {row}" for name, entry in record.items() for row in entry["rows"])
+    return "\n".join(lines)
 
 
-def figure_caption(scenario: str, entry: dict) -> str:
+def figure_caption(scenario: str, entry: dict[str, Any]) -> str:
     """The report's caption of one scenario's gallery, from its ``gallery.json`` entry.
 
     >>> figure_caption("on_road_rich", {"width": 400, "height": 225, "spp": 16, "rows": ["row 1: a"]})[:45]
