@@ -228,13 +228,16 @@ table1_sections = _one_file(
 
 def gallery_sections(out: Path) -> list[Section | None]:
     """The rich scenarios' gallery, one figure per scenario, captioned from ``gallery.json``."""
-    from polarwater_experiments.gallery import figure_caption
+    from polarwater_experiments.gallery import SCENARIOS, figure_caption
 
     def build(record: dict[str, Any]) -> Section:
+        order = sorted(
+            record, key=lambda name: (SCENARIOS.index(name) if name in SCENARIOS else len(SCENARIOS), name)
+        )
         figures = tuple(
-            Figure(out / "gallery" / entry["figure"], figure_caption(name, entry))
-            for name, entry in record.items()
-            if (out / "gallery" / entry["figure"]).is_file()
+            Figure(out / "gallery" / record[name]["figure"], figure_caption(name, record[name]))
+            for name in order
+            if (out / "gallery" / record[name]["figure"]).is_file()
         )
         return Section("Gallery of the rich scenarios", figures=figures)
 

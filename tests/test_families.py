@@ -331,6 +331,21 @@ def test_the_gallery_writes_a_row_per_world_and_its_captions(mi, tmp_path):
     assert captions[0] in out.with_suffix(".md").read_text()
 
 
+def test_the_gallery_study_records_each_scenario_and_the_report_shows_it(mi, tmp_path, monkeypatch):
+    import json
+
+    from polarwater_experiments import gallery
+    from polarwater_experiments.report import gallery_sections
+
+    monkeypatch.setitem(gallery.SIZES, "test", (1, 64, 36, 1))
+    lines = gallery.run(tmp_path / "gallery", "test").splitlines()
+    record = json.loads((tmp_path / "gallery" / "gallery.json").read_text())
+    assert sorted(record) == sorted(gallery.SCENARIOS) and len(lines) == len(gallery.SCENARIOS)
+    (section,) = gallery_sections(tmp_path)
+    assert [f.path.name for f in section.figures] == [f"gallery_{s}.png" for s in gallery.SCENARIOS]
+    assert all(row in section.figures[0].caption for row in record["on_road_rich"]["rows"])
+
+
 def test_placed_assets_merge_per_material_or_instance_one_group_per_asset(mi):
     placements = vegetation.tree("broadleaf", 3, 5.0, 4.0, np.random.default_rng(1))
     merged = assets.scene_entries(mi, placements, families.build)
