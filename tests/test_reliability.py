@@ -848,8 +848,8 @@ def test_non_utf8_split_list_names_the_file(detector_data, tmp_path, capsys):
 @pytest.mark.parametrize(
     "content,needle",
     [
-        (b"{}", "not a validation report as polarwater writes it (no key 'checks')"),
-        (b'{"checks": 5}', "not a validation report as polarwater writes it (TypeError"),
+        (b"{}", "not a validation report as polarwater writes it (no key 'findings')"),
+        (b'{"findings": 5}', "not a validation report as polarwater writes it (TypeError"),
         (b'{"checks": [', "validation report is not valid JSON"),
         (b"[1]", "validation report must be a JSON object"),
     ],

@@ -52,9 +52,9 @@ def test_findings_pair_the_temporal_and_the_colour_rows_world_by_world():
     }
     notes = rig_comparison.findings({"rows": rows})
     temporal = next(n for n in notes if n.startswith("temporal filter - single frame (films"))
-    assert "f1 +0.150 +- 0.050 (2 held-out worlds)" in temporal  # differences 0.1 and 0.2
+    assert "f1 +0.15 +- 0.05 (2 held-out worlds)" in temporal  # differences 0.1 and 0.2, rounded to the SE
     colour = next(n for n in notes if n.startswith("colour - mono DoFP"))
-    assert "f1 +0.200 +- 0.100" in colour
+    assert "f1 +0.20 +- 0.10" in colour
     counts = next(n for n in notes if n.startswith("test frames scored"))
     assert "temporal" not in counts and "films / paper features 4/5" in counts  # the same frames, once
 
