@@ -103,25 +103,24 @@ def predict(
     history = TemporalFilter(calib, TemporalConfig() if temporal_config is None else temporal_config, model)
     written, flagged = 0, []
     frames = itertools.chain([first], frames)
-    bar = tqdm(total=count_frames(source), disable=not progress, unit="frame")
-    for result in detect_frames(model, frames, calib, config, check_size=not given):
-        bar.update()
-        if result.geometry is None or result.detection is None:
-            history.update(None, None)
-            logger.warning("%s: skipped, %s", result.name, result.flagged)
-            flagged.append({"frame": result.name, "reason": result.flagged})
-            continue
-        geometry, detection, name = result.geometry, result.detection, result.name
-        log_ratio = history.update(geometry, detection) if temporal else detection.log_likelihood_ratio
-        assert log_ratio is not None  # the frame has ground
-        mask, ratio = log_ratio > 0, ratio_image(log_ratio)
-        write_image(out_dir / f"mask_{name}.png", calib.raw_mask(mask).astype(np.uint8) * 255)
-        write_image(out_dir / f"ratio_{name}.png", calib.to_raw(ratio))
-        if rectified:
-            write_image(out_dir / f"rectified_mask_{name}.png", mask.astype(np.uint8) * 255)
-            write_image(out_dir / f"rectified_ratio_{name}.png", ratio)
-        written += 1
-    bar.close()
+    with tqdm(total=count_frames(source), disable=not progress, unit="frame") as bar:  # closed on errors too
+        for result in detect_frames(model, frames, calib, config, check_size=not given):
+            bar.update()
+            if result.geometry is None or result.detection is None:
+                history.update(None, None)
+                logger.warning("%s: skipped, %s", result.name, result.flagged)
+                flagged.append({"frame": result.name, "reason": result.flagged})
+                continue
+            geometry, detection, name = result.geometry, result.detection, result.name
+            log_ratio = history.update(geometry, detection) if temporal else detection.log_likelihood_ratio
+            assert log_ratio is not None  # the frame has ground
+            mask, ratio = log_ratio > 0, ratio_image(log_ratio)
+            write_image(out_dir / f"mask_{name}.png", calib.raw_mask(mask).astype(np.uint8) * 255)
+            write_image(out_dir / f"ratio_{name}.png", calib.to_raw(ratio))
+            if rectified:
+                write_image(out_dir / f"rectified_mask_{name}.png", mask.astype(np.uint8) * 255)
+                write_image(out_dir / f"rectified_ratio_{name}.png", ratio)
+            written += 1
     return {"frames": written, "flagged": flagged, "calibration": provenance}
 
 
