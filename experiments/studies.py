@@ -320,14 +320,12 @@ _ALL = (
         docs={"image_statistics.json": "image_statistics/image_statistics.json"},
         options=("data",),
     ),
-    Study(
+    _study(
         "gallery",
         "frames of the rich scenarios: left, right, DoLP and the water mask, one world a row",
-        "polarwater_experiments.gallery",
+        "gallery",
         {"test": "test", "reduced": "reduced", "paper": "paper"},
         run="polarwater_experiments.gallery:run",
-        sections=f"{REPORT}:gallery_sections",
-        folder="gallery",
         docs={
             "gallery.json": "gallery/gallery.json",
             "gallery_on_road_rich.png": "gallery/gallery_on_road_rich.png",
