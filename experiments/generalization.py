@@ -157,6 +157,9 @@ def complete_worlds(folder: Path, worlds: list[Any]) -> list[Any]:
 
     A benchmark set rendered in part is scored on the worlds finished so far.
 
+    A record an older polarwater wrote (before keys with defaults were added) is the same world
+    when today's schema reads it as the drawn one (:func:`~polarwater_simulator.generate.same_scene_record`).
+
     Raises
     ------
     DataError
@@ -166,13 +169,15 @@ def complete_worlds(folder: Path, worlds: list[Any]) -> list[Any]:
     from polarwater_detector.errors import DataError
     from polarwater_detector.fileio import read_json
     from polarwater_detector.layout import meta_path, scene_path
+    from polarwater_simulator.generate import same_scene_record
 
     done = []
     for world in worlds:
         seq = world.config.sequence
         if not all((folder / meta_path(world.name, f)).is_file() for f in seq.rendered_frames):
             break
-        if read_json(folder / scene_path(world.name), "scene record") != world.config.model_dump(mode="json"):
+        record = read_json(folder / scene_path(world.name), "scene record")
+        if not same_scene_record(record, world.config.model_dump(mode="json")):
             raise DataError(f"{folder / scene_path(world.name)}: not the world this scenario and seed draw")
         done.append(world)
     roles = [w.role for w in done]

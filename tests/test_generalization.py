@@ -166,6 +166,11 @@ def test_a_partly_rendered_set_is_scored_on_its_complete_worlds(study, tmp_path)
     assert [w.name for w in gen.complete_worlds(folder, drawn)] == [w.name for w in drawn]
     partial = tmp_path / "partial"
     shutil.copytree(folder, partial)
+    record = partial / "meta" / drawn[0].name / "scene.json"
+    older = json.loads(record.read_text())
+    del older["render"]["sky_spp"]  # a key added later, at its default: an older release's record
+    record.write_text(json.dumps(older))
+    assert [w.name for w in gen.complete_worlds(partial, drawn)] == [w.name for w in drawn]
     (partial / "meta" / drawn[3].name / "img_000000002.json").unlink()  # world 3 not finished
     with pytest.raises(DataError, match="3 complete world"):
         gen.complete_worlds(partial, drawn)
