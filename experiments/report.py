@@ -327,6 +327,14 @@ dataset_bench_sections = _one_file(
 """The render pipeline's figures, where the benchmark ran."""
 
 
+scenario_bench_sections = _one_file(
+    "scenario_bench/bench_scenario.json",
+    "scenario benchmark",
+    lambda r: Section("Scenario render benchmark", tables=(figures_table("Scenario render benchmark", r),)),
+)
+"""Frames per hour of a scenario's worlds, local and Ray, where the benchmark ran."""
+
+
 sky_bench_sections = _one_file(
     "sky_bench/bench_sky.json",
     "sky benchmark",

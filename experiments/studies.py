@@ -53,6 +53,7 @@ OPTIONS = {
     "scenario": "the scenario the worlds are drawn from",
     "sweep": "also render the sweep of puddles",
     "range_only": "the range curve alone (realism at --size paper)",
+    "no_stretch": "leave out the held-out road stretch (one long world of its own, rendered at the size)",
 }
 """The options a study may take (``--data``, ``--seq``, ...), with their help."""
 
@@ -258,6 +259,13 @@ _ALL = (
         benchmark=True,
     ),
     _study(
+        "scenario_bench",
+        "frames per hour of a scenario's drawn worlds (the benchmark set's command), local and Ray",
+        "bench_scenario",
+        TEST_AND_PAPER,
+        benchmark=True,
+    ),
+    _study(
         "sky_bench",
         "the polarized sky emitter's render time against a constant emitter",
         "bench_sky",
@@ -299,7 +307,7 @@ _ALL = (
             "generalization_off_road.json": "generalization_off_road/generalization.json",
             "dataset_card_off_road.png": "generalization_off_road/dataset_card.png",
         },
-        options=("scenario", "data"),
+        options=("scenario", "data", "no_stretch"),
         default_size="reduced",
     ),
     _study(

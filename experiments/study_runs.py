@@ -225,6 +225,24 @@ def run_dataset_bench(out: Path, setting: str) -> str:
     return ""
 
 
+SCENARIO_BENCH_ARGS = {
+    "test": "--worlds 2 --resolution 96x54 --frames 4 --history 10 --spp 1 --no-ray".split(),
+    "paper": "--worlds 2 --frames 4".split(),
+}
+"""``bench_scenario``'s arguments per setting (``paper``: 2 of the benchmark set's worlds, 4 listed frames
+each and their history frames, at 1280x720)."""
+
+
+def run_scenario_bench(out: Path, setting: str) -> str:
+    """Frames per hour of a scenario's worlds; its figures in ``bench_scenario.json``."""
+    from polarwater_experiments.bench_scenario import main
+
+    with _same_variant():
+        figures = main(list(SCENARIO_BENCH_ARGS[setting]))
+    write_json(ensure_folder(out) / "bench_scenario.json", figures)
+    return ""
+
+
 SKY_BENCH_ARGS = {"test": ["--spp", "2", "--repeats", "1"], "paper": []}
 """``bench_sky``'s arguments per setting (``paper``: its defaults)."""
 
@@ -271,7 +289,11 @@ def run_realism(out: Path, setting: str, range_only: bool = False) -> str:
 
 
 def run_generalization(
-    out: Path, setting: str, scenario: str | None = None, data: list[Path] | None = None
+    out: Path,
+    setting: str,
+    scenario: str | None = None,
+    data: list[Path] | None = None,
+    no_stretch: bool = False,
 ) -> str:
     """The generalization study on ``scenario``'s worlds (``data``: a rendered set of them)."""
     from polarwater_experiments.generalization import findings, format_generalization, run_generalization
@@ -279,7 +301,9 @@ def run_generalization(
     if data and len(data) > 1:
         raise ConfigError("--data: generalization scores one folder of worlds")
     folder = data[0] if data else None
-    result = run_generalization(out, _variant(), size=setting, scenario=scenario or "on_road", data=folder)
+    result = run_generalization(
+        out, _variant(), size=setting, scenario=scenario or "on_road", data=folder, stretch=not no_stretch
+    )
     return format_generalization(result) + "".join(f"\nfinding: {line}" for line in findings(result))
 
 

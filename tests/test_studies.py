@@ -129,6 +129,7 @@ def test_each_setting_is_a_key_of_its_module_presets():
         "detector_bench": study_runs.DETECTOR_BENCH_FRAMES,
         "dataset_bench": study_runs.DATASET_BENCH_ARGS,
         "sky_bench": study_runs.SKY_BENCH_ARGS,
+        "scenario_bench": study_runs.SCENARIO_BENCH_ARGS,
         "validate": {"quick": True, "full": False},
     }
     assert set(presets) == set(STUDIES)
@@ -187,7 +188,7 @@ def test_make_bench_runs_the_benchmark_studies(monkeypatch, tmp_path):
     )
     bench.main(["--size", "test", "--out", str(tmp_path)])
     assert [name for name, _, _ in ran] == [s.name for s in studies.benchmarks()]
-    assert {"detector_bench", "dataset_bench", "sky_bench"} == {name for name, _, _ in ran}
+    assert {"detector_bench", "dataset_bench", "sky_bench", "scenario_bench"} == {name for name, _, _ in ran}
     assert all(out == tmp_path / STUDIES[name].folder and size == "test" for name, out, size in ran)
 
 
