@@ -43,7 +43,8 @@ def _descendants_cpu_s() -> float:
         except OSError:  # the process ended while we looked
             continue
         stats[int(entry.parent.name)] = (int(fields[1]), (int(fields[11]) + int(fields[12])) / tick)
-    below, frontier = set(), {os.getpid()}
+    below: set[int] = set()
+    frontier = {os.getpid()}
     while frontier:
         frontier = {pid for pid, (ppid, _) in stats.items() if ppid in frontier} - below
         below |= frontier
