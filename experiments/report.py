@@ -386,8 +386,9 @@ def realism_sections(out: Path) -> list[Section | None]:
     ]
 
 
-GENERALIZATION_FOLDERS = ("generalization", "generalization_off_road")
-"""The results folders of the generalization study, one per scenario (on_road first)."""
+GENERALIZATION_FOLDERS = ("generalization", "generalization_off_road", "generalization_paper")
+"""The results folders of the generalization study: one per scenario at the reduced size (on_road
+first), then the benchmark set's worlds at 1280x720."""
 
 
 def generalization_sections(out: Path) -> list[Section | None]:
@@ -405,8 +406,8 @@ def generalization_sections(out: Path) -> list[Section | None]:
         card = out / folder / "dataset_card.png"
         summary, lines = headline(findings(result), "with azimuth: held-out f1")
         return Section(
-            f"Generalization ({result['scenario']}): held-out worlds, the range across worlds, "
-            "and the dataset card",
+            f"Generalization ({result['scenario']}, {result['size']['width']}x{result['size']['height']}): "
+            "held-out worlds, the range across worlds, and the dataset card",
             _findings_text(lines),
             tables=generalization_tables(result),
             figures=(Figure(figure, RANGE_CAPTION), Figure(card, CARD_CAPTION)),
