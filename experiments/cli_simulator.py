@@ -70,7 +70,9 @@ def _mitsuba(args: argparse.Namespace):
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """``polarwater validate [--sweep]``: Fig. 4 from the models and renders; exit 1 on a failed check."""
-    from polarwater_experiments.validate import ValidationConfig, failed_checks, run_sweep, run_validation
+    from polarwater_experiments.validation.cases import ValidationConfig
+    from polarwater_experiments.validation.claims import failed_checks
+    from polarwater_experiments.validation.runs import run_sweep, run_validation
 
     config = ValidationConfig.create(
         quick=args.quick, spp=args.spp, seed=args.seed, n=args.n, parameters=args.parameters

@@ -19,7 +19,8 @@ from polarwater_experiments.range_study import run_range
 from polarwater_experiments.report import write_report
 from polarwater_experiments.sky_maps import render_sky_maps, write_sky_figure
 from polarwater_experiments.table1 import run_table1
-from polarwater_experiments.validate import ValidationConfig, run_validation
+from polarwater_experiments.validation.cases import ValidationConfig
+from polarwater_experiments.validation.runs import run_validation
 from polarwater_simulator.sun import SunPosition
 
 DEMO_SUN = SunPosition(40.0, 30.0)

@@ -3,8 +3,8 @@
 For each frame of the budget's fixed on-road drive, the left view is rendered at the default
 budget (16 spp, with its guides), and its H and V film images are denoised at each quality
 (``high``, ``balanced``, ``fast``), full frame. The metric is the budget study's
-(:mod:`polarwater_experiments.budget`): the RMS error of the films' contrast ``(H - V) / (H + V)``
-on the water pixels of the reference band (rows 0.47-0.70 of the height), against an
+(:mod:`polarwater_experiments.render_budget.metrics`): the RMS error of the films' contrast
+``(H - V) / (H + V)`` on the water pixels of the reference band (rows 0.47-0.70 of the height), against an
 independent render of the band at ``--reference-spp``, net of that reference's own noise
 (measured as the budget does, from two renders at a quarter of its spp). The denoiser's cost is
 the process CPU seconds (all threads) of one 1280x720 denoise, the median over every call.
@@ -29,7 +29,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from polarwater_experiments import budget
+from polarwater_experiments.render_budget.chain import BudgetRun
+from polarwater_experiments.render_budget.metrics import contrast, luminance
+from polarwater_experiments.render_budget.plan import PLANS, WATER_DOLP_TOLERANCE, BudgetPlan, band_rows
 from polarwater_simulator import sensor_model
 from polarwater_simulator.backend import active_variant, load_mitsuba
 from polarwater_simulator.dataset import write_json
@@ -44,9 +46,9 @@ logger = logging.getLogger(__name__)
 LEVELS = (*sensor_model.DENOISE_QUALITIES, "pair")  # "pair": high, both films in one call
 
 
-def plan(frames: int, reference_spp: int, width: int = 1280, height: int = 720) -> budget.BudgetPlan:
+def plan(frames: int, reference_spp: int, width: int = 1280, height: int = 720) -> BudgetPlan:
     """The budget plan of this study: the default spp only, the full plan's band."""
-    full = budget.PLANS["full"]
+    full = PLANS["full"]
     return dataclasses.replace(
         full,
         name="denoise_quality",
@@ -79,9 +81,9 @@ def _pair(h: np.ndarray, v: np.ndarray, guides: Any, cpu: list[float]) -> tuple[
     return both[:, :width], both[:, width:]
 
 
-def measure_frame(run: budget.BudgetRun, frame: int, cpu: dict[str, list[float]]) -> dict[str, Any]:
+def measure_frame(run: BudgetRun, frame: int, cpu: dict[str, list[float]]) -> dict[str, Any]:
     """Water contrast errors (sum of squares, count) of each level and the reference's noise, one frame."""
-    top, bottom = budget.band_rows(run.plan)
+    top, bottom = band_rows(run.plan)
     camera = run.world.cameras(frame)[0]
     gt = ground_truth(run.scene, camera, run.config.camera.baseline_m, run.renderer.water_ids)
     water = gt.instance[top:bottom] > 0
@@ -102,7 +104,7 @@ def measure_frame(run: budget.BudgetRun, frame: int, cpu: dict[str, list[float]]
     images["pair"] = _pair(h, v, guides, cpu["pair"])
     errors = {}
     for level, (hh, vv) in images.items():
-        c = budget.contrast(budget.luminance(hh[top:bottom]), budget.luminance(vv[top:bottom]))
+        c = contrast(luminance(hh[top:bottom]), luminance(vv[top:bottom]))
         errors[level] = [float(np.sum((c - reference)[water] ** 2)), int(water.sum())]
     return {"frame": frame, "water_sse": errors, "reference_noise": noise}
 
@@ -127,7 +129,7 @@ def summarize(frames: list[dict[str, Any]], cpu: dict[str, list[float]], referen
             "water_rms_measured": float(np.sqrt(sse / count)),  # before the reference's noise is taken off
             "water_error": float(np.sqrt(max(sse / count - mean_var, 0.0))),
             "water_error_per_frame": per_frame,
-            "passes": bool(np.sqrt(max(sse / count - mean_var, 0.0)) <= budget.WATER_DOLP_TOLERANCE),
+            "passes": bool(np.sqrt(max(sse / count - mean_var, 0.0)) <= WATER_DOLP_TOLERANCE),
             "denoise_cpu_s_per_view": statistics.median(calls) if calls else None,
             "denoise_cpu_s_range": [min(calls), max(calls)] if calls else None,
             "calls": len(calls),
@@ -145,7 +147,7 @@ def run_denoise_quality(
     """Every level on ``frames`` frames against a ``reference_spp`` render; ``denoise_quality.json``."""
     mi = load_mitsuba()
     the_plan = plan(frames, reference_spp, width, height)
-    run = budget.BudgetRun(out, the_plan, mi, active_variant())
+    run = BudgetRun(out, the_plan, mi, active_variant())
     cpu: dict[str, list[float]] = {level: [] for level in LEVELS}
     measured = []
     for frame in range(frames):

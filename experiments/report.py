@@ -274,7 +274,12 @@ def budget_sections(out: Path) -> list[Section | None]:
     """The render budget: error, stereo, detector and time against spp."""
 
     def build(result: dict[str, Any]) -> Section:
-        from polarwater_experiments.budget import BUDGET_CAPTION, budget_summary, budget_tables, plot_budget
+        from polarwater_experiments.render_budget.presentation import (
+            BUDGET_CAPTION,
+            budget_summary,
+            budget_tables,
+            plot_budget,
+        )
 
         figure = plot_budget(result, out / "budget" / "budget.png")
         choice = result["choice"]

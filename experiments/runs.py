@@ -4,7 +4,7 @@ Experiment sizes are named presets so that a run records exactly what it
 rendered: ``quick`` for the test suite and the demo, ``full`` (320x180, the
 first generation's numbers) and ``paper``, the paper's operating point:
 1280x720 at the measured render budget (``render.spp``'s default, chosen by
-:mod:`polarwater_experiments.budget`), denoised. Every preset renders the
+:mod:`polarwater_experiments.render_budget`), denoised. Every preset renders the
 compact layout (PNG, no history frames before the first listed frame; see
 :mod:`polarwater_detector.layout`), which the detector reads as it reads the
 real one.

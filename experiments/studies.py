@@ -79,7 +79,7 @@ class Study:
     summary : str
         One line for ``--help`` and the README.
     module : str
-        The module that holds the study (what ``python -m`` runs, where it has a ``main``).
+        The module or package that holds the study (what ``python -m`` runs, where it has a ``main``).
     settings : Mapping[str, str]
         Shared size (a key of :data:`SIZES`) -> the study's own setting.
     run : str
@@ -188,7 +188,7 @@ _ALL = (
     _study(
         "validate",
         "the paper's energy model against Mitsuba renders (Fig. 4), optionally over a sweep of puddles",
-        "validate",
+        "validation",
         {"test": "quick", "paper": "full"},
         docs={
             "validation.json": "validate/validation.json",
@@ -230,7 +230,7 @@ _ALL = (
     _study(
         "budget",
         "pixel, stereo and detector error and time against spp, raw and denoised (the render budget)",
-        "budget",
+        "render_budget",
         {"test": "quick", "paper": "full"},
         docs={"budget.json": "budget/budget.json"},
     ),

@@ -105,7 +105,9 @@ def first_sequence(data: Path, seq: str | None = None) -> str:
 
 def run_validate(out: Path, setting: str, sweep: bool = False) -> str:
     """Fig. 4's cases (``quick``: fewer angles, a smaller strip) and, with ``sweep``, the puddle sweep."""
-    from polarwater_experiments.validate import ValidationConfig, failed_checks, run_sweep, run_validation
+    from polarwater_experiments.validation.cases import ValidationConfig
+    from polarwater_experiments.validation.claims import failed_checks
+    from polarwater_experiments.validation.runs import run_sweep, run_validation
 
     config = ValidationConfig.create(quick=setting == "quick")
     mi = _mitsuba()
@@ -159,7 +161,8 @@ def run_range(out: Path, setting: str) -> str:
 
 def run_budget(out: Path, setting: str) -> str:
     """The render budget (``quick`` or ``full``) and its figure."""
-    from polarwater_experiments.budget import format_budget, plot_budget, run_budget
+    from polarwater_experiments.render_budget.presentation import format_budget, plot_budget
+    from polarwater_experiments.render_budget.run import run_budget
 
     result = run_budget(out, _variant(), quick=setting == "quick")
     return f"{format_budget(result)}\nfigure {plot_budget(result, out / 'budget.png')}"

@@ -109,7 +109,7 @@ def test_each_setting_is_a_key_of_its_module_presets():
         rig_comparison,
         runs,
     )
-    from polarwater_experiments.budget import PLANS
+    from polarwater_experiments.render_budget.plan import PLANS
 
     presets = {
         "table1": runs.PRESETS,

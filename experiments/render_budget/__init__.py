@@ -50,6 +50,6 @@ The experiment is split by concern:
 * :mod:`~polarwater_experiments.render_budget.run`: :func:`run_budget`;
 * :mod:`~polarwater_experiments.render_budget.presentation`: tables, summary and figure.
 
-:mod:`polarwater_experiments.budget` re-exports the public names, for existing imports and
-``polarwater experiment budget``.
+``polarwater experiment budget`` runs it (the registry, :mod:`polarwater_experiments.studies`);
+import its names from the module that holds them.
 """

@@ -49,6 +49,6 @@ The validator is split by concern:
 * :mod:`~polarwater_experiments.validation.presentation`: the findings' prose;
 * :mod:`~polarwater_experiments.validation.runs`: :func:`run_validation` and :func:`run_sweep`.
 
-:mod:`polarwater_experiments.validate` re-exports the public names, for existing imports and
-``polarwater experiment validate``.
+``polarwater validate`` and ``polarwater experiment validate`` run it; import its names from the
+module that holds them.
 """
