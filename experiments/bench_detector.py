@@ -44,7 +44,7 @@ from polarwater_detector.plane_refinement import PlaneRefineConfig
 from polarwater_detector.stereo import StereoConfig
 from polarwater_detector.testing import EllipticalPuddle, SyntheticCamera, render, write_dataset
 from polarwater_detector.training import train
-from polarwater_experiments.tables import Column, Table
+from polarwater_experiments.tables import Column, Measured, Table
 
 TARGET_FPS = 30.0
 TRACKED_START_OFF_PX = 2.0
@@ -478,13 +478,13 @@ def settings_tables(results: dict[str, Any]) -> tuple[Table, ...]:
         f"Accuracy of each setting on {results.get('data', 'the dataset')} (trained on its train split, "
         f"scored on its test split"
         + (f"; means over {seeds} training seeds" if seeds > 1 else "")
-        + f"), the change from the exact pipeline (tolerance {ACCURACY_TOLERANCE}) with its standard "
-        "error, and the test frames' planes against the ground truth (horizon row error, psi).",
+        + f"), the largest change from the exact pipeline (tolerance {ACCURACY_TOLERANCE}), each +- its "
+        "standard error (rounded to it), and the test frames' planes against the ground truth (horizon row "
+        "error, psi).",
         (
             Column("setting"),
             *(Column(m, unit="fraction", fmt="{:.3f}") for m in METRICS),
             Column("largest change", unit="fraction", fmt="{:.3f}"),
-            Column("its SE", unit="fraction", fmt="{:.3f}"),
             Column("within tolerance"),
             Column("median", unit="px", fmt="{:.2f}", group="horizon error"),
             Column("p95", unit="px", fmt="{:.2f}", group="horizon error"),
@@ -493,9 +493,8 @@ def settings_tables(results: dict[str, Any]) -> tuple[Table, ...]:
         [
             (
                 name,
-                *(entry["scores"][m] for m in METRICS),
-                gaps[name],
-                largest_gap_error(entry, exact),
+                *(Measured(entry["scores"][m], (entry.get("scores_se") or {}).get(m)) for m in METRICS),
+                Measured(gaps[name], largest_gap_error(entry, exact)),
                 _verdict(gaps[name]),
                 *(
                     (entry.get("geometry") or {}).get(k)

@@ -667,17 +667,17 @@ def plot_dofp_views(folder: Path, seq: str, path: str | Path, crop: int = 16) ->
 
 
 def _metric_columns() -> tuple[Any, ...]:
-    """Each metric's mean and standard-error columns (pixel fractions)."""
+    """One column per metric: its mean +- standard error (pixel fractions)."""
     from polarwater_experiments.tables import Column
 
-    return tuple(
-        c
-        for m in METRICS
-        for c in (
-            Column(m, unit="fraction", fmt="{:.3f}"),
-            Column(f"{m} SE", unit="fraction", fmt="{:.3f}"),
-        )
-    )
+    return tuple(Column(m, unit="fraction", fmt="{:.3f}") for m in METRICS)
+
+
+def _metric_cells(row: dict[str, Any]) -> tuple[Any, ...]:
+    """A row's metrics as table cells: each mean with its standard error over the worlds."""
+    from polarwater_experiments.tables import Measured
+
+    return tuple(Measured(row[m], row["se"][m]) for m in METRICS)
 
 
 def rig_tables(result: dict[str, Any]) -> tuple[Any, ...]:
@@ -690,8 +690,8 @@ def rig_tables(result: dict[str, Any]) -> tuple[Any, ...]:
     rows = result["rows"]
     table = Table(
         f"Table I, films rig against DoFP rig on the same worlds ({size}; {n} held-out worlds, "
-        f"{result['study']['seeds']} training seeds each): pixel fractions, mean and standard error over the "
-        "held-out worlds.",
+        f"{result['study']['seeds']} training seeds each): pixel fractions, mean +- standard error over the "
+        "held-out worlds, rounded to the error.",
         (
             Column("row"),
             Column("scored", unit="frames", fmt="{:d}"),
@@ -703,14 +703,14 @@ def rig_tables(result: dict[str, Any]) -> tuple[Any, ...]:
                 name,
                 row.get("frames"),
                 row.get("skipped"),
-                *(v for m in METRICS for v in (row[m], row["se"][m])),
+                *_metric_cells(row),
             )
             for name, row in rows.items()
         ],
     )
     shared = Table(
         f"Table I as above on the test frames that every capture keeps (its stereo pair gives a ground plane "
-        f"in all of them; {size}): mean and standard error over the held-out worlds.",
+        f"in all of them; {size}): mean +- standard error over the held-out worlds.",
         (
             Column("row"),
             Column("scored", unit="frames", fmt="{:d}"),
@@ -720,7 +720,7 @@ def rig_tables(result: dict[str, Any]) -> tuple[Any, ...]:
             (
                 name,
                 row["common"]["frames"],
-                *(v for m in METRICS for v in (row["common"][m], row["common"]["se"][m])),
+                *_metric_cells(row["common"]),
             )
             for name, row in rows.items()
             if "common" in row

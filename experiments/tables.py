@@ -2,7 +2,9 @@
 
 A :class:`Table` holds raw values; each :class:`Column` says how to show them (a format, a
 unit, an optional group heading). Numeric columns are right-aligned in both outputs, and a
-missing value (``None``) is written ``n/a``.
+missing value (``None``) is written ``n/a``. A :class:`Measured` value, a mean with its standard
+error, is one ``value +- se`` cell rounded to its error (:func:`round_to_uncertainty`), which
+:func:`overstated` can check.
 
 >>> table = Table(
 ...     "Two sequences.",
@@ -25,9 +27,16 @@ import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 MISSING = "n/a"
+
+
+class Measured(NamedTuple):
+    """A value with its standard error, for a table cell; ``se`` None or 0: the value alone."""
+
+    value: float | None
+    se: float | None
 
 
 @dataclass(frozen=True)
@@ -68,7 +77,21 @@ class Column:
         return f"{name} [{self.unit}]" if self.unit else name
 
     def cell(self, value: Any) -> str:
-        """One value as text: formatted when numeric, ``n/a`` when missing."""
+        """One value as text: formatted when numeric, ``n/a`` when missing.
+
+        A :class:`Measured` value is written ``value +- se`` rounded to the error, or with the
+        column's format where it has no error.
+
+        >>> column = Column("precision", fmt="{:.3f}")
+        >>> column.cell(Measured(0.77065, 0.00271)), column.cell(Measured(0.77065, None))
+        ('0.771 +- 0.003', '0.771')
+        >>> column.cell(Measured(None, 0.1)), column.cell(0.5)
+        ('n/a', '0.500')
+        """
+        if isinstance(value, Measured):
+            if value.value is not None and value.se is not None and value.se > 0.0:
+                return round_to_uncertainty(value.value, value.se)
+            value = value.value
         if value is None:
             return MISSING
         return self.fmt.format(value) if self.fmt is not None else str(value)

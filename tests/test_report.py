@@ -176,6 +176,28 @@ def test_an_unclassified_example_frame_says_why(tmp_path, monkeypatch):
     )
 
 
+def test_the_budget_table_writes_each_detector_mean_with_its_error_in_one_cell():
+    from pathlib import Path
+
+    from polarwater_experiments.render_budget.presentation import budget_tables
+
+    docs = Path(__file__).resolve().parents[1] / "docs" / "results"
+    result = json.loads((docs / "budget.json").read_text())
+    use = budget_tables(result)[1]
+    text = use.to_markdown()
+    headings = [c.full_heading for c in use.columns]
+    assert "detector precision SE" not in headings and headings[-3:] == [
+        "detector accuracy",
+        "detector recall",
+        "detector precision",
+    ]
+    scored = next(r for r in result["budgets"] if (r["detector"] or {}).get("se"))
+    d = scored["detector"]
+    cells = [round_to_uncertainty(d[m], d["se"][m]) for m in ("accuracy", "recall", "precision")]
+    assert "| " + " | ".join(cells) + " |" in text, cells
+    assert text.count(" +- ") >= 3 * 10 and overstated(text) == []
+
+
 def test_detector_bench_tables_and_curve(tmp_path):
     from polarwater_experiments.bench_detector import bench_tables, largest_gap, largest_gap_error, plot_bench
 
@@ -203,6 +225,11 @@ def test_detector_bench_tables_and_curve(tmp_path):
     with_errors = {k: dict(v, scores_se=se) for k, v in results["settings"].items()}
     assert largest_gap_error(with_errors["far"], with_errors["exact"]) == pytest.approx(0.003 * 2**0.5)
     assert largest_gap_error(with_errors["exact"], with_errors["exact"]) is None
+    # a mean and its error are one cell, rounded to the error, which the rounding check reads
+    text = bench_tables(dict(results, settings=with_errors))[1].to_markdown()
+    far_row = next(line for line in text.splitlines() if line.startswith("| far |"))
+    assert "| 0.930 +- 0.003 |" in far_row and f"| {round_to_uncertainty(0.02, 0.003 * 2**0.5)} |" in far_row
+    assert "its SE" not in text and overstated(text) == []
     assert cv2.imread(str(plot_bench(results, tmp_path / "b.png"))) is not None
     unscored = dict(results, settings={k: dict(v, scores=None) for k, v in results["settings"].items()})
     assert len(bench_tables(unscored)) == 1

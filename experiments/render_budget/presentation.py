@@ -14,7 +14,7 @@ from polarwater_experiments.render_budget.plan import (
     WATER_DOLP_TOLERANCE,
     variant_name,
 )
-from polarwater_experiments.tables import Column, Table, round_to_uncertainty
+from polarwater_experiments.tables import Column, Measured, Table, round_to_uncertainty
 from polarwater_simulator.scene_config import RenderConfig
 
 BUDGET_CAPTION = (
@@ -51,14 +51,12 @@ def budget_tables(result: dict[str, Any]) -> tuple[Table, Table]:
         Column("pair", unit="s", fmt=f1),
         Column("road MAE", unit="px", fmt=f2, group="SGBM"),
         Column("road > 1 px", unit="fraction", fmt=f3, group="SGBM"),
-        Column("accuracy", fmt=f3, group="detector"),
-        Column("recall", fmt=f3, group="detector"),
-        Column("precision", fmt=f3, group="detector"),
-        Column("precision SE", fmt=f3, group="detector"),
+        *(Column(metric, fmt=f3, group="detector") for metric in DETECTOR_METRICS),
     )
     image_rows, use_rows = [], []
     for r in result["budgets"]:
         d = r["detector"] or {}
+        se = d.get("se") or {}
         head = (r["spp"], "yes" if r["denoise"] else "no")
         image_rows.append(
             (
@@ -81,10 +79,7 @@ def budget_tables(result: dict[str, Any]) -> tuple[Table, Table]:
                 r["seconds_per_pair"],
                 r["sgbm_road"]["mae_px"],
                 r["sgbm_road"]["bad_fraction"],
-                d.get("accuracy"),
-                d.get("recall"),
-                d.get("precision"),
-                (d.get("se") or {}).get("precision"),
+                *(Measured(d.get(metric), se.get(metric)) for metric in DETECTOR_METRICS),
             )
         )
     plan = result["plan"]
@@ -101,8 +96,8 @@ def budget_tables(result: dict[str, Any]) -> tuple[Table, Table]:
     use = Table(
         f"Seconds per stereo pair, SGBM disparity error on road pixels against the ground truth, "
         f"and the detector trained and tested on each budget's own frames, {where}: the means over "
-        f"{plan.get('detector_seeds', 1)} training seeds (pixel samples and mixture starts), and the "
-        "precision mean's standard error.",
+        f"{plan.get('detector_seeds', 1)} training seeds (pixel samples and mixture starts), each +- "
+        "its standard error (rounded to it).",
         use_columns,
         use_rows,
     )
