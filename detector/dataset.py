@@ -12,13 +12,22 @@ import logging
 import zipfile
 import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from polarwater_detector import layout
-from polarwater_detector.dofp import DofpReadout, polarization_from_raw, read_raw
+from polarwater_detector.dofp import (
+    DofpFrame,
+    DofpReadout,
+    Pattern,
+    check_pattern,
+    frame_from_raws,
+    pattern_text,
+    polarization_from_raw,
+    read_raw,
+)
 from polarwater_detector.errors import ConfigError, DataError, MissingFileError
 from polarwater_detector.features import RIGS, Polarization
 from polarwater_detector.fileio import npz_bytes, read_json, read_text, write_bytes, write_npy
@@ -130,7 +139,8 @@ def load_split(data_dir: str | Path, seq: Names, split: Names, remap: Remap = No
     Raises
     ------
     MissingFileError
-        If the list, or an image or mask it names, does not exist.
+        If the list, or an image or mask it names, does not exist (a DoFP frame's image may be
+        missing when its raws exist: :func:`dofp_raw_path`).
     DataError
         If a line has fewer than two paths or the list is empty.
     """
@@ -158,10 +168,10 @@ def load_split(data_dir: str | Path, seq: Names, split: Names, remap: Remap = No
             raise DataError(f"{list_path}:{number}: expected 'image mask [earlier ...]'")
         image, mask, *listed = (_resolve(f, list_path.parent, remaps) for f in fields)
         for path in (image, mask):
-            if not path.is_file():
+            if not (frame_on_disk(path) if path is image else path.is_file()):
                 raise MissingFileError(f"{list_path}:{number}: file not found: {path}")
         found = tuple(p for p in (_on_disk(path, image) for path in listed) if p is not None)
-        affected += any(not path.is_file() for path in listed)
+        affected += any(not frame_on_disk(path) for path in listed)
         still_short += len(found) < len(listed)
         records.append(FrameRecord(image, mask, found, _sequence(seq, mask), data_dir, len(listed)))
     if not records:
@@ -190,15 +200,20 @@ def check_format(data_dir: Path) -> str:
     return ""
 
 
+def frame_on_disk(image: Path) -> bool:
+    """Whether a frame is on disk: its image, or a DoFP rig's raws (:func:`dofp_raw_path`) without it."""
+    return image.is_file() or dofp_raw_path(image) is not None
+
+
 def _on_disk(listed: Path, image: Path) -> Path | None:
     """Find the listed earlier frame, else the frame of the same number next to ``image``, else None."""
-    if listed.is_file():
+    if frame_on_disk(listed):
         return listed
     number, current = frame_index(listed), frame_index(image)
     if number is None or current is None:
         return None
     candidate = shifted_frame_path(image, number - current)
-    return candidate if candidate is not None and candidate.is_file() else None
+    return candidate if candidate is not None and frame_on_disk(candidate) else None
 
 
 def _sequence(seq: str, mask: Path) -> str:
@@ -489,46 +504,204 @@ def _resolve(field: str, base: Path, remaps: list[tuple[str, str]]) -> Path:
 
 
 DOFP_RAW = "dofp_raw_left"
-"""The layer the DoFP features read: the left view's raw mosaic (uint16 PNG, as the camera gives it).
+"""The left view's raw mosaic (uint16 PNG, as the camera gives it); ``dofp_raw_right`` is the right's.
 
-The simulator's other DoFP layers (angle images, Stokes and DoLP/AoLP from the raw, the truth) are
-outputs for checking and ground truth; the detector demosaics the raw itself
-(:mod:`polarwater_detector.dofp`)."""
+A DoFP rig's frame is its two raws: the detector demosaics both (:mod:`polarwater_detector.dofp`)
+into the S0 stereo pair and the left view's polarization. The simulator's other DoFP layers (angle
+images, Stokes and DoLP/AoLP from the raw, the truth) and the side-by-side S0 frame
+``video_<seq>/img_*`` are outputs for checking and viewing; the detector reads none of them."""
 
 
-def dofp_raw_path(image: str | Path) -> Path | None:
-    """The left raw mosaic of a frame ``<data>/video_<seq>/img_%09d.<ext>``, or None when it has none.
+def dofp_raw_location(image: str | Path, side: str = "left") -> Path | None:
+    """Where the raw mosaic of view ``side`` of a frame ``<data>/video_<seq>/img_%09d.<ext>`` lies.
 
-    ``gt/<seq>/dofp_raw_left_%09d.png`` beside the frame's folder (:mod:`~polarwater_detector.layout`).
+    ``gt/<seq>/dofp_raw_<side>_%09d.png`` beside the frame's folder (:mod:`~polarwater_detector.layout`),
+    whether or not it exists; None when the path is not a frame of the layout.
+
+    >>> dofp_raw_location("data/video_on_road/img_000000007.png", "right").as_posix()
+    'data/gt/on_road/dofp_raw_right_000000007.png'
     """
+    if side not in VIEWS:
+        raise ValueError(f"side must be one of {', '.join(VIEWS)}, got {side!r}")
     image = Path(image)
     folder, number = image.parent.name, frame_index(image)
     if not folder.startswith("video_") or number is None:
         return None
-    path = image.parent.parent / layout.gt_path(folder.removeprefix("video_"), DOFP_RAW, number)
-    return path if path.is_file() else None
+    return image.parent.parent / layout.gt_path(folder.removeprefix("video_"), f"dofp_raw_{side}", number)
 
 
-def dofp_readout(data_dir: str | Path, seq: str) -> DofpReadout:
-    """The DoFP camera of sequence ``seq``: ``camera.polarizer.dofp`` of its ``meta/<seq>/scene.json``.
+def dofp_raw_path(image: str | Path, side: str = "left") -> Path | None:
+    """The raw mosaic of view ``side`` of a frame (:func:`dofp_raw_location`), or None when it has none.
 
-    The simulator records the whole sensor there; a real dataset needs at least the pattern order,
-    e.g. ``{"camera": {"polarizer": {"rig": "dofp", "dofp": {"pattern": [[90, 45], [135, 0]],
-    "adc_bits": 12, "extinction_ratio": 300}}}}`` (:meth:`~polarwater_detector.dofp.DofpReadout.from_record`).
+    A frame is a DoFP rig's when its left raw exists; its image ``img_*`` need not.
+    """
+    path = dofp_raw_location(image, side)
+    return path if path is not None and path.is_file() else None
+
+
+def dofp_frame_names(folder: str | Path) -> list[tuple[str, Path]] | None:
+    """A DoFP sequence's frames from its left raws: ``(img_%09d, <folder>/img_%09d.png)``, else None.
+
+    ``folder`` is a sequence's frame folder ``<data>/video_<seq>`` (which need not exist: a DoFP
+    dataset may ship only the raws); None when ``gt/<seq>/`` holds no ``dofp_raw_left_*.png``.
+    """
+    folder = Path(folder)
+    if not folder.name.startswith("video_"):
+        return None
+    seq = folder.name.removeprefix("video_")
+    raws = (folder.parent / layout.gt_path(seq, DOFP_RAW, 0)).parent.glob(f"{DOFP_RAW}_*.png")
+    numbers = sorted(n for n in (frame_index(p) for p in raws) if n is not None)
+    if not numbers:
+        return None
+    return [(f"img_{n:09d}", folder.parent / layout.image_path(seq, n, "png")) for n in numbers]
+
+
+def _dofp_record(path: Path, read: Any) -> Any:
+    """The ``dofp`` object ``read`` finds in the JSON file ``path``, or None without the file or key."""
+    if not path.is_file():
+        return None
+    return read(read_json(path, "DoFP camera record"))
+
+
+def _scene_dofp(scene: Any) -> Any:
+    polarizer = scene.get("camera", {}).get("polarizer", {}) if isinstance(scene, dict) else {}
+    return polarizer.get("dofp") if isinstance(polarizer, dict) else None
+
+
+def _calibration_dofp(record: Any) -> Any:
+    return record.get(layout.CALIBRATION_DOFP) if isinstance(record, dict) else None
+
+
+def dofp_readout(data_dir: str | Path, seq: str, pattern: Pattern | None = None) -> DofpReadout:
+    """The DoFP camera of sequence ``seq``: its record, with the pattern order ``pattern`` when given.
+
+    The record is ``camera.polarizer.dofp`` of ``meta/<seq>/scene.json`` or, without one, ``dofp``
+    of the dataset's ``calibration.json`` (the simulator writes both; a real dataset either), e.g.
+    ``{"pattern": [[90, 45], [135, 0]], "adc_bits": 12, "extinction_ratio": 300}``
+    (:meth:`~polarwater_detector.dofp.DofpReadout.from_record`). When both exist their pattern
+    orders must agree. ``pattern`` (``--dofp-pattern``) overrides the recorded order (and settles
+    such a disagreement), and without any record gives a readout of that order with the defaults
+    (12 bits, no extinction correction).
 
     Raises
     ------
     MissingFileError, DataError
-        One line naming the file, if the record is missing or does not describe a DoFP camera.
+        One line naming the file(s): no record and no ``pattern``, a bad record, or two that disagree.
     """
-    path = Path(data_dir) / layout.scene_path(seq)
-    if not path.is_file():
-        raise MissingFileError(f"{path}: no record of the DoFP camera (camera.polarizer.dofp) of {seq}")
-    scene = read_json(path, "scene record")
-    polarizer = scene.get("camera", {}).get("polarizer", {}) if isinstance(scene, dict) else {}
-    if not isinstance(polarizer, dict) or "dofp" not in polarizer:
-        raise DataError(f"{path}: camera.polarizer.dofp is missing (the DoFP camera's pattern order)")
-    return DofpReadout.from_record(polarizer["dofp"], str(path))
+    data_dir = Path(data_dir)
+    scene_file, calib_file = data_dir / layout.scene_path(seq), data_dir / layout.CALIBRATION_FILE
+    scene = _dofp_record(scene_file, _scene_dofp)
+    calib = _dofp_record(calib_file, _calibration_dofp)
+    readouts = [
+        DofpReadout.from_record(record, str(path))
+        for record, path in ((scene, scene_file), (calib, calib_file))
+        if record is not None
+    ]
+    if len(readouts) == 2 and readouts[0].pattern != readouts[1].pattern and pattern is None:
+        raise DataError(
+            f"{scene_file} (camera.polarizer.dofp.pattern {pattern_text(readouts[0].pattern)}) and "
+            f"{calib_file} ({layout.CALIBRATION_DOFP}.pattern {pattern_text(readouts[1].pattern)}) disagree; "
+            "choose one with --dofp-pattern"
+        )
+    if readouts:
+        return readouts[0] if pattern is None else replace(readouts[0], pattern=pattern)
+    if pattern is not None:
+        return DofpReadout(pattern=pattern)
+    raise MissingFileError(
+        f"{scene_file}: no record of the DoFP camera of {seq} (camera.polarizer.dofp here, or "
+        f"{layout.CALIBRATION_DOFP} in {calib_file}); give its pattern order with --dofp-pattern"
+    )
+
+
+class DofpReadouts:
+    """Each DoFP sequence's readout (:func:`dofp_readout`), read once, with one pattern override.
+
+    Parameters
+    ----------
+    pattern : Pattern, optional
+        The pattern order to read every raw with (``--dofp-pattern``); None: each sequence's record.
+
+    Attributes
+    ----------
+    used : dict
+        ``<data_dir>/<seq>`` -> the readout its raws were read with (recorded with the results).
+    """
+
+    def __init__(self, pattern: Pattern | None = None) -> None:
+        self.pattern = None if pattern is None else _pattern(pattern)
+        self.used: dict[str, DofpReadout] = {}
+
+    def get(self, data_dir: Path, seq: str) -> DofpReadout:
+        """The readout of sequence ``seq`` of ``data_dir``."""
+        key = str(Path(data_dir) / seq)
+        if key not in self.used:
+            self.used[key] = dofp_readout(data_dir, seq, self.pattern)
+        return self.used[key]
+
+    def patterns(self) -> dict[str, str]:
+        """The pattern order each sequence was read with, ``"a,b,c,d"`` row-major, for a report."""
+        return {key: pattern_text(readout.pattern) for key, readout in self.used.items()}
+
+
+def _pattern(pattern: Pattern) -> Pattern:
+    tile = check_pattern(pattern)
+    return ((float(tile[0, 0]), float(tile[0, 1])), (float(tile[1, 0]), float(tile[1, 1])))
+
+
+def _view_raw(path: Path, readout: DofpReadout, shape: tuple[int, int]) -> np.ndarray:
+    """A view's raw mosaic of the view size ``shape`` (H, W); DataError naming the file otherwise."""
+    raw = read_raw(path, readout)
+    if raw.shape != tuple(shape):
+        raise DataError(f"{path} has shape {raw.shape}, expected the view's {tuple(shape)}")
+    return raw
+
+
+def load_dofp_frame(
+    image: str | Path,
+    shape: tuple[int, int],
+    readouts: DofpReadouts | None = None,
+    calib: StereoCalibration | None = None,
+) -> DofpFrame | None:
+    """A DoFP frame's S0 stereo pair and left polarization from its two raws (:class:`~.dofp.DofpFrame`).
+
+    Parameters
+    ----------
+    image : str or pathlib.Path
+        The frame ``<data>/video_<seq>/img_%09d.<ext>`` (which need not exist).
+    shape : tuple of int
+        The view size ``(H, W)`` [px].
+    readouts : DofpReadouts, optional
+        The sequences' readouts (and a pattern override); by default each record's.
+    calib : StereoCalibration, optional
+        With raw ZED data, the left raw's Stokes images are rectified as the views are.
+
+    Returns
+    -------
+    DofpFrame or None
+        None when the frame has no left raw (a films rig, or a video).
+
+    Raises
+    ------
+    MissingFileError, DataError
+        If the right raw is missing, a raw or the camera's record is unreadable, or a raw is not ``(H, W)``.
+    """
+    left = dofp_raw_path(image)
+    if left is None:
+        return None
+    right = dofp_raw_location(image, "right")
+    assert right is not None  # a frame of the layout, as its left raw
+    if not right.is_file():
+        raise MissingFileError(
+            f"{right}: the right view's raw mosaic is missing (the S0 pair is read from both)"
+        )
+    readout = (DofpReadouts() if readouts is None else readouts).get(
+        left.parent.parent.parent, left.parent.name
+    )
+    raws = (_view_raw(left, readout, shape), _view_raw(right, readout, shape))
+    try:
+        return frame_from_raws(*raws, readout, calib)
+    except ValueError as exc:  # a colour mosaic whose sides are not multiples of 4
+        raise DataError(f"{left}: {exc}") from exc
 
 
 def load_dofp_polarization(
@@ -537,26 +710,10 @@ def load_dofp_polarization(
     readout: DofpReadout | None = None,
     calib: StereoCalibration | None = None,
 ) -> Polarization | None:
-    """The left view's DoLP and AoLP from its raw mosaic (a :class:`~.features.Polarization`).
+    """The left view's DoLP and AoLP from its raw mosaic alone (a :class:`~.features.Polarization`).
 
-    The detector demosaics the raw itself (:func:`~polarwater_detector.dofp.polarization_from_raw`).
-
-    Parameters
-    ----------
-    image : str or pathlib.Path
-        The side-by-side frame.
-    shape : tuple of int
-        The view size ``(H, W)`` [px].
-    readout : DofpReadout, optional
-        The camera's pattern order, colour filter, ADC and analyzer; by default the dataset's record
-        (:func:`dofp_readout`).
-    calib : StereoCalibration, optional
-        With raw ZED data, the raw's Stokes images are rectified as the views are.
-
-    Returns
-    -------
-    Polarization or None
-        None when the frame has no raw mosaic (a films rig, or a video).
+    :func:`load_dofp_frame` reads a whole frame; this reads the left raw only (for checks and figures).
+    ``readout`` defaults to the dataset's record (:func:`dofp_readout`); None without a left raw.
 
     Raises
     ------
@@ -568,9 +725,7 @@ def load_dofp_polarization(
         return None
     if readout is None:
         readout = dofp_readout(path.parent.parent.parent, path.parent.name)
-    raw = read_raw(path, readout)
-    if raw.shape != tuple(shape):
-        raise DataError(f"{path} has shape {raw.shape}, expected the view's {tuple(shape)}")
+    raw = _view_raw(path, readout, shape)
     try:
         return polarization_from_raw(raw, readout, calib)
     except ValueError as exc:  # a colour mosaic whose sides are not multiples of 4

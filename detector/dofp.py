@@ -76,6 +76,37 @@ def check_pattern(pattern: Any) -> np.ndarray:
     return tile
 
 
+def parse_pattern(text: str) -> Pattern:
+    """The 2x2 pattern of ``"a,b,c,d"``, row-major (row 0: a, b; row 1: c, d) [deg] (``--dofp-pattern``).
+
+    Raises
+    ------
+    ValueError
+        Unless the text is four numbers, the four :data:`ANGLES_DEG` once each.
+
+    >>> parse_pattern("90,45,135,0") == IMX250_PATTERN
+    True
+    """
+    try:
+        values = [float(field) for field in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 4 or sorted(values) != list(ANGLES_DEG):
+        raise ValueError(
+            f"expected the four angles 0, 45, 90, 135 once each as a,b,c,d (row-major), got {text!r}"
+        )
+    return ((values[0], values[1]), (values[2], values[3]))
+
+
+def pattern_text(pattern: Pattern) -> str:
+    """The pattern as :func:`parse_pattern` reads it.
+
+    >>> pattern_text(IMX250_PATTERN)
+    '90,45,135,0'
+    """
+    return ",".join(f"{angle:g}" for row in pattern for angle in row)
+
+
 @dataclass(frozen=True)
 class DofpReadout:
     """What reading a DoFP camera's raw needs: its pattern order, colour filter, ADC and nominal analyzer.
@@ -141,7 +172,10 @@ class DofpReadout:
         try:
             tile = check_pattern(record["pattern"])
             key = "extinction_ratio"
-            ratio = tuple(float(r) for r in np.atleast_1d(record.get("extinction_ratio", math.inf)))
+            ratio = tuple(
+                math.inf if r is None else float(r)
+                for r in np.atleast_1d(np.asarray(record.get("extinction_ratio", math.inf), dtype=object))
+            )
             key = "colour, adc_bits or transmittance"
             return cls(
                 pattern=((float(tile[0, 0]), float(tile[0, 1])), (float(tile[1, 0]), float(tile[1, 1]))),
@@ -152,6 +186,22 @@ class DofpReadout:
             )
         except (TypeError, ValueError) as exc:
             raise DataError(f"{source}: camera.polarizer.dofp.{key}: {exc}") from exc
+
+    def to_record(self) -> dict[str, Any]:
+        """The readout as a JSON object, :meth:`from_record`'s input (``calibration.json``'s ``dofp``).
+
+        >>> record = DofpReadout(extinction_ratio=(300.0,)).to_record()
+        >>> record["pattern"], DofpReadout.from_record(record, "x") == DofpReadout(extinction_ratio=(300.0,))
+        ([[90.0, 45.0], [135.0, 0.0]], True)
+        """
+        ratios = [r if math.isfinite(r) else None for r in self.extinction_ratio]  # JSON has no inf
+        return {
+            "pattern": [list(row) for row in self.pattern],
+            "colour": self.colour,
+            "adc_bits": self.adc_bits,
+            "transmittance": self.transmittance,
+            "extinction_ratio": ratios[0] if len(ratios) == 1 else ratios,
+        }
 
 
 def _boolean(value: Any) -> bool:
@@ -299,3 +349,66 @@ def polarization_from_raw(
     if calib is not None:
         stokes = rectify_stokes(stokes, calib)
     return Polarization.from_stokes(stokes)
+
+
+def s0_view(images: np.ndarray, readout: DofpReadout) -> np.ndarray:
+    """A view's S0 image (H, W, 3) uint8 RGB (mono: grey) from its four angle images [DN].
+
+    Their mean is ``t/2 S0`` (eq ``dofp_readout``: the cosines cancel over 0, 45, 90, 135 deg),
+    taken in full wells through the sRGB transfer function to 8 bits
+    (:func:`~polarwater_detector.srgb.encode_8bit`): the image of the view a DoFP camera shows, which
+    the stereo matching and the S0 features (value, saturation) read. The simulator's recorded frame
+    of a DoFP rig is this image of each view.
+
+    >>> s0_view(np.full((4, 2, 2), 4095.0), DofpReadout())[0, 0].tolist()
+    [255, 255, 255]
+    """
+    from polarwater_detector.srgb import encode_8bit
+
+    images = np.asarray(images, dtype=float)
+    if images.shape[0] != len(ANGLES_DEG) or images.ndim != (4 if readout.colour else 3):
+        raise ValueError(f"expected the four angle images (4, H, W[, 3]), got shape {images.shape}")
+    intensity = images.mean(axis=0) / readout.full_scale
+    return encode_8bit(intensity if readout.colour else np.repeat(intensity[..., None], 3, axis=-1))
+
+
+@dataclass(frozen=True)
+class DofpFrame:
+    """A DoFP rig's stereo frame as the detector reads it from its two raw mosaics.
+
+    Attributes
+    ----------
+    views : tuple of numpy.ndarray
+        The left and right S0 views (H, W, 3) uint8 BGR (:func:`s0_view`), in the raw cameras' grid
+        (rectified by the pipeline as a films rig's views are).
+    polarization : Polarization
+        The left view's DoLP and AoLP, rectified with the calibration's raw ZED data when it has them.
+    readout : DofpReadout
+        The readout the raws were read with (its pattern order is recorded with the results).
+    """
+
+    views: tuple[np.ndarray, np.ndarray]
+    polarization: Polarization
+    readout: DofpReadout
+
+
+def frame_from_raws(
+    left: np.ndarray, right: np.ndarray, readout: DofpReadout, calib: StereoCalibration | None = None
+) -> DofpFrame:
+    """Both S0 views and the left view's polarization from the two raw mosaics (H, W) [DN].
+
+    Each raw is demosaiced once (:func:`demosaic`); the left's angle images give its S0 view and its
+    Stokes images (:func:`stokes_from_angle_images`, rectified by :func:`rectify_stokes` with
+    ``calib``), the right's its S0 view.
+    """
+    left_images = demosaic(left, readout.pattern, readout.colour)
+    right_images = demosaic(right, readout.pattern, readout.colour)
+    stokes = stokes_from_angle_images(left_images, readout)
+    if calib is not None:
+        stokes = rectify_stokes(stokes, calib)
+    views = (s0_view(left_images, readout)[..., ::-1], s0_view(right_images, readout)[..., ::-1])
+    return DofpFrame(
+        tuple(np.ascontiguousarray(v) for v in views),  # type: ignore[arg-type]
+        Polarization.from_stokes(stokes),
+        readout,
+    )

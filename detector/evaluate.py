@@ -9,7 +9,15 @@ from typing import Any
 
 import numpy as np
 from polarwater_detector.calibration import StereoCalibration, load_calibration
-from polarwater_detector.dataset import FrameRecord, Names, dataset_rig, load_gt_depth
+from polarwater_detector.dataset import (
+    DofpReadouts,
+    FrameRecord,
+    Names,
+    dataset_rig,
+    frame_on_disk,
+    load_gt_depth,
+)
+from polarwater_detector.dofp import Pattern
 from polarwater_detector.frames import GeometryCache, processed_frames, split_frames
 from polarwater_detector.images import frame_index, shifted_frame_path
 from polarwater_detector.model import WaterModel
@@ -121,16 +129,17 @@ def frame_distance(geometry: FrameGeometry, record: FrameRecord, calib: StereoCa
 def temporal_history(record: FrameRecord, history: int) -> list[Path]:
     """Earlier frames of a record, oldest first.
 
-    Those its split line names, else up to ``history`` predecessors on disk.
+    Those its split line names, else up to ``history`` predecessors on disk (an image, or a DoFP
+    rig's raws: :func:`~polarwater_detector.dataset.frame_on_disk`).
     """
     if record.earlier:
-        named = [p for p in record.earlier if p.is_file()]
+        named = [p for p in record.earlier if frame_on_disk(p)]
         # lists may name earlier frames newest first; order them by frame number when it parses
         if all(frame_index(p) is not None for p in named):
             named.sort(key=lambda path: frame_index(path) or 0)
         return named
     candidates = (shifted_frame_path(record.image, -k) for k in range(history, 0, -1))
-    return [p for p in candidates if p is not None and p.is_file()]
+    return [p for p in candidates if p is not None and frame_on_disk(p)]
 
 
 def has_full_history(record: FrameRecord, history: int) -> bool:
@@ -180,6 +189,7 @@ def evaluate(
     temporal_config: TemporalConfig = DEFAULT_TEMPORAL,
     cache: GeometryCache | None = None,
     calib: StereoCalibration | None = None,
+    dofp_pattern: Pattern | None = None,
 ) -> dict[str, Any]:
     """Score a model on ``<seq>_<split>.txt`` with the pipeline settings it was trained with.
 
@@ -205,6 +215,10 @@ def evaluate(
         Geometry shared with other models on the same frames; built for the model's settings.
     calib : StereoCalibration, optional
         Calibration to use (``--calib``); by default the cache's or the dataset's (:func:`load_calibration`).
+    dofp_pattern : Pattern, optional
+        A DoFP rig's 2x2 pattern order to read every raw with (``--dofp-pattern``); by default each
+        sequence's record (:func:`~polarwater_detector.dataset.dofp_readout`). Not with ``cache``
+        (whose own readouts are used).
 
     Returns
     -------
@@ -212,7 +226,8 @@ def evaluate(
         ``accuracy, recall, precision, f1, iou`` (None where undefined), ``frames`` (scored),
         ``skipped`` (flagged count), ``flagged`` (``{image, reason}`` list), ``per_distance``,
         ``calibration`` (its source), ``full_history`` (scored frames whose earlier frames were all
-        on disk: those the list names, else ``temporal_config.history`` predecessors);
+        on disk: those the list names, else ``temporal_config.history`` predecessors), for a DoFP
+        rig ``dofp_pattern`` (each sequence's pattern order read, ``"a,b,c,d"`` row-major);
         with ``temporal`` also ``temporal`` holding the same metrics and bins for the filtered masks,
         ``single_with_prior`` those of the single frames decided on the filter's prior alone (ratio
         plus prior log-odds > 0, no history: what the prior does without the tracking) and
@@ -225,7 +240,12 @@ def evaluate(
     """
     model.check_rig(dataset_rig(data_dir, seq), f"{data_dir} ({seq})")
     if cache is None:
-        cache = GeometryCache(load_calibration(data_dir) if calib is None else calib, model.config)
+        readouts = DofpReadouts(dofp_pattern)
+        cache = GeometryCache(
+            load_calibration(data_dir) if calib is None else calib, model.config, readouts=readouts
+        )
+    elif dofp_pattern is not None:
+        raise ValueError("dofp_pattern: give it to the geometry cache's readouts, not with a cache")
     calib = cache.calib if calib is None else calib
     cache.check(calib, model.config)
     single, filtered, prior_only = Scorer(), Scorer(), Scorer()
@@ -259,6 +279,8 @@ def evaluate(
         calibration=calib.source,
         full_history=full_history,
     )
+    if model.rig == "dofp":
+        report["dofp_pattern"] = cache.readouts.patterns()
     if temporal:
         report["temporal"] = filtered.report()
         report["single_with_prior"] = prior_only.report()

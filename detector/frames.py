@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from polarwater_detector.calibration import StereoCalibration, load_calibration
 from polarwater_detector.config import PipelineConfig
-from polarwater_detector.dataset import FrameRecord, Names, load_dofp_polarization, load_split
+from polarwater_detector.dataset import DofpReadouts, FrameRecord, Names, load_dofp_frame, load_split
 from polarwater_detector.errors import NoGroundError
 from polarwater_detector.ground import GroundPlane
 from polarwater_detector.images import frame_index, read_mask, read_stereo_frame
@@ -62,6 +62,9 @@ class GeometryCache:
     max_bytes : int
         Memory bound [bytes]; beyond it the least recently used frames are evicted (and would be
         recomputed if asked for again). 0 keeps nothing.
+    readouts : DofpReadouts, optional
+        How a DoFP rig's raws are read (each sequence's record, or a pattern order for all,
+        ``--dofp-pattern``); the readouts used are kept there.
 
     Attributes
     ----------
@@ -78,11 +81,16 @@ class GeometryCache:
     """
 
     def __init__(
-        self, calib: StereoCalibration, config: PipelineConfig, max_bytes: int = DEFAULT_CACHE_BYTES
+        self,
+        calib: StereoCalibration,
+        config: PipelineConfig,
+        max_bytes: int = DEFAULT_CACHE_BYTES,
+        readouts: DofpReadouts | None = None,
     ) -> None:
         if not isinstance(config, PipelineConfig):
             raise TypeError(f"config must be a PipelineConfig, got {type(config).__name__}")
         self.calib, self.config, self.max_bytes = calib, config, max_bytes
+        self.readouts = DofpReadouts() if readouts is None else readouts
         self.computed = 0
         self._frames: OrderedDict[Path, ProcessedFrame] = OrderedDict()
         self._bytes = 0
@@ -106,9 +114,12 @@ class GeometryCache:
         if key in self._frames:
             self._frames.move_to_end(key)
             return self._frames[key]
-        frame = read_stereo_frame(key, (self.calib.width, self.calib.height))
-        # a DoFP rig's polarization, demosaiced from its raw mosaic (rectified as the views are)
-        polarization = load_dofp_polarization(key, (self.calib.height, self.calib.width), calib=self.calib)
+        # a DoFP rig's frame is its two raw mosaics: S0 pair and polarization (rectified as the views are)
+        dofp = load_dofp_frame(key, (self.calib.height, self.calib.width), self.readouts, self.calib)
+        if dofp is None:
+            frame, polarization = read_stereo_frame(key, (self.calib.width, self.calib.height)), None
+        else:
+            frame, polarization = dofp.views, dofp.polarization
         self.computed += 1
         number = frame_index(key)
         try:

@@ -99,6 +99,9 @@ CALIBRATION_OPTIONAL = (
     "left_polarizer_deg",
     "right_polarizer_deg",
 )
+CALIBRATION_DOFP = "dofp"
+"""``calibration.json``'s record of a DoFP rig's readout, the pattern order included (absent for films):
+:meth:`polarwater_detector.dofp.DofpReadout.to_record` writes it, ``from_record`` reads it."""
 _NUMBER = re.compile(r"\d+")
 
 
@@ -459,11 +462,15 @@ def calibration_record(
     roll_deg: float | None = None,
     left_polarizer_deg: float = 0.0,
     right_polarizer_deg: float = 90.0,
+    dofp: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Content of ``calibration.json``: the rectified view, baseline, pose and polarizer angles.
 
-    Polarizer angles count from the image's horizontal towards image-up [deg].
+    Polarizer angles count from the image's horizontal towards image-up [deg]. ``dofp``, a DoFP
+    rig's readout record (:data:`CALIBRATION_DOFP`: its 2x2 pattern order, colour filter, ADC and
+    analyzer), is written when given.
     """
+    extra = {} if dofp is None else {CALIBRATION_DOFP: dofp}
     return {
         "fx": intrinsics.fx,
         "fy": intrinsics.fy,
@@ -477,6 +484,7 @@ def calibration_record(
         "roll_deg": roll_deg,
         "left_polarizer_deg": left_polarizer_deg,
         "right_polarizer_deg": right_polarizer_deg,
+        **extra,
     }
 
 

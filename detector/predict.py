@@ -18,17 +18,25 @@ from polarwater_detector.calibration import (
     frame_view_size,
     load_calibration,
 )
-from polarwater_detector.dataset import dofp_raw_path, load_dofp_polarization
+from polarwater_detector.dataset import DofpReadouts, dofp_frame_names, dofp_raw_path, load_dofp_frame
+from polarwater_detector.dofp import DofpFrame, Pattern
 from polarwater_detector.errors import CalibrationError, DataError, NoGroundError
-from polarwater_detector.fileio import ensure_folder, write_image
+from polarwater_detector.fileio import ensure_folder, write_image, write_json
 from polarwater_detector.ground import GroundPlane
-from polarwater_detector.images import count_frames, iter_frames
+from polarwater_detector.images import count_frames, frame_index, iter_frames
 from polarwater_detector.model import WaterModel
 from polarwater_detector.pipeline import Detection, FrameGeometry, PipelineConfig, classify, process_geometry
 from polarwater_detector.temporal import TemporalConfig, TemporalFilter
 from tqdm import tqdm
 
 logger = logging.getLogger(__name__)
+
+PREDICTION_FILE = "prediction.json"
+"""The record :func:`predict` writes beside its masks: its summary (frames, skipped, calibration, model)
+and, for a DoFP rig, the pattern order each sequence's raws were read with."""
+
+Frame = np.ndarray | DofpFrame
+"""A frame to detect on: a side-by-side image, or a DoFP rig's frame read from its raws."""
 
 
 def ratio_image(log_ratio: np.ndarray) -> np.ndarray:
@@ -46,6 +54,7 @@ def predict(
     temporal_config: TemporalConfig | None = None,
     progress: bool = True,
     rectified: bool = False,
+    dofp_pattern: Pattern | None = None,
 ) -> dict[str, Any]:
     """Write ``mask_<frame>.png`` (255 = water) and ``ratio_<frame>.png`` for every frame of ``source``.
 
@@ -58,7 +67,9 @@ def predict(
     model : WaterModel
         Trained model.
     source : str or pathlib.Path
-        Video (.mp4/.avi), folder of side-by-side frames, or one frame.
+        Video (.mp4/.avi), folder of side-by-side frames, or one frame. A DoFP dataset's frame
+        folder ``video_<seq>`` (or one frame of it) is read from its raws ``gt/<seq>/dofp_raw_*``
+        (:func:`frame_source`); its images need not exist.
     out_dir : str or pathlib.Path
         Output folder (created).
     calib : StereoCalibration, optional
@@ -73,12 +84,16 @@ def predict(
     rectified : bool
         Also write ``rectified_mask_<frame>.png`` and ``rectified_ratio_<frame>.png`` in the
         rectified left view's grid.
+    dofp_pattern : Pattern, optional
+        A DoFP rig's 2x2 pattern order (``--dofp-pattern``); by default the dataset's record.
 
     Returns
     -------
     dict
-        ``frames`` written, ``flagged`` (``{frame, reason}`` list, skipped frames) and
-        ``calibration`` (where it came from).
+        ``frames`` written, ``flagged`` (``{frame, reason}`` list, skipped frames),
+        ``calibration`` (where it came from), ``model``, ``temporal`` and, for a DoFP rig,
+        ``dofp_pattern`` (each sequence's pattern order, ``"a,b,c,d"`` row-major); also written to
+        :data:`PREDICTION_FILE` in ``out_dir``.
 
     Raises
     ------
@@ -93,7 +108,8 @@ def predict(
     provenance = calib.source if given else f"the model's ({calib.source})"
     if not given:
         _check_nearby_calibration(source, calib)
-    frames = iter_frames(source)  # a folder's output names are checked here, before anything is written
+    readouts = DofpReadouts(dofp_pattern)
+    frames, total = frame_source(source, calib, readouts)  # a folder's names are checked before any write
     first = next(frames, None)  # read and checked before the progress bar or the output folder exist
     if first is None:
         raise DataError(f"{source}: no frames")
@@ -103,8 +119,8 @@ def predict(
     history = TemporalFilter(calib, TemporalConfig() if temporal_config is None else temporal_config, model)
     written, flagged = 0, []
     frames = itertools.chain([first], frames)
-    with tqdm(total=count_frames(source), disable=not progress, unit="frame") as bar:  # closed on errors too
-        for result in detect_frames(model, frames, calib, config, check_size=not given):
+    with tqdm(total=total, disable=not progress, unit="frame") as bar:  # closed on errors too
+        for result in detect_frames(model, frames, calib, config, check_size=not given, readouts=readouts):
             bar.update()
             if result.geometry is None or result.detection is None:
                 history.update(None, None)
@@ -121,7 +137,44 @@ def predict(
                 write_image(out_dir / f"rectified_mask_{name}.png", mask.astype(np.uint8) * 255)
                 write_image(out_dir / f"rectified_ratio_{name}.png", ratio)
             written += 1
-    return {"frames": written, "flagged": flagged, "calibration": provenance}
+    summary: dict[str, Any] = {
+        "frames": written,
+        "flagged": flagged,
+        "calibration": provenance,
+        "model": model.source,
+        "temporal": temporal,
+    }
+    if model.rig == "dofp":
+        summary["dofp_pattern"] = readouts.patterns()
+    write_json(out_dir / PREDICTION_FILE, summary, sort_keys=False)
+    return summary
+
+
+def frame_source(
+    source: str | Path, calib: StereoCalibration, readouts: DofpReadouts
+) -> tuple[Iterator[tuple[str, str, Frame]], int | None]:
+    """The frames of ``source`` as :func:`detect_frames` takes them, and their number when known.
+
+    A DoFP dataset's frame folder ``<data>/video_<seq>`` (which need not exist) or one frame of it
+    with its raws is read from the raws (:func:`~polarwater_detector.dataset.load_dofp_frame`, one
+    :class:`~polarwater_detector.dofp.DofpFrame` each); anything else by
+    :func:`~polarwater_detector.images.iter_frames` (a video, a folder of frames, one image).
+    """
+    source = Path(source)
+    names = dofp_frame_names(source)
+    if names is None and dofp_raw_path(source) is not None:
+        names = [(f"img_{frame_index(source) or 0:09d}", source)]
+    if names is None:
+        return iter_frames(source), count_frames(source)
+    shape = (calib.height, calib.width)
+
+    def read() -> Iterator[tuple[str, str, Frame]]:
+        for name, path in names:
+            frame = load_dofp_frame(path, shape, readouts, calib)
+            assert frame is not None  # its left raw was found
+            yield name, str(path), frame
+
+    return read(), len(names)
 
 
 @dataclass(frozen=True)
@@ -164,10 +217,11 @@ class DetectedFrame:
 
 def detect_frames(
     model: WaterModel,
-    frames: Iterable[tuple[str, str, np.ndarray]],
+    frames: Iterable[tuple[str, str, Frame]],
     calib: StereoCalibration,
     config: PipelineConfig | None = None,
     check_size: bool = True,
+    readouts: DofpReadouts | None = None,
 ) -> Iterator[DetectedFrame]:
     """Geometry and detection of consecutive frames, the plane tracked from one frame to the next.
 
@@ -181,17 +235,21 @@ def detect_frames(
     ----------
     model : WaterModel
         Trained model.
-    frames : iterable of (str, str, numpy.ndarray)
-        ``(name, origin, side-by-side frame)`` as :func:`~polarwater_detector.images.iter_frames` yields
-        them (decoding happens as the next one is taken, and is timed).
+    frames : iterable of (str, str, numpy.ndarray or DofpFrame)
+        ``(name, origin, frame)`` as :func:`frame_source` yields them (decoding happens as the next
+        one is taken, and is timed). A side-by-side image whose origin has DoFP raws is read from
+        the raws instead (its S0 pair and polarization).
     calib : StereoCalibration
         The frames' calibration.
     config : PipelineConfig, optional
         Pipeline settings; default the model's.
     check_size : bool
         Refuse a frame whose size is not the calibration's (one line, :class:`DataError`).
+    readouts : DofpReadouts, optional
+        How a DoFP rig's raws are read; by default each sequence's record.
     """
     config = model.config if config is None else config
+    readouts = DofpReadouts() if readouts is None else readouts
     previous: GroundPlane | None = None  # with config.track_plane: the start of the next frame's plane
     source = iter(frames)
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="decode") as reader:
@@ -203,37 +261,44 @@ def detect_frames(
                 return
             upcoming = reader.submit(next, source, None)  # decoded while this frame is processed
             decode = (time.perf_counter() - start_s, time.process_time() - start_cpu)
-            result = _detect_frame(model, item, calib, config, check_size, previous, decode)
+            result = _detect_frame(model, item, calib, config, check_size, previous, decode, readouts)
             previous = None if result.geometry is None else result.geometry.plane
             yield result
 
 
 def _detect_frame(
     model: WaterModel,
-    item: tuple[str, str, np.ndarray],
+    item: tuple[str, str, Frame],
     calib: StereoCalibration,
     config: PipelineConfig,
     check_size: bool,
     previous: GroundPlane | None,
     decode: tuple[float, float],
+    readouts: DofpReadouts,
 ) -> DetectedFrame:
     """One frame of :func:`detect_frames`; ``previous`` is the last frame's plane (None: SGBM)."""
     name, origin, frame = item
     if check_size:
         _check_frame_size(item, calib)
-    polarization = _frame_polarization(model, origin, calib)
+    dofp = _dofp_frame(model, origin, frame, calib, readouts)
+    views, polarization = (frame, None) if dofp is None else (dofp.views, dofp.polarization)
     start = previous if config.track_plane else None
     try:
-        geometry = process_geometry(frame, calib, config, name=origin, start=start, polarization=polarization)
+        geometry = process_geometry(views, calib, config, name=origin, start=start, polarization=polarization)
     except NoGroundError as exc:
         return DetectedFrame(name, origin, None, None, str(exc), False, *decode)
     tracked = start is not None and geometry.timings.get("disparity", 0.0) == 0.0
     return DetectedFrame(name, origin, geometry, classify(geometry, model), None, tracked, *decode)
 
 
-def _check_frame_size(item: tuple[str, str, np.ndarray], calib: StereoCalibration) -> None:
-    """Refuse a frame whose size is not the side-by-side size of the model's calibration."""
+def _check_frame_size(item: tuple[str, str, Frame], calib: StereoCalibration) -> None:
+    """Refuse a frame whose size is not the side-by-side size of the model's calibration.
+
+    A DoFP frame's raws were checked against the calibration's view size as they were read.
+    """
     _, origin, frame = item
+    if isinstance(frame, DofpFrame):
+        return
     if (frame.shape[1], frame.shape[0]) != (2 * calib.width, calib.height):
         raise DataError(
             f"{origin}: {frame.shape[1]}x{frame.shape[0]} frames, but the model's calibration "
@@ -242,17 +307,21 @@ def _check_frame_size(item: tuple[str, str, np.ndarray], calib: StereoCalibratio
         )
 
 
-def _frame_polarization(model: WaterModel, origin: str, calib: Any) -> Any:
-    """A DoFP frame's polarization for a DoFP model; refuses a frame of the other rig (one line).
+def _dofp_frame(
+    model: WaterModel, origin: str, frame: Frame, calib: StereoCalibration, readouts: DofpReadouts
+) -> DofpFrame | None:
+    """A DoFP frame for a DoFP model, else None; refuses a frame of the other rig (one line).
 
-    A frame is a DoFP rig's when its dataset holds its left raw mosaic
-    (:func:`~polarwater_detector.dataset.dofp_raw_path`), which the detector demosaics itself.
+    A frame is a DoFP rig's when it was read from its raws, or its dataset holds its left raw mosaic
+    (:func:`~polarwater_detector.dataset.dofp_raw_path`): then its side-by-side image is not used,
+    the raws give the S0 pair and the polarization.
     """
-    frame_rig = "dofp" if dofp_raw_path(origin) is not None else "films"
+    dofp = frame if isinstance(frame, DofpFrame) else None
+    frame_rig = "dofp" if dofp is not None or dofp_raw_path(origin) is not None else "films"
     model.check_rig(frame_rig, origin)
-    if model.rig != "dofp":
-        return None
-    return load_dofp_polarization(origin, (calib.height, calib.width), calib=calib)
+    if model.rig != "dofp" or dofp is not None:
+        return dofp
+    return load_dofp_frame(origin, (calib.height, calib.width), readouts, calib)
 
 
 def _check_nearby_calibration(source: str | Path, model_calib: StereoCalibration) -> None:

@@ -9,6 +9,7 @@ from pathlib import Path
 from polarwater_detector.calibration import StereoCalibration, frame_view_size, load_calibration
 from polarwater_detector.config import PIPELINES
 from polarwater_detector.dataset import parse_remap
+from polarwater_detector.dofp import Pattern, parse_pattern
 from polarwater_detector.errors import NoGroundError
 from polarwater_detector.evaluate import evaluate, format_report
 from polarwater_detector.features import DEFAULT_FEATURES
@@ -34,6 +35,25 @@ def seed_arg(text: str) -> int:
     except ValueError as exc:  # not an integer, or out of range (a ConfigError)
         message = f"expected an integer from 0 to {SEED_LIMIT - 1}, got {text[:20]!r}"
         raise argparse.ArgumentTypeError(message) from exc
+
+
+def dofp_pattern_arg(text: str) -> Pattern:
+    """Argparse type of a DoFP pattern order, ``a,b,c,d`` row-major [deg] (:func:`parse_pattern`)."""
+    try:
+        return parse_pattern(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
+
+
+def _dofp_pattern(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--dofp-pattern",
+        type=dofp_pattern_arg,
+        default=None,
+        metavar="ORDER",
+        help="a DoFP rig's 2x2 analyzer order a,b,c,d in deg, row-major (e.g. 90,45,135,0: polanalyser's "
+        "IMX250); default: the dataset's record (meta/<seq>/scene.json, calibration.json)",
+    )
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -69,6 +89,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="also write rectified_mask_*, rectified_ratio_* (the rectified view; masks are in the raw grid)",
     )
+    _dofp_pattern(p)
     p.set_defaults(handler=_predict)
 
     p = sub.add_parser("evaluate", help="score a model on a dataset split")
@@ -79,6 +100,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _remap_and_calib(p)
     p.add_argument("--temporal", action="store_true", help="also score temporally filtered masks")
     p.add_argument("--json", type=output_path, default=None, help="write the report as JSON")
+    _dofp_pattern(p)
     p.set_defaults(handler=_evaluate)
 
 
@@ -169,6 +191,7 @@ def _predict(args: argparse.Namespace) -> int:
         temporal=args.temporal,
         rectified=args.rectified,
         progress=logging.getLogger().isEnabledFor(logging.INFO),
+        dofp_pattern=args.dofp_pattern,
     )
     if not summary["frames"]:
         raise NoGroundError(
@@ -176,6 +199,8 @@ def _predict(args: argparse.Namespace) -> int:
             + _likely_cause(differs, summary["flagged"])
         )
     print(f"calibration: {summary['calibration']}")
+    if "dofp_pattern" in summary:
+        print(_patterns(summary["dofp_pattern"]))
     print(
         f"{summary['frames']} frames written to {args.out} (masks in the input's pixel grid), "
         f"{len(summary['flagged'])} skipped (no usable ground)"
@@ -197,6 +222,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         temporal=args.temporal,
         remap=_remaps(args.remap),
         calib=calib,
+        dofp_pattern=args.dofp_pattern,
     )
     if not report["frames"]:
         raise NoGroundError(
@@ -204,7 +230,14 @@ def _evaluate(args: argparse.Namespace) -> int:
             f"likely cause: {_likely_cause(differs, report['flagged'])}"
         )
     print(f"calibration: {report['calibration']}")
+    if "dofp_pattern" in report:
+        print(_patterns(report["dofp_pattern"]))
     print(format_report(report))
     if args.json is not None:
         write_json(args.json, report, sort_keys=False, allow_nan=True)
     return 0
+
+
+def _patterns(patterns: dict[str, str]) -> str:
+    """The DoFP pattern orders read, one line: ``dofp pattern (row-major): <seq>: a,b,c,d, ...``."""
+    return "dofp pattern (row-major): " + ", ".join(f"{Path(k).name}: {v}" for k, v in patterns.items())

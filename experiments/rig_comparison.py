@@ -96,9 +96,12 @@ class StudySize:
 SIZES = {
     # the slow test's: 160x90, 2 spp, 3 + 4 frames per world, two worlds (no colour: 90 rows, not 4x4 periods)
     "quick": StudySize(Preset("quick", 160, 90, 2, 0.06), ((1, 30.0), (2, 55.0)), 2, ("datasheet", "ideal")),
-    # the docs/results figure: 320x180, 4 spp, 5 + 6 frames per world, three worlds, every sensor
+    # the docs/results figure: 320x180, 4 spp, 5 + 6 frames per world, six worlds, every sensor
     "reduced": StudySize(
-        Preset("reduced", 320, 180, 4, 0.1), ((1, 25.0), (2, 45.0), (3, 65.0)), 3, tuple(SENSORS)
+        Preset("reduced", 320, 180, 4, 0.1),
+        ((1, 25.0), (2, 45.0), (3, 65.0), (4, 35.0), (5, 55.0), (6, 70.0)),
+        3,
+        tuple(SENSORS),
     ),
 }
 
@@ -158,7 +161,9 @@ def recapture_dofp(data: Path, out: Path, seqs: list[str], sensor: dict[str, Any
     ``dofp_defects`` stream), noise stream (``noise``, per frame) and per-ray analyzer angles. The copy
     holds the DoFP frame (the S0 pair, grey), ``dofp_raw_*`` (uint16 PNG), ``dofp_stokes_*`` (from the
     raw), the left view's ``dofp_polarization_left`` and ``dofp_truth_left``, and the scene record of the
-    DoFP camera (so the detector reads its rig). A complete copy of the same source and sensor is kept.
+    DoFP camera (so the detector reads its rig) and its readout in ``calibration.json`` (the pattern
+    order). The detector reads the raws only: the S0 pair too is demosaiced from them. A complete copy
+    of the same source and sensor is kept.
     """
     import cv2
     from polarwater_detector.dataset import load_gt_stokes
@@ -211,6 +216,9 @@ def recapture_dofp(data: Path, out: Path, seqs: list[str], sensor: dict[str, Any
             )
             write_npy(out / layout.gt_path(seq, "dofp_truth_left", frame), views["left"]["truth"])
         write_json(out / layout.scene_path(seq), config.model_dump(mode="json"))
+        calibration = json.loads((out / layout.CALIBRATION_FILE).read_text())
+        calibration[layout.CALIBRATION_DOFP] = dofp_sensor.readout.to_record()  # the pattern order too
+        write_json(out / layout.CALIBRATION_FILE, calibration, sort_keys=False)
     write_json(out / RECAPTURE_FILE, {**source, "images": images})  # last: the copy is complete
     return out
 

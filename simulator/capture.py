@@ -182,8 +182,9 @@ def capture_dofp(
     the ``raw`` mosaic; polanalyser demosaics it into the four ``angles`` images, the
     ``stokes`` and ``polarization`` (DoLP, AoLP) from the raw. ``truth`` is the noise-free
     Stokes in the sensor's axes (:func:`polarwater_simulator.dofp.sensor_frame_stokes`).
-    ``image`` is the mean of the angle images (``t/2 S0``), 8-bit sRGB (mono: grey). The
-    Monte-Carlo denoiser is not applied.
+    ``image`` is the mean of the angle images (``t/2 S0``), 8-bit sRGB (mono: grey), as the
+    detector makes it from the raw (:func:`polarwater_detector.dofp.s0_view`). The Monte-Carlo
+    denoiser is not applied.
     """
     sensor = settings.dofp
     if sensor is None:
@@ -197,10 +198,8 @@ def capture_dofp(
     raw = dofp.raw_mosaic(per_ray, sensor, analyzers, rng)
     images = dofp.demosaic(raw, sensor.pattern, sensor.colour)
     from_raw = dofp.stokes_from_angle_images(images, sensor)
-    intensity = images.mean(axis=0) / sensor.full_scale
-    grey = intensity if sensor.colour else np.repeat(intensity[..., None], 3, axis=-1)
     return {
-        "image": sensor_model.encode_8bit(grey),
+        "image": dofp.s0_view(images, sensor.readout),
         "raw": raw,
         "angles": images,
         "stokes": from_raw,

@@ -81,6 +81,7 @@ def calibration(config: SceneConfig) -> dict[str, Any]:
     (159.5, 89.5, 90.0)
     """
     c = config.camera
+    dofp = c.polarizer.dofp.sensor().readout.to_record() if c.polarizer.rig == "dofp" else None
     return layout.calibration_record(
         c.intrinsics(),
         c.baseline_m,
@@ -89,6 +90,7 @@ def calibration(config: SceneConfig) -> dict[str, Any]:
         roll_deg=c.roll_deg,
         left_polarizer_deg=sensor_model.LEFT_POLARIZER_DEG,
         right_polarizer_deg=sensor_model.RIGHT_POLARIZER_DEG,
+        dofp=dofp,
     )
 
 

@@ -67,6 +67,7 @@ from polarwater_detector.dofp import (  # the detector's reading of a raw, re-ex
     Pattern,
     demosaic,  # noqa: F401 (callers demosaic through this module)
     extinction_efficiency,
+    s0_view,  # noqa: F401
 )
 
 DEFAULT_EXTINCTION_RATIO = 300.0

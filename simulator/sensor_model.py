@@ -33,6 +33,11 @@ from functools import cache
 from typing import Any
 
 import numpy as np
+from polarwater_detector.srgb import (  # the one sRGB encoding, the detector's, re-exported
+    SRGB_LINEAR_LIMIT,  # noqa: F401 (callers encode through this module)
+    encode_8bit,  # noqa: F401
+    srgb_encode,  # noqa: F401
+)
 
 CAMERA_MODEL = "Nikon 5100 (NPL)"
 LEFT_POLARIZER_DEG = 0.0  # horizontal
@@ -238,24 +243,3 @@ def add_sensor_noise(
         darkness = np.clip(1.0 - 4.0 * linear.mean(axis=-1, keepdims=True), 0.0, 1.0)
         out = out + rows * darkness
     return out
-
-
-SRGB_LINEAR_LIMIT = 0.0031308  # IEC 61966-2-1: the linear segment's end [-]
-
-
-def srgb_encode(linear: np.ndarray) -> np.ndarray:
-    """The sRGB transfer function (IEC 61966-2-1:1999) of linear values, clipped to [0, 1] first.
-
-    The same float64 operations as ``colour.cctf_encoding(..., function="sRGB")`` on [0, 1]
-    (there ``sign(x) |x|^p`` is ``x^p`` exactly), without its domain handling.
-
-    >>> srgb_encode(np.array([0.0, 0.001, 0.18, 1.0, 2.0])).round(6).tolist()
-    [0.0, 0.01292, 0.461356, 1.0, 1.0]
-    """
-    x = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
-    return np.where(x <= SRGB_LINEAR_LIMIT, x * 12.92, 1.055 * x ** (1 / 2.4) - 0.055)
-
-
-def encode_8bit(linear: np.ndarray) -> np.ndarray:
-    """SRGB transfer function and rounding to uint8."""
-    return np.round(srgb_encode(linear) * 255.0).astype(np.uint8)

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from polarwater_detector import fileio, layout
 from polarwater_detector.angles import horizon_angles
-from polarwater_detector.dataset import dataset_rig, dofp_raw_path
-from polarwater_detector.dofp import IMX250_PATTERN
-from polarwater_detector.errors import ConfigError
+from polarwater_detector.dataset import dataset_rig, dofp_raw_path, dofp_readout
+from polarwater_detector.dofp import IMX250_PATTERN, DofpReadout
+from polarwater_detector.errors import ConfigError, DataError, MissingFileError
 from polarwater_detector.evaluate import evaluate, pixel_metrics
 from polarwater_detector.features import (
     DEFAULT_FEATURES,
@@ -23,7 +23,7 @@ from polarwater_detector.features import (
 )
 from polarwater_detector.geometry import plane_from_pose
 from polarwater_detector.ground import Horizon
-from polarwater_detector.images import read_mask
+from polarwater_detector.images import read_mask, read_stereo_frame
 from polarwater_detector.intrinsics import Intrinsics
 from polarwater_detector.model import fit_water_model, load_model
 from polarwater_detector.pipeline import FrameGeometry, classify
@@ -144,12 +144,21 @@ def test_polarization_from_stokes_sums_the_colour_bands():
     assert Polarization.from_stokes(np.zeros((1, 1, 3, 1))).dolp[0, 0] == 0.0
 
 
-def _dofp_copy(films, out):
-    """The films dataset as a DoFP rig's: its scene record says so, its frames carry a raw mosaic.
+def _linear(image: np.ndarray) -> np.ndarray:
+    """The linear grey [-] of an 8-bit sRGB image (H, W, 3): the inverse of the sRGB transfer function."""
+    x = image.astype(float).mean(axis=-1) / 255.0
+    return np.where(x <= 0.04045, x / 12.92, ((x + 0.055) / 1.055) ** 2.4)
 
-    Water is polarized as a specular reflector (DoLP 0.7 at the expected AoLP), the road barely. The raw
-    (12-bit, polanalyser's IMX250 order, an ideal analyzer) is Malus' law at each pixel's angle, and no
-    Stokes layer is written: the detector demosaics the raw itself.
+
+def _dofp_copy(films, out):
+    """The films dataset as a DoFP rig's: its scene record says so, each frame is two raw mosaics.
+
+    Each view's S0 is the films view's linear grey (its texture, for the stereo pair). The left
+    view's water is polarized as a specular reflector (DoLP 0.7 at the expected AoLP), the road
+    barely; the right view unpolarized. The raws (12-bit, polanalyser's IMX250 order, an ideal
+    analyzer) are Malus' law at each pixel's angle, and no Stokes layer is written: the detector
+    demosaics the raws itself. The frames ``video_synth/img_*`` stay the films rig's H/V pair, which
+    a DoFP frame's reading must not use.
     """
     shutil.copytree(films, out)
     record = {
@@ -165,11 +174,13 @@ def _dofp_copy(films, out):
     for mask_path in sorted((out / "masks" / "synth").glob("left_mask_*.png")):
         number = int(mask_path.stem.split("_")[-1])
         water = read_mask(mask_path, (180, 320))
+        views = read_stereo_frame(out / layout.image_path("synth", number, "png"))
         dolp = np.where(water, 0.7, 0.03) + rng.normal(0, 0.02, water.shape)
         aolp = np.where(water, phi, rng.uniform(0, np.pi, water.shape))
-        intensity = 0.3 / 2 * (1 + dolp * np.cos(2 * (analyzer - aolp)))
-        raw = np.round(intensity * 4095).astype(np.uint16)
-        fileio.write_image(out / layout.gt_path("synth", "dofp_raw_left", number), raw)
+        for side, view, polarized in (("left", views[0], 1.0), ("right", views[1], 0.0)):
+            intensity = _linear(view) / 2 * (1 + polarized * dolp * np.cos(2 * (analyzer - aolp)))
+            raw = np.round(np.clip(intensity, 0, 1) * 4095).astype(np.uint16)
+            fileio.write_image(out / layout.gt_path("synth", f"dofp_raw_{side}", number), raw)
     return out
 
 
@@ -250,3 +261,105 @@ def test_predict_reads_the_dofp_layers_and_refuses_the_other_rigs_frames(rigs, t
     films_model = train(films, "synth", n_components=2, pixels_per_class=1000)
     with pytest.raises(ConfigError, match="trained on the films rig, but .* recorded by the dofp rig"):
         predict(films_model, dofp / "video_synth", tmp_path / "dofp_masks")
+
+
+def _masks(folder):
+    return {p.name: read_mask(p, (180, 320)) for p in sorted(folder.glob("mask_*.png"))}
+
+
+def test_a_dofp_frame_is_its_two_raws_its_image_blanked_or_deleted(rigs, tmp_path):
+    """The S0 pair comes from the raws: the frames' images (the films pair here) are never read."""
+    from polarwater_detector.predict import PREDICTION_FILE, predict
+
+    _, source = rigs
+    dofp = shutil.copytree(source, tmp_path / "dofp")
+    model = train(dofp, "synth", features=DOFP_FEATURES, n_components=2, pixels_per_class=1000)
+    before = predict(model, dofp / "video_synth", tmp_path / "before", progress=False)
+    reference = _masks(tmp_path / "before")
+    assert before["frames"] == 6 and before["dofp_pattern"] == {str(dofp / "synth"): "90,45,135,0"}
+    assert (
+        json.loads((tmp_path / "before" / PREDICTION_FILE).read_text())["dofp_pattern"]
+        == before["dofp_pattern"]
+    )
+    scores = evaluate(model, dofp, "synth")
+    # against the baseline of calling no pixel water: the masks find the water
+    assert scores["accuracy"] > scores["no_water_accuracy"] and scores["recall"] > 0.8
+    assert scores["precision"] > 0.8
+    images = sorted((dofp / "video_synth").glob("img_*.png"))
+    for image in images:  # blanked: a black side-by-side frame
+        fileio.write_image(image, np.zeros((180, 640, 3), np.uint8))
+    predict(model, dofp / "video_synth", tmp_path / "blanked", progress=False)
+    for image in images:
+        image.unlink()
+    (dofp / "video_synth").rmdir()
+    predict(model, dofp / "video_synth", tmp_path / "deleted", progress=False)
+    for run in ("blanked", "deleted"):
+        masks = _masks(tmp_path / run)
+        assert masks.keys() == reference.keys()
+        for name, mask in masks.items():
+            assert np.mean(mask != reference[name]) <= 1e-3, (run, name)
+    without_images = evaluate(model, dofp, "synth")  # the split lists name images that are not there
+    assert without_images["frames"] == scores["frames"]
+    assert abs(without_images["f1"] - scores["f1"]) <= 1e-3
+    right = dofp / layout.gt_path("synth", "dofp_raw_right", 1)
+    right.unlink()
+    with pytest.raises(MissingFileError, match="dofp_raw_right_000000001.png: the right view's raw"):
+        evaluate(model, dofp, "synth")
+
+
+def test_the_pattern_order_comes_from_the_records_or_the_command_line(rigs, tmp_path, capsys):
+    from polarwater_experiments.cli import main
+
+    _, source = rigs
+    dofp = shutil.copytree(source, tmp_path / "dofp")
+    scene = json.loads((dofp / layout.scene_path("synth")).read_text())
+    (dofp / layout.scene_path("synth")).unlink()  # the readout from calibration.json alone
+    calibration = json.loads((dofp / layout.CALIBRATION_FILE).read_text())
+    calibration[layout.CALIBRATION_DOFP] = DofpReadout().to_record()
+    fileio.write_json(dofp / layout.CALIBRATION_FILE, calibration)
+    assert dofp_readout(dofp, "synth") == DofpReadout()
+    fileio.write_json(dofp / layout.scene_path("synth"), scene)  # both records, agreeing
+    model = tmp_path / "dofp.npz"
+    train_args = ["train", str(dofp), "--seq", "synth", "--features", ",".join(DOFP_FEATURES)]
+    assert main([*train_args, "--out", str(model)]) == 0
+    capsys.readouterr()
+    assert (
+        main(["evaluate", str(model), str(dofp), "--seq", "synth", "--json", str(tmp_path / "r.json")]) == 0
+    )
+    right = json.loads((tmp_path / "r.json").read_text())
+    assert "dofp pattern (row-major): synth: 90,45,135,0" in capsys.readouterr().out
+    # another order by hand: the analyzers misread, recorded in the report and the prediction's record
+    wrong = ["--dofp-pattern", "0,45,135,90"]
+    assert (
+        main(
+            ["evaluate", str(model), str(dofp), "--seq", "synth", "--json", str(tmp_path / "w.json"), *wrong]
+        )
+        == 0
+    )
+    misread = json.loads((tmp_path / "w.json").read_text())
+    assert misread["dofp_pattern"] == {str(dofp / "synth"): "0,45,135,90"}
+    assert misread["f1"] < right["f1"] - 0.1  # the water's AoLP no longer matches the ground's
+    assert main(["predict", str(model), str(dofp / "video_synth"), "--out", str(tmp_path / "p"), *wrong]) == 0
+    assert (
+        json.loads((tmp_path / "p" / "prediction.json").read_text())["dofp_pattern"]
+        == misread["dofp_pattern"]
+    )
+    capsys.readouterr()
+    predict_args = ["predict", str(model), str(dofp / "video_synth"), "--out", str(tmp_path / "x")]
+    for bad in ("0,45,90", "0,45,90,90", "a,b,c,d"):
+        with pytest.raises(SystemExit) as exited:  # argparse exits by itself on a bad argument
+            main([*predict_args, "--dofp-pattern", bad])
+        assert exited.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "--dofp-pattern" in err, err
+    calibration[layout.CALIBRATION_DOFP]["pattern"] = [[0, 45], [135, 90]]
+    fileio.write_json(dofp / layout.CALIBRATION_FILE, calibration)
+    with pytest.raises(DataError, match="scene.json .* and .*calibration.json .* disagree"):
+        dofp_readout(dofp, "synth")
+    assert dofp_readout(dofp, "synth", pattern=((0, 45), (135, 90))).pattern == ((0, 45), (135, 90))
+    (dofp / layout.scene_path("synth")).unlink()
+    calibration.pop(layout.CALIBRATION_DOFP)
+    fileio.write_json(dofp / layout.CALIBRATION_FILE, calibration)
+    with pytest.raises(MissingFileError, match="no record of the DoFP camera of synth.*--dofp-pattern"):
+        dofp_readout(dofp, "synth")
+    assert dofp_readout(dofp, "synth", pattern=IMX250_PATTERN) == DofpReadout()
