@@ -522,10 +522,16 @@ def calibration_near(source: str | Path) -> Path | None:
 def frame_view_size(path: str | Path) -> tuple[int, int]:
     """Return the view size [px] of a side-by-side frame.
 
-    The frame is ``path`` itself, or the first frame in the folder or its ``video_*/`` folders;
-    HD (1280x720) when there is none.
+    The frame is ``path`` itself, or the first frame in the folder or its ``video_*/`` folders, else
+    a DoFP rig's first left raw mosaic (one view) in the folder's ``gt/*/``; HD (1280x720) when there
+    is none.
     """
     path = Path(path)
+    if path.is_dir() and not any(path.glob(f"{layout.FRAME_FOLDERS}/*.p[pn][mg]")):
+        raw = next(iter(sorted(path.glob("gt/*/dofp_raw_left_*.png"))), None)
+        image = None if raw is None else cv2.imread(str(raw), cv2.IMREAD_UNCHANGED)
+        if image is not None and image.ndim == 2:
+            return image.shape[1], image.shape[0]
     if path.is_dir():
         folders = [
             path,

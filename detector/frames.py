@@ -98,9 +98,15 @@ class GeometryCache:
         self.homographies: dict[Any, Any] = {}  # the temporal filter's alignments (TemporalFilter)
 
     @classmethod
-    def for_dataset(cls, data_dir: str | Path, config: PipelineConfig, **kwargs: int) -> GeometryCache:
+    def for_dataset(
+        cls,
+        data_dir: str | Path,
+        config: PipelineConfig,
+        max_bytes: int = DEFAULT_CACHE_BYTES,
+        readouts: DofpReadouts | None = None,
+    ) -> GeometryCache:
         """Make a cache for the frames of the dataset ``data_dir`` (with its calibration file)."""
-        return cls(load_calibration(data_dir), config, **kwargs)
+        return cls(load_calibration(data_dir), config, max_bytes, readouts)
 
     def get(self, path: str | Path) -> ProcessedFrame:
         """Return the processed frame at ``path``, computed on first use.

@@ -281,7 +281,10 @@ def _detect_frame(
     if check_size:
         _check_frame_size(item, calib)
     dofp = _dofp_frame(model, origin, frame, calib, readouts)
-    views, polarization = (frame, None) if dofp is None else (dofp.views, dofp.polarization)
+    views = dofp.views if dofp is not None else frame if isinstance(frame, np.ndarray) else None
+    if views is None:  # a DoFP frame given to a films model was refused above
+        raise AssertionError(f"{origin}: a DoFP frame without its views")
+    polarization = None if dofp is None else dofp.polarization
     start = previous if config.track_plane else None
     try:
         geometry = process_geometry(views, calib, config, name=origin, start=start, polarization=polarization)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from polarwater_detector import fileio, layout
 from polarwater_detector.angles import horizon_angles
+from polarwater_detector.calibration import frame_view_size
 from polarwater_detector.dataset import dataset_rig, dofp_raw_path, dofp_readout
 from polarwater_detector.dofp import IMX250_PATTERN, DofpReadout
 from polarwater_detector.errors import ConfigError, DataError, MissingFileError
@@ -292,6 +293,7 @@ def test_a_dofp_frame_is_its_two_raws_its_image_blanked_or_deleted(rigs, tmp_pat
     for image in images:
         image.unlink()
     (dofp / "video_synth").rmdir()
+    assert frame_view_size(dofp) == (320, 180)  # from a raw (an SN*.conf's section is picked by it)
     predict(model, dofp / "video_synth", tmp_path / "deleted", progress=False)
     for run in ("blanked", "deleted"):
         masks = _masks(tmp_path / run)

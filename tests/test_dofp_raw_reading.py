@@ -71,6 +71,41 @@ def test_the_detectors_stokes_from_the_raw_are_polanalysers(tmp_path):
     np.testing.assert_allclose(measured.aolp, pa.cvtStokesToAoLP(theirs), atol=1e-6)
 
 
+def _srgb_by_hand(linear):
+    """IEC 61966-2-1's transfer function, written out here (not the package's), then 8-bit rounding."""
+    x = np.clip(linear, 0.0, 1.0)
+    return np.round(255 * np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)).astype(
+        np.uint8
+    )
+
+
+@pytest.mark.parametrize("colour", [False, True])
+def test_the_s0_pair_is_each_raws_mean_angle_image_as_the_simulator_records_it(tmp_path, colour):
+    """Both views from their raws: polanalyser's four images' mean in full wells, sRGB, BGR as cv2 reads."""
+    from polarwater_detector.dataset import load_dofp_frame
+
+    sensor = dofp.DofpSensor(colour=colour)
+    image, left_raw, _ = _write_frame(tmp_path, sensor)
+    rng = np.random.default_rng(7)
+    right_raw = dofp.raw_mosaic(_scene_stokes(rng), sensor, dofp.pixel_angles(SHAPE, sensor.pattern), rng)
+    fileio.write_image(tmp_path / layout.gt_path("synth", "dofp_raw_right", 0), right_raw)
+    frame = load_dofp_frame(image, SHAPE)
+    code = pa.COLOR_PolarRGB if colour else pa.COLOR_PolarMono
+    for view, raw in zip(frame.views, (left_raw, right_raw), strict=True):
+        mean = np.mean(pa.demosaicing(raw, code), axis=0) / 4095  # BGR for colour, as cv2's images
+        expected = _srgb_by_hand(mean if colour else np.repeat(mean[..., None], 3, axis=-1))
+        assert view.dtype == np.uint8 and view.shape == (*SHAPE, 3)
+        np.testing.assert_array_equal(view, expected)
+    # the simulator's recorded frame of a DoFP view is that image (RGB there; written as BGR)
+    stokes = _scene_stokes(np.random.default_rng(1))
+    settings = capture.CaptureSettings(1.0, 1.0, "srgb", 1.0, False, None, sensor)
+    view = capture.capture_dofp(stokes, dofp.pixel_angles(SHAPE, sensor.pattern), settings, rng)
+    mean = np.mean(pa.demosaicing(view["raw"], code), axis=0) / 4095
+    recorded = _srgb_by_hand(mean[..., ::-1] if colour else np.repeat(mean[..., None], 3, axis=-1))
+    np.testing.assert_array_equal(view["image"], recorded)
+    np.testing.assert_allclose(frame.polarization.dolp, load_dofp_polarization(image, SHAPE).dolp, atol=0)
+
+
 def test_features_from_the_raw_match_those_from_the_old_stokes_layer(tmp_path):
     """The raw-first path gives the stored layer's features within float32 storage (stated tolerances)."""
     image, _, layer = _write_frame(tmp_path, dofp.DofpSensor())
