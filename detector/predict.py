@@ -332,7 +332,8 @@ def _check_nearby_calibration(source: str | Path, model_calib: StereoCalibration
     folder = calibration_near(source)
     if folder is None:
         return
-    nearby = load_calibration(folder, frame_view_size(source))
+    # a DoFP sequence's frame folder need not exist: the view size is then its dataset's (a raw's)
+    nearby = load_calibration(folder, frame_view_size(source if Path(source).exists() else folder))
     if not nearby.agrees_with(model_calib) or (nearby.raw is None) != (model_calib.raw is None):
         raise CalibrationError(
             f"{nearby.source} beside the input differs from the model's calibration ({model_calib.source}); "

@@ -591,9 +591,11 @@ def plot_rig_comparison(result: dict[str, Any], path: str | Path) -> Path:
         rates = [np.nan if b["detection_rate"] is None else b["detection_rate"] for b in bins]
         errs = [0.0 if b["detection_rate_se"] is None else b["detection_rate_se"] for b in bins]
         axes[1].errorbar(centres, rates, yerr=errs, marker="o", capsize=3, label=name)
-        zenith = [result["worlds"][w]["sun_zenith_deg"] for w in row["per_world"]]
-        f1 = [np.nan if v["f1"] is None else v["f1"] for v in row["per_world"].values()]
-        axes[2].plot(zenith, f1, marker="o", label=name)
+        by_zenith = sorted(  # in the sun's order, not the worlds' (their zeniths are not monotonic)
+            (result["worlds"][w]["sun_zenith_deg"], np.nan if v["f1"] is None else v["f1"])
+            for w, v in row["per_world"].items()
+        )
+        axes[2].plot(*zip(*by_zenith, strict=True), marker="o", label=name)
     axes[0].set(xticks=range(len(METRICS)), xticklabels=METRICS, ylim=(0, 1), ylabel="fraction")
     axes[0].set_title("Table I, held-out worlds")
     axes[1].set(xscale="log", xlabel="distance [m]", ylabel="detection rate [fraction]", ylim=(0, 1.05))
