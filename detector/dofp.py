@@ -17,7 +17,13 @@ in the camera frame: x image-right, y image-down, angles from x towards y. ``t``
 scale ``2^adc_bits - 1`` cancel in DoLP and AoLP; ``e`` scales DoLP by ``1/e`` (no correction
 when the extinction ratio is not known). The readout comes from the dataset's record of the camera
 (:func:`polarwater_detector.dataset.dofp_readout`: ``camera.polarizer.dofp`` of
-``meta/<seq>/scene.json``, which the simulator writes and a real dataset can write likewise).
+``meta/<seq>/scene.json`` or ``dofp`` of ``calibration.json``, which the simulator writes and a real
+dataset can write likewise), its pattern order optionally given by hand (``--dofp-pattern``,
+:func:`parse_pattern`).
+
+A DoFP rig's stereo frame is its two raws (:func:`frame_from_raws`): each view's S0 image, the
+mean of its four angle images ``t/2 S0`` sRGB-encoded to 8 bits (:func:`s0_view`), makes the stereo
+pair the ground plane is fitted on, and the left raw's Stokes images its polarization.
 
 A raw mosaic in a raw (unrectified) camera's grid, a ZED-style calibration with rectification
 maps, is demosaiced first and its Stokes images rectified after (:func:`rectify_stokes`): a mosaic
