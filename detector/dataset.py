@@ -736,8 +736,9 @@ def dataset_rig(data_dir: str | Path, seq: Names) -> str:
     """The rig that recorded sequence(s) ``seq`` of ``data_dir``: ``films`` or ``dofp``.
 
     Read from each sequence's ``meta/<seq>/scene.json`` (``camera.polarizer.rig``; a films rig's
-    record leaves it out); a sequence without one (real data) is the paper's films rig. ``both_road``
-    reads every sequence of the folder.
+    record leaves it out); a sequence without one is a DoFP rig's when the folder's
+    ``calibration.json`` records a DoFP readout (``dofp``), else (real data) the paper's films rig.
+    ``both_road`` reads every sequence of the folder.
 
     Raises
     ------
@@ -754,13 +755,15 @@ def dataset_rig(data_dir: str | Path, seq: Names) -> str:
     else:
         seqs = list(seq)
     rigs = {}
+    calib_file = data_dir / layout.CALIBRATION_FILE
+    default = "dofp" if _dofp_record(calib_file, _calibration_dofp) is not None else "films"
     for name in seqs:
         record = data_dir / layout.scene_path(name)
-        rig = "films"
+        rig = default
         if record.is_file():
             scene = read_json(record, "scene record")
             polarizer = scene.get("camera", {}).get("polarizer", {}) if isinstance(scene, dict) else {}
-            rig = polarizer.get("rig", "films") if isinstance(polarizer, dict) else "films"
+            rig = polarizer.get("rig", default) if isinstance(polarizer, dict) else default
         if rig not in RIGS:
             raise DataError(f"{record}: camera.polarizer.rig {rig!r} is not one of {', '.join(RIGS)}")
         rigs[name] = rig

@@ -319,7 +319,7 @@ def test_the_pattern_order_comes_from_the_records_or_the_command_line(rigs, tmp_
     calibration = json.loads((dofp / layout.CALIBRATION_FILE).read_text())
     calibration[layout.CALIBRATION_DOFP] = DofpReadout().to_record()
     fileio.write_json(dofp / layout.CALIBRATION_FILE, calibration)
-    assert dofp_readout(dofp, "synth") == DofpReadout()
+    assert dofp_readout(dofp, "synth") == DofpReadout() and dataset_rig(dofp, "synth") == "dofp"
     fileio.write_json(dofp / layout.scene_path("synth"), scene)  # both records, agreeing
     model = tmp_path / "dofp.npz"
     train_args = ["train", str(dofp), "--seq", "synth", "--features", ",".join(DOFP_FEATURES)]
