@@ -878,7 +878,11 @@ RANGE_CAPTION = (
 
 
 def generalization_tables(result: dict[str, Any]) -> tuple[Any, ...]:
-    """Table I by protocol, the range across worlds and the stress axes, as report tables."""
+    """Table I by protocol, the range across worlds and the stress axes, as report tables.
+
+    The stress table is left out when no axis splits the test worlds into two groups (too few
+    worlds); the film-frame table is added when the study ran it.
+    """
     from polarwater_experiments.tables import Column, Table
 
     size = result["size"]
@@ -955,7 +959,8 @@ def generalization_tables(result: dict[str, Any]) -> tuple[Any, ...]:
         stress_rows,
     )
     film = film_frame_table(result)
-    return (table1, ranges, stress) if film is None else (table1, ranges, stress, film)
+    tables = (table1, ranges) + ((stress,) if stress_rows else ())  # no axis had two groups of worlds
+    return tables if film is None else (*tables, film)
 
 
 def film_frame_table(result: dict[str, Any]) -> Any:

@@ -306,6 +306,8 @@ _ALL = (
             "dataset_card.png": "generalization/dataset_card.png",
             "generalization_off_road.json": "generalization_off_road/generalization.json",
             "dataset_card_off_road.png": "generalization_off_road/dataset_card.png",
+            "generalization_paper.json": "generalization_paper/generalization.json",
+            "dataset_card_paper.png": "generalization_paper/dataset_card.png",
         },
         options=("scenario", "data", "no_stretch"),
         default_size="reduced",
