@@ -122,7 +122,11 @@ def test_the_report_shows_the_study(study):
     (target / "generalization.json").write_text(json.dumps(result))
     (target / "dataset_card.png").write_bytes((out / "dataset_card.png").read_bytes())
     section = next(s for s in sections(target.parent) if s.title.startswith("Generalization"))
-    assert len(section.tables) == 4 and all(f.path.is_file() for f in section.figures)
+    # Table I, the range, the film frame; the stress axes only where an axis splits the test worlds
+    assert len(section.tables) == 3 + bool(result["stress"]) and all(
+        f.path.is_file() for f in section.figures
+    )
+    assert any(t.caption.startswith("The film frame") for t in section.tables)
     assert "film frame" in section.text
     assert "held-out" in section.text and "+-" in gen.format_generalization(result)
 
