@@ -232,8 +232,19 @@ class StereoCalibration:
         """
         if self.raw is None:
             return mask
+        return self.rectify_labels(mask.astype(np.uint8)) > 0
+
+    def rectify_labels(self, labels: np.ndarray) -> np.ndarray:
+        """Remap a raw left-view uint8 label image into the rectified left view (nearest neighbour).
+
+        Pixels that fall outside the raw view are 0; without raw ZED data the labels are returned as given.
+        """
+        if labels.dtype != np.uint8 or labels.ndim != 2:
+            raise ValueError(f"labels must be a (H, W) uint8 image, got {labels.dtype} {labels.shape}")
+        if self.raw is None:
+            return labels
         (lx, ly), _ = _rectify_maps(self.raw, self.width, self.height)
-        return cv2.remap(mask.astype(np.uint8), lx, ly, cv2.INTER_NEAREST, borderValue=0) > 0
+        return cv2.remap(labels, lx, ly, cv2.INTER_NEAREST, borderValue=0)
 
     def raw_mask(self, mask: np.ndarray) -> np.ndarray:
         """Map a rectified left-view mask back to the raw left camera's pixel grid (nearest neighbour).

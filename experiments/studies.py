@@ -320,6 +320,21 @@ _ALL = (
         default_size="reduced",
     ),
     _study(
+        "error_anatomy",
+        "where a held-out model's F1 goes: ranking against threshold, the surfaces and distances of its "
+        "false positives, the features that move between worlds",
+        "error_anatomy",
+        {"test": "test", "reduced": "reduced", "paper": "paper"},
+        run="polarwater_experiments.error_anatomy:run",
+        sections="polarwater_experiments.error_anatomy:sections",
+        docs={
+            "error_anatomy.json": "error_anatomy/error_anatomy.json",
+            "error_anatomy.png": "error_anatomy/error_anatomy.png",
+        },
+        options=("scenario", "data"),
+        default_size="reduced",
+    ),
+    _study(
         "rig_comparison",
         "the paper's films rig against a DoFP rig on the same renders",
         "rig_comparison",

@@ -103,6 +103,7 @@ def test_each_setting_is_a_key_of_its_module_presets():
     from polarwater_experiments import (
         ablations,
         denoise_quality,
+        error_anatomy,
         gallery,
         generalization,
         range_study,
@@ -122,6 +123,7 @@ def test_each_setting_is_a_key_of_its_module_presets():
         "range": range_study.PRESETS,
         "realism": realism.SIZES,
         "generalization": generalization.SIZES,
+        "error_anatomy": error_anatomy.SIZES,
         "rig_comparison": rig_comparison.SIZES,
         "ablations": ablations.ABLATION_PRESETS,
         "budget": PLANS,
