@@ -87,7 +87,7 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     assert md.count("Table: ") == 42
     assert "| sequence | source | train [frames] | test [frames] | accuracy without ψ [fraction] |" in md
     assert "| :--- | :--- | ---: | ---: | ---: |" in md
-    assert md.count("![") == 19
+    assert md.count("![") == 20
 
 
 SECTION = re.compile(r"<section(?: data-study=\"[a-z_0-9]+\")?><h2>(.*?)</h2>(.*?)</section>", re.S)
