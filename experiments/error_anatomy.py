@@ -440,7 +440,11 @@ def metric(result: dict[str, Any], row: str, key: str) -> dict[str, Any]:
 def paired(result: dict[str, Any], key: str) -> dict[str, Any]:
     """Held out minus interleaved ``key``, world by world: mean +- SE."""
     held, own = per_world(result, "held_out", key), per_world(result, "interleaved", key)
-    return _summary([None if held[w] is None or own[w] is None else held[w] - own[w] for w in held])
+    differences: list[float | None] = []
+    for world, value in held.items():
+        other = own[world]
+        differences.append(None if value is None or other is None else value - other)
+    return _summary(differences)
 
 
 def world_curves(result: dict[str, Any], row: str) -> np.ndarray:

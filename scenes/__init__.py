@@ -59,7 +59,7 @@ def scenario_names() -> list[str]:
     """The shipped scenarios' names, sorted.
 
     >>> scenario_names()
-    ['off_road', 'off_road_rich', 'on_road', 'on_road_rich']
+    ['off_road', 'off_road_cloudy', 'off_road_rich', 'on_road', 'on_road_cloudy', 'on_road_rich']
     """
     return sorted(p.stem for p in SCENARIOS_DIR.glob("*.yaml"))
 

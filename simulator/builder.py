@@ -25,13 +25,14 @@ FAR_FIELD_M = (5000.0, -0.01)  # half size and height of the ground beyond the m
 
 
 def _emitters(mi: Any, world: World, light: Illumination) -> dict[str, Any]:
+    """The sky and the sun; no sun where cloud hides it (zero irradiance: Mitsuba refuses a zero spectrum)."""
     cfg = world.config.sky
     sun = world.sun_direction
     spectrum = (
         sky.sun_transmittance(float(sun[2]), WAVELENGTHS_NM, cfg.tau_550, cfg.spectrum)
         * light.sun_normal_irradiance
     )
-    return {
+    emitters: dict[str, Any] = {
         "sky": {
             "type": "polarized_sky",
             "sun_direction": mi.ScalarVector3f(*map(float, sun)),
@@ -58,6 +59,9 @@ def _emitters(mi: Any, world: World, light: Illumination) -> dict[str, Any]:
             },
         },
     }
+    if light.sun_normal_irradiance <= 0.0:
+        del emitters["sun"]
+    return emitters
 
 
 def make_mesh(

@@ -69,6 +69,64 @@ def sky_horizontal_irradiance(
     return float(np.sum(radiance * mu * d_omega))
 
 
+def _clear_share(clear: float, cloud: float) -> float:
+    return clear
+
+
+def _kasten_czeplak(clear: float, cloud: float) -> float:
+    return clear + (1.0 - clear) * cloud**2
+
+
+CLOUD_DIFFUSE = {"none": _clear_share, "kasten_czeplak1980": _kasten_czeplak}
+"""How cloud cover moves the diffuse share of the global irradiance, by name (eq ``cloud_diffuse``)."""
+
+
+def cloudy_diffuse_fraction(clear: float, cloud: float, model: str = "none") -> float:
+    """The sky's share of the global horizontal irradiance under a cloud cover, eq ``cloud_diffuse``.
+
+    ``"kasten_czeplak1980"``::
+
+        f = f_0 + (1 - f_0) c^2                                             (cloud_diffuse)
+
+    with ``f_0`` the clear sky's share [-] and ``c`` the cloud cover [0, 1]. Kasten and Czeplak
+    (1980) fit ``D / G = 0.3 + 0.7 (N / 8)^2`` to ten years of hourly Hamburg data (``N`` the cover
+    in oktas): this form with their clear-sky share 0.3 replaced by the scene's ``f_0``, so that a
+    clear sky keeps its drawn share and an overcast one (``c = 1``) hides the sun (``f = 1``).
+    ``"none"`` keeps ``f_0`` whatever the cover.
+
+    Parameters
+    ----------
+    clear : float
+        Clear-sky diffuse share ``f_0``, in (0, 1).
+    cloud : float
+        Cloud cover ``c`` [-], in [0, 1] (:data:`polarwater_simulator.sky.CIE_CLOUD_FRACTION` of a CIE type).
+    model : str
+        A key of :data:`CLOUD_DIFFUSE`.
+
+    Returns
+    -------
+    float
+        The diffuse share ``f``, in (0, 1].
+
+    References
+    ----------
+    F. Kasten and G. Czeplak, "Solar and terrestrial radiation dependent on the amount and type of
+    cloud", Solar Energy 24(2), 177-189, 1980.
+
+    >>> [cloudy_diffuse_fraction(0.15, c, "kasten_czeplak1980") for c in (0.0, 1.0)]
+    [0.15, 1.0]
+    >>> round(cloudy_diffuse_fraction(0.3, 0.5, "kasten_czeplak1980"), 3)  # Kasten and Czeplak at 4 oktas
+    0.475
+    >>> cloudy_diffuse_fraction(0.15, 1.0)
+    0.15
+    """
+    if model not in CLOUD_DIFFUSE:
+        raise ValueError(f"unknown cloud diffuse model {model!r}; choose one of {', '.join(CLOUD_DIFFUSE)}")
+    if not 0.0 < clear < 1.0 or not 0.0 <= cloud <= 1.0:
+        raise ValueError(f"clear share must lie in (0, 1) and cloud cover in [0, 1], got {clear}, {cloud}")
+    return float(CLOUD_DIFFUSE[model](clear, cloud))
+
+
 @dataclass(frozen=True)
 class Illumination:
     """Sky zenith radiance 1; the sun's normal irradiance at 550 nm; global horizontal irradiance."""
@@ -95,8 +153,8 @@ class Illumination:
         >>> round((beam + 0.15 * light.global_horizontal) / light.global_horizontal, 9)
         1.0
         """
-        if not 0.0 < diffuse_fraction < 1.0:
-            raise ValueError(f"diffuse_fraction must lie in (0, 1), got {diffuse_fraction}")
+        if not 0.0 < diffuse_fraction <= 1.0:
+            raise ValueError(f"diffuse_fraction must lie in (0, 1], got {diffuse_fraction}")
         e_sky = sky_horizontal_irradiance(sun_direction, tau_550, spectrum, model=model, options=options)
         cos_sun = float(np.asarray(sun_direction, dtype=float)[2])
         transmittance = float(sky.sun_transmittance(cos_sun, tau_550=tau_550, spectrum=spectrum))

@@ -37,7 +37,7 @@ def illumination(world: World) -> Illumination:
     """Compute the light levels of ``world``'s sun and sky."""
     sky = world.config.sky
     return Illumination.of(
-        world.sun_direction, sky.tau_550, sky.spectrum, sky.diffuse_fraction, sky.model, sky.options()
+        world.sun_direction, sky.tau_550, sky.spectrum, sky.diffuse_share(), sky.model, sky.options()
     )
 
 
@@ -181,6 +181,11 @@ def frame_meta(
             "(polarwater_simulator.sky, polarwater_simulator.sky_polarization)",
             "sun_normal_irradiance_550": light.sun_normal_irradiance,
             "global_horizontal_550": light.global_horizontal,
+            **(
+                {"diffuse_share": config.sky.diffuse_share()}
+                if config.sky.model == "cie_general" and config.sky.cloud_diffuse != "none"
+                else {}
+            ),
         },
         "puddles": puddles,
         "objects": described["objects"],

@@ -447,6 +447,7 @@ class ScenarioConfig(_Spec):
     """A whole scenario file: the worlds' name, base scene, seed, test share and drawn keys."""
 
     name: Annotated[str, Field(pattern=r"^[A-Za-z_]+$")]
+    extends: str | None = None
     base: str | None = None
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
     test_worlds: Annotated[float, Field(ge=0.0, le=1.0)] = 0.5
@@ -474,6 +475,7 @@ class Scenario:
             "name": self.name,
             "source": self.source,
             "base": self.config.base,
+            **({"extends": self.config.extends} if self.config.extends else {}),
             "seed": self.config.seed,
             "test_worlds": self.config.test_worlds,
             "description": self.config.description,
@@ -590,6 +592,7 @@ def parse_scenario(data: object, source: str, base_dir: Path | None = None) -> S
 
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: a scenario must be a YAML mapping of keys")
+    data = extended(data, source, base_dir)
     try:
         config = ScenarioConfig.model_validate(data)
     except ValidationError as exc:
@@ -604,6 +607,72 @@ def parse_scenario(data: object, source: str, base_dir: Path | None = None) -> S
         base = _yaml_mapping(base_path)
     draws = compile_draws(config.scene, SceneConfig, source)
     return Scenario(config, base, draws, source)
+
+
+INHERITED = ("base", "seed", "test_worlds", "description")
+"""The settings a scenario takes from the one it ``extends`` unless it gives its own."""
+
+
+def _is_draw(value: Any) -> bool:
+    """Whether a mapping is one key's draw (a named distribution or a range), not a section of keys."""
+    return isinstance(value, Mapping) and ("dist" in value or (bool(value) and set(value) <= {"min", "max"}))
+
+
+def extend_draws(parent: Mapping[str, Any], child: Mapping[str, Any]) -> dict[str, Any]:
+    """The parent's ``scene:`` draws with the child's over them: sections merge, a key's draw is replaced.
+
+    >>> extend_draws({"sky": {"eta_max": {"min": 0.6, "max": 0.9}, "model": "rayleigh"}},
+    ...              {"sky": {"eta_max": {"dist": "choice", "values": [0.7]}}})
+    {'sky': {'eta_max': {'dist': 'choice', 'values': [0.7]}, 'model': 'rayleigh'}}
+    """
+    out = dict(parent)
+    for key, value in child.items():
+        current = out.get(key)
+        if (
+            isinstance(current, Mapping)
+            and isinstance(value, Mapping)
+            and not (_is_draw(current) or _is_draw(value))
+        ):
+            out[key] = extend_draws(current, value)
+        else:
+            out[key] = value
+    return out
+
+
+def extended(
+    data: dict[str, Any], source: str, base_dir: Path | None, seen: tuple[str, ...] = ()
+) -> dict[str, Any]:
+    """A scenario mapping with the scenario it ``extends`` (a shipped name or a file) resolved.
+
+    The child keeps its ``name`` and ``extends``; it takes :data:`INHERITED` from the parent unless
+    it gives them, and its ``scene:`` draws go over the parent's (:func:`extend_draws`). With the
+    parent's seed, world ``i`` of the child draws every key it does not give as world ``i`` of
+    the parent does (each key its own stream), and the same scene seed (the same puddles).
+
+    Raises
+    ------
+    ConfigError
+        ``extends`` is not a name or file, or the chain comes back to a scenario it passed.
+    """
+    from polarwater_scenes import resolve_scenario
+
+    parent_name = data.get("extends")
+    if parent_name is None:
+        return data
+    if not isinstance(parent_name, str):
+        raise ConfigError(f"{source}: extends: expected a scenario name or file, got {parent_name!r}")
+    candidate = (base_dir / parent_name) if base_dir is not None and Path(parent_name).suffix else parent_name
+    file = resolve_scenario(candidate)
+    if str(file.resolve()) in seen or str(Path(source).resolve()) == str(file.resolve()):
+        raise ConfigError(f"{source}: extends: {parent_name} extends this scenario again (a cycle)")
+    parent = _yaml_mapping(file)
+    parent = extended(parent, str(file), file.parent, (*seen, str(Path(source).resolve())))
+    out = {key: parent[key] for key in INHERITED if key in parent and key not in data}
+    if "base" in out and parent.get("base") is not None and Path(str(parent["base"])).suffix:
+        out["base"] = str((file.parent / str(parent["base"])).resolve())  # a file relative to the parent
+    out.update({k: v for k, v in data.items() if k != "scene"})
+    out["scene"] = extend_draws(parent.get("scene") or {}, data.get("scene") or {})
+    return out
 
 
 def _yaml_mapping(path: Path) -> dict[str, Any]:

@@ -40,7 +40,7 @@ from polarwater_detector.layout import (
     STOKES_PRECISIONS,
     SequenceLayout,
 )
-from polarwater_simulator import sediments, sky, sky_polarization
+from polarwater_simulator import illumination, sediments, sky, sky_polarization
 from polarwater_simulator.camera import StereoRig
 from polarwater_simulator.dofp import ANGLES_DEG, DEFAULT_EXTINCTION_RATIO, IMX250_PATTERN, DofpSensor
 from pydantic import (
@@ -79,6 +79,7 @@ if TYPE_CHECKING:  # the names are known when the registries are imported, not t
     SkySpectrumName: TypeAlias = str
     SkyColourName: TypeAlias = str
     CloudPolarizationName: TypeAlias = str
+    CloudDiffuseName: TypeAlias = str
     SedimentName: TypeAlias = str
 else:
     SkyModelName = names_of(sky.SKY_MODELS)
@@ -86,6 +87,7 @@ else:
     SkySpectrumName = names_of(sky.SKY_SPECTRA)
     SkyColourName = names_of(sky.SKY_COLOURS)
     CloudPolarizationName = names_of(sky_polarization.CLOUD_DEPOLARIZATION)
+    CloudDiffuseName = names_of(illumination.CLOUD_DIFFUSE)
     SedimentName = names_of(sediments.SEDIMENTS)
 
 
@@ -189,8 +191,10 @@ class SkyConfig(Strict):
     ``cie_general`` is the CIE standard general sky ``cie_type``, 1-15 from overcast to clear,
     coloured by ``colour`` (``preetham`` with ``turbidity`` 2-10, or ``single_scattering``), its
     degree of polarization lowered under cloud by ``cloud_polarization`` (``hegedus2007`` or
-    ``none``); these four keys need ``cie_general``, and the record leaves them out for the
-    other models.
+    ``none``), and the sun's share of the light lowered under cloud by ``cloud_diffuse``
+    (:data:`polarwater_simulator.illumination.CLOUD_DIFFUSE`: ``none`` keeps ``diffuse_fraction``,
+    ``kasten_czeplak1980`` raises it with the type's cover, to 1 under overcast); these five keys
+    need ``cie_general``, and the record leaves them out for the other models.
     """
 
     sun: Annotated[
@@ -202,6 +206,7 @@ class SkyConfig(Strict):
     turbidity: Annotated[float, Field(ge=2.0, le=10.0)] = 4.0
     colour: SkyColourName = sky.DEFAULT_OPTIONS.colour
     cloud_polarization: CloudPolarizationName = sky_polarization.DEFAULT_CLOUD_DEPOLARIZATION
+    cloud_diffuse: CloudDiffuseName = "none"
     polarization: SkyPolarizationName = sky_polarization.DEFAULT_POLARIZATION
     neutral_point_separation_deg: Annotated[float, Field(ge=0.0, le=90.0)] = (
         sky_polarization.NEUTRAL_POINT_SEPARATION_DEG
@@ -212,7 +217,13 @@ class SkyConfig(Strict):
     tau_550: Annotated[float, Field(gt=0.0, le=2.0)] = 0.0966
     heading_deg: Annotated[float, Field(ge=-360.0, le=360.0)] = 0.0
 
-    GENERAL_KEYS: ClassVar[tuple[str, ...]] = ("cie_type", "turbidity", "colour", "cloud_polarization")
+    GENERAL_KEYS: ClassVar[tuple[str, ...]] = (
+        "cie_type",
+        "turbidity",
+        "colour",
+        "cloud_polarization",
+        "cloud_diffuse",
+    )
 
     @model_validator(mode="after")
     def _general_keys(self) -> SkyConfig:
@@ -232,6 +243,15 @@ class SkyConfig(Strict):
     def options(self) -> sky.SkyOptions:
         """The ``cie_general`` model's :class:`polarwater_simulator.sky.SkyOptions`."""
         return sky.SkyOptions(self.cie_type, self.turbidity, self.colour)
+
+    def diffuse_share(self) -> float:
+        """The sky's share of the global light: ``diffuse_fraction``, raised by cloud (``cloud_diffuse``).
+
+        See :func:`polarwater_simulator.illumination.cloudy_diffuse_fraction`; a sky other than
+        ``cie_general`` has no cloud.
+        """
+        cloud = self.options().cloud_fraction if self.model == "cie_general" else 0.0
+        return illumination.cloudy_diffuse_fraction(self.diffuse_fraction, cloud, self.cloud_diffuse)
 
 
 class DofpConfig(Strict):

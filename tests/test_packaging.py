@@ -68,7 +68,7 @@ def test_wheel_installs_into_a_fresh_venv_and_renders_a_shipped_scene_by_name(va
         names = set(archive.namelist())
     assert tops - {f"polarwater-{PYPROJECT['project']['version']}.dist-info"} == set(PACKAGE_DIRS)
     assert {f"polarwater_scenes/{s}.yaml" for s in ("on_road", "off_road", "range")} <= names
-    scenarios = ("on_road", "off_road", "on_road_rich", "off_road_rich")
+    scenarios = ("on_road", "off_road", "on_road_rich", "off_road_rich", "on_road_cloudy", "off_road_cloudy")
     assert {f"polarwater_scenes/scenarios/{s}.yaml" for s in scenarios} <= names
 
     venv = _fresh_venv(tmp_path, wheel)
@@ -90,7 +90,8 @@ def test_wheel_installs_into_a_fresh_venv_and_renders_a_shipped_scene_by_name(va
         ).stdout
     )
     assert found.pop("scenes") == ["off_road", "off_road_dofp", "on_road", "on_road_dofp", "range"]
-    assert found.pop("scenarios") == ["off_road", "off_road_rich", "on_road", "on_road_rich"]  # in the wheel
+    shipped = ["off_road", "off_road_cloudy", "off_road_rich", "on_road", "on_road_cloudy", "on_road_rich"]
+    assert found.pop("scenarios") == shipped  # in the wheel
     assert found.pop("experiment_scene") == "off_road"  # the experiments find the shipped scenes too
     for module, file in found.items():
         assert Path(file).is_relative_to(venv), f"{module} imported from {file}, not from the wheel"

@@ -220,7 +220,14 @@ FAMILY_KEYS = ("objects.vehicles.", "objects.vegetation.", "objects.structures."
 def test_a_shipped_scenarios_ranges_cover_its_shipped_scene(name, base):
     scenario = sc.load_scenario(name)
     scene = load_scene(resolve(base))
-    assert scenario_names() == ["off_road", "off_road_rich", "on_road", "on_road_rich"]
+    assert scenario_names() == [
+        "off_road",
+        "off_road_cloudy",
+        "off_road_rich",
+        "on_road",
+        "on_road_cloudy",
+        "on_road_rich",
+    ]
     covered = 0
     for path, draw in scenario.draws.items():
         value = scene
