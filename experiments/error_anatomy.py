@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 from polarwater_detector.evaluate import DISTANCE_EDGES_M
+from polarwater_experiments.generalization import world_mean
 
 logger = logging.getLogger(__name__)
 
@@ -420,13 +421,6 @@ def _mean(values: Iterable[Any]) -> float | None:
     return float(np.mean(finite)) if finite else None
 
 
-def _summary(values: list[float | None]) -> dict[str, Any]:
-    """Mean and standard error over worlds of per-world values (None left out)."""
-    finite = np.array([v for v in values if v is not None], float)
-    se = float(finite.std(ddof=1) / np.sqrt(finite.size)) if finite.size > 1 else None
-    return {"mean": float(finite.mean()) if finite.size else None, "se": se, "worlds": int(finite.size)}
-
-
 def per_world(result: dict[str, Any], row: str, key: str) -> dict[str, float | None]:
     """Each test world's ``key`` of ``row``, the mean over its replicates."""
     return {w: _mean(t[key] for t in entry["rows"][row]) for w, entry in result["worlds"].items()}
@@ -434,7 +428,7 @@ def per_world(result: dict[str, Any], row: str, key: str) -> dict[str, float | N
 
 def metric(result: dict[str, Any], row: str, key: str) -> dict[str, Any]:
     """``key`` of ``row``: mean +- SE over the test worlds."""
-    return _summary(list(per_world(result, row, key).values()))
+    return world_mean(list(per_world(result, row, key).values()))
 
 
 def paired(result: dict[str, Any], key: str) -> dict[str, Any]:
@@ -444,7 +438,7 @@ def paired(result: dict[str, Any], key: str) -> dict[str, Any]:
     for world, value in held.items():
         other = own[world]
         differences.append(None if value is None or other is None else value - other)
-    return _summary(differences)
+    return world_mean(differences)
 
 
 def world_curves(result: dict[str, Any], row: str) -> np.ndarray:
@@ -464,7 +458,7 @@ def common_threshold(result: dict[str, Any], row: str) -> dict[str, Any]:
     curves = world_curves(result, row)
     mean = np.nanmean(curves, axis=0)
     j = int(np.nanargmax(mean))
-    best = _summary([float(v) for v in curves[:, j] if math.isfinite(v)])
+    best = world_mean([float(v) for v in curves[:, j] if math.isfinite(v)])
     return {"threshold_nats": float(EDGES_NATS[j])} | best
 
 
@@ -477,7 +471,7 @@ def shares(result: dict[str, Any], row: str, key: str) -> dict[str, dict[str, An
         total = sum(totals.values())
         for name in names:
             per[name].append(totals[name] / total if total else None)
-    return {name: _summary(values) for name, values in per.items()}
+    return {name: world_mean(values) for name, values in per.items()}
 
 
 def fp_rates(result: dict[str, Any], row: str) -> dict[str, dict[str, Any]]:
@@ -489,13 +483,13 @@ def fp_rates(result: dict[str, Any], row: str) -> dict[str, dict[str, Any]]:
             pixels = sum(t["class_pixels"][name] for t in entry["rows"][row])
             fp = sum(t["class_fp"][name] for t in entry["rows"][row])
             per[name].append(fp / pixels if pixels else None)
-    return {name: _summary(values) for name, values in per.items()}
+    return {name: world_mean(values) for name, values in per.items()}
 
 
 def feature_shifts(result: dict[str, Any], row: str, kind: str) -> dict[str, dict[str, Any]]:
     """Each feature's KS statistic for ``kind`` (water or dry) pixels in ``row``: mean +- SE over worlds."""
     return {
-        name: _summary([entry["feature_shift"][row][kind][name] for entry in result["worlds"].values()])
+        name: world_mean([entry["feature_shift"][row][kind][name] for entry in result["worlds"].values()])
         for name in result["features"]
     }
 
@@ -560,7 +554,7 @@ def findings(result: dict[str, Any]) -> list[str]:
         )
     lines.append(line)
     by_distance = shares(result, "held_out", "distance_fp")
-    far = _summary(
+    far = world_mean(
         [
             sum(_world_share(entry, "held_out", "distance_fp", k) or 0.0 for k in FAR_BINS)
             for entry in result["worlds"].values()

@@ -882,9 +882,23 @@ def paired_difference(
     >>> round(m["mean"], 3), round(m["se"], 3), m["worlds"]
     (-0.15, 0.05, 2)
     """
-    diffs = np.array([a[w][metric] - b[w][metric] for w in a if w in b], dtype=float)
-    diffs = diffs[np.isfinite(diffs)]
-    return {"mean": float(diffs.mean()) if diffs.size else None, "se": _se(diffs), "worlds": int(diffs.size)}
+    return world_mean([a[w][metric] - b[w][metric] for w in a if w in b])
+
+
+def world_mean(values: list[float | None]) -> dict[str, Any]:
+    """Mean of per-world values and its standard error over the worlds (None and NaN left out).
+
+    >>> m = world_mean([0.5, None, 0.7])
+    >>> round(m["mean"], 3), round(m["se"], 3), m["worlds"]
+    (0.6, 0.1, 2)
+    """
+    finite = np.array([v for v in values if v is not None], dtype=float)
+    finite = finite[np.isfinite(finite)]
+    return {
+        "mean": float(finite.mean()) if finite.size else None,
+        "se": _se(finite),
+        "worlds": int(finite.size),
+    }
 
 
 def paired_move(result: dict[str, Any], features: str, metric: str) -> dict[str, Any]:

@@ -54,6 +54,7 @@ OPTIONS = {
     "sweep": "also render the sweep of puddles",
     "range_only": "the range curve alone (realism at --size paper)",
     "no_stretch": "leave out the held-out road stretch (one long world of its own, rendered at the size)",
+    "families": "family scenarios drawing --scenario's worlds with one family changed (default: the shipped)",
 }
 """The options a study may take (``--data``, ``--seq``, ...), with their help."""
 
@@ -332,6 +333,17 @@ _ALL = (
             "error_anatomy.png": "error_anatomy/error_anatomy.png",
         },
         options=("scenario", "data"),
+        default_size="reduced",
+    ),
+    _study(
+        "family_ablation",
+        "one family at a time (cloudy skies; the rich families), held out by world: the same test worlds "
+        "with and without it, three feature sets",
+        "family_ablation",
+        {"test": "test", "reduced": "reduced", "paper": "paper"},
+        run="polarwater_experiments.family_ablation:run",
+        sections="polarwater_experiments.family_ablation:sections",
+        options=("scenario", "data", "families"),
         default_size="reduced",
     ),
     _study(
