@@ -1,12 +1,14 @@
-"""A gallery of rich-scenario worlds: left (H film), right (V film), DoLP and the water mask, captioned.
+"""A gallery of rich and cloudy worlds: left (H film), right (V film), DoLP and the water mask, captioned.
 
 ``python -m polarwater_experiments.gallery --scenario on_road_rich --worlds 3 --size 400x225
 --spp 16 --out docs/results/gallery_rich.png`` renders the first listed frame of each world
 (its left and right views as the polarizer films see them, ``(S0 +- S1) / 2``, the left view's
 degree of linear polarization of the green band, and the exact water mask over the left view
 in blue), one world a row, and writes the PNG and a ``.md`` with each row's caption (what was
-drawn: sun, cars, trees, buildings, wear marks, water share). What to look at: glass (car and
-house windows) is bright in the DoLP column, like the water; leaves and paint are not.
+drawn: sun, sky, cars, trees, buildings, wear marks, water share). What to look at: glass (car and
+house windows) is bright in the DoLP column, like the water; leaves and paint are not. The cloudy
+scenario's rows are its first overcast, partly cloudy and clear worlds: under overcast the DoLP of
+the water falls and no sun glints.
 """
 
 from __future__ import annotations
@@ -21,8 +23,14 @@ import numpy as np
 
 LOG = logging.getLogger(__name__)
 
-SCENARIOS = ("on_road_rich", "off_road_rich")
+SCENARIOS = ("on_road_rich", "off_road_rich", "on_road_cloudy")
 """The scenarios the study's gallery shows, one figure each."""
+BY_SKY = ("on_road_cloudy",)
+"""Scenarios whose rows are the first world of each CIE sky group (overcast, partly cloudy, clear)."""
+SKY_GROUPS = ((1, 5, "overcast"), (6, 10, "partly cloudy"), (11, 15, "clear"))
+"""The CIE standard general sky types' groups: first type, last type, name."""
+SEARCHED = 60
+"""Worlds drawn to find the first of each sky group."""
 SIZES = {
     "test": (1, 160, 90, 4),
     "reduced": (3, 400, 225, 16),
@@ -45,15 +53,51 @@ def _tonemap(linear: np.ndarray, white: float) -> np.ndarray:
     return (np.clip(linear / max(white, 1e-12), 0.0, 1.0) ** (1 / 2.2) * 255).astype(np.uint8)
 
 
+def sky_group(cie_type: int) -> str:
+    """The group of a CIE standard general sky type.
+
+    >>> sky_group(3), sky_group(6), sky_group(15)
+    ('overcast', 'partly cloudy', 'clear')
+    """
+    return next(name for low, high, name in SKY_GROUPS if low <= cie_type <= high)
+
+
+def sky_text(config: Any) -> str:
+    """The sky of a world in a caption: its model, and a general sky's CIE type and group."""
+    sky = config.sky
+    if sky.model != "cie_general":
+        return f"sky {sky.model}"
+    return f"sky CIE type {sky.cie_type} ({sky_group(sky.cie_type)})"
+
+
+def by_sky_group(worlds: list[Any], count: int) -> list[Any]:
+    """The first world of each :data:`SKY_GROUPS` group, in the groups' order, at most ``count``."""
+    picked = []
+    for low, high, _ in SKY_GROUPS:
+        first = next((w for w in worlds if low <= w.config.sky.cie_type <= high), None)
+        if first is not None:
+            picked.append(first)
+    return picked[:count]
+
+
 def caption(index: int, world, water_share: float) -> str:
-    """One row's caption: world name, sun, how many of each family, water share of the view."""
+    """One row's caption: world name, sun and sky, how many of each family, water share of the view.
+
+    A world without the rich families (a plain scenario's) names its simple trees, box cars and poles.
+    """
     families = Counter(p.asset.split(":")[0] for p in world.placements)
-    trees = families["wood"]
     sun = world.sun.zenith_deg
+    objects = world.config.objects
+    if world.placements or world.marks:
+        what = (
+            f"cars {families['car']}, trees {families['wood']}, buildings {families['building']}, "
+            f"signs {families['sign']}, wear marks {len(world.marks)}"
+        )
+    else:
+        what = f"plain objects: {objects.trees} sphere trees, {objects.cars} box cars, {objects.poles} poles"
     return (
-        f"row {index + 1}: {world.config.name}, sun zenith {sun:.0f} deg; cars {families['car']}, "
-        f"trees {trees}, buildings {families['building']}, signs {families['sign']}, "
-        f"wear marks {len(world.marks)}; water {100 * water_share:.1f} % of the view"
+        f"row {index + 1}: {world.config.name}, sun zenith {sun:.0f} deg, {sky_text(world.config)}; "
+        f"{what}; water {100 * water_share:.1f} % of the view"
     )
 
 
@@ -112,9 +156,13 @@ def gallery(
     loaded = scenarios.load_scenario(scenario)
     width, height = size
     rows, captions = [], []
-    drawn = scenarios.draw_worlds(loaded, worlds, overrides=scenarios.scaled_overrides((width, height), spp))
+    overrides = scenarios.scaled_overrides((width, height), spp)
+    if scenario in BY_SKY:
+        drawn = by_sky_group(scenarios.draw_worlds(loaded, SEARCHED, overrides=overrides), worlds)
+    else:
+        drawn = scenarios.draw_worlds(loaded, worlds, overrides=overrides)
     for index, config in enumerate(w.config for w in drawn):
-        LOG.info("gallery: world %d of %d", index + 1, worlds)
+        LOG.info("gallery: world %d of %d", index + 1, len(drawn))
         row, share, world = render_row(mi, config)
         rows.append(row)
         captions.append(caption(index, world, share))
@@ -126,7 +174,7 @@ def gallery(
     write_image(out, np.ascontiguousarray(image[..., ::-1]), smallest)  # OpenCV writes BGR
     where = "" if shown == 1.0 else f" (shown at {shown:g}x)"
     lines = [
-        f"# Gallery: {scenario}, {worlds} worlds at {width}x{height}{where}, {spp} spp",
+        f"# Gallery: {scenario}, {len(drawn)} worlds at {width}x{height}{where}, {spp} spp",
         "",
         COLUMNS,
         "",

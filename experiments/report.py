@@ -227,7 +227,7 @@ table1_sections = _one_file(
 
 
 def gallery_sections(out: Path) -> list[Section | None]:
-    """The rich scenarios' gallery, one figure per scenario, captioned from ``gallery.json``."""
+    """The rich and cloudy scenarios' gallery, one figure per scenario, captioned from ``gallery.json``."""
     from polarwater_experiments.gallery import SCENARIOS, figure_caption
 
     def build(record: dict[str, Any]) -> Section:
@@ -239,7 +239,7 @@ def gallery_sections(out: Path) -> list[Section | None]:
             for name in order
             if (out / "gallery" / record[name]["figure"]).is_file()
         )
-        return Section("Gallery of the rich scenarios", figures=figures)
+        return Section("Gallery of the rich and cloudy scenarios", figures=figures)
 
     return [_from_file(out / "gallery" / "gallery.json", "gallery record", build)]
 

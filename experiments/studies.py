@@ -380,7 +380,7 @@ _ALL = (
     ),
     _study(
         "gallery",
-        "frames of the rich scenarios: left, right, DoLP and the water mask, one world a row",
+        "frames of the rich and cloudy scenarios: left, right, DoLP and the water mask, one world a row",
         "gallery",
         {"test": "test", "reduced": "reduced", "paper": "paper"},
         run="polarwater_experiments.gallery:run",
@@ -388,6 +388,7 @@ _ALL = (
             "gallery.json": "gallery/gallery.json",
             "gallery_on_road_rich.png": "gallery/gallery_on_road_rich.png",
             "gallery_off_road_rich.png": "gallery/gallery_off_road_rich.png",
+            "gallery_on_road_cloudy.png": "gallery/gallery_on_road_cloudy.png",
         },
         default_size="reduced",
     ),

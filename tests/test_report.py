@@ -77,7 +77,7 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     table1 = next(t for t in page.tables if t["caption"].startswith("Table I"))
     on_road = json.loads((results_folder / "table1" / "table1.json").read_text())["rows"]["on_road"]
     assert f"{on_road['with_azimuth']['precision']:.3f}" in [text for _, text in table1["body"]]
-    assert len(page.figcaptions) == 20 and all("Look" in c for c in page.figcaptions)
+    assert len(page.figcaptions) == 21 and all("Look" in c for c in page.figcaptions)
     assert "north up and east on the left" in page.figcaptions[2]  # as sky_maps.sky_camera is oriented
     for src in page.images:
         data = np.frombuffer(base64.b64decode(src.split(",", 1)[1]), np.uint8)
@@ -87,7 +87,7 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     assert md.count("Table: ") == 42
     assert "| sequence | source | train [frames] | test [frames] | accuracy without ψ [fraction] |" in md
     assert "| :--- | :--- | ---: | ---: | ---: |" in md
-    assert md.count("![") == 20
+    assert md.count("![") == 21
 
 
 SECTION = re.compile(r"<section(?: data-study=\"[a-z_0-9]+\")?><h2>(.*?)</h2>(.*?)</section>", re.S)
@@ -101,7 +101,7 @@ def test_each_section_opens_with_its_verdict_and_every_number_is_rounded_to_its_
     without = {
         "Sky polarization (Fig. 2)",
         "Example frames",
-        "Gallery of the rich scenarios",
+        "Gallery of the rich and cloudy scenarios",
         "Run configuration, versions and timings",
     }
     for title, body in sections:

@@ -93,7 +93,7 @@ def test_report_in_chromium_images_decode_and_nothing_overflows(results_folder, 
     found = measure(page)
     assert found["innerWidth"] == WIDTH
     assert found["tables"] == 42
-    assert len(found["images"]) == 20
+    assert len(found["images"]) == 21
     # as the reader sees it: no value +- error shows more digits than its error supports
     assert "+- " in found["text"] and overstated(found["text"]) == []
     for image in found["images"]:
