@@ -331,36 +331,32 @@ def run_anatomy(
     from polarwater_detector.fileio import ensure_folder, write_json, write_text
     from polarwater_detector.training import train
     from polarwater_experiments import generalization as gen
-    from polarwater_experiments.runs import WITH_AZIMUTH, geometry_cache
-    from polarwater_simulator.backend import choose_variant, load_mitsuba
+    from polarwater_experiments.runs import WITH_AZIMUTH
+    from polarwater_simulator.backend import load_mitsuba
     from tqdm import tqdm
 
     if size not in SIZES:
         raise ConfigError(f"unknown error_anatomy size {size!r}; choose one of {', '.join(SIZES)}")
     set_name, replicates = SIZES[size]
-    world_set = gen.SIZES[set_name]
     out = ensure_folder(out)
-    variant = choose_variant()
-    mi = load_mitsuba(variant)
-    scenario_obj, drawn = gen.draw(scenario, world_set)
-    folder = Path(data) if data is not None else out / "worlds" / scenario_obj.name
     start = time.perf_counter()
-    if data is None:
-        gen.render_worlds(folder, variant, scenario_obj, drawn, progress)
-    drawn = gen.complete_worlds(folder, drawn)
-    pool = [w.name for w in drawn if w.role == "train"]
-    tests = [w for w in drawn if w.role == "test"]
-    gen.check_splits(folder, pool, [w.name for w in tests])
-    cache = geometry_cache(folder)
+    held_set = gen.held_out_set(out, set_name, replicates, scenario, data, progress)
+    mi = load_mitsuba(held_set.variant)
+    folder, cache, pool, tests, draws = (
+        held_set.folder,
+        held_set.cache,
+        held_set.pool,
+        held_set.tests,
+        held_set.draws,
+    )
     features = WITH_AZIMUTH
-    draws = [gen.training_draw(pool, world_set.train_worlds, r) for r in range(replicates)]
     held = [
         train(folder, worlds, ("train", "test"), features=features, seed=r, cache=cache)
         for r, worlds in enumerate(draws)
     ]
     reference = _samples(folder, pool, ("train", "test"), cache, features, seed=11)
     worlds_out: dict[str, Any] = {}
-    values = gen.world_values(drawn)
+    values = gen.world_values(held_set.worlds)
     for world in tqdm(tests, desc="error anatomy", unit="world", disable=not progress):
         own = [
             train(folder, world.name, "train", features=features, seed=r, cache=cache)
@@ -384,7 +380,7 @@ def run_anatomy(
     result = {
         "size": size,
         "world_set": set_name,
-        "scenario": scenario_obj.name,
+        "scenario": held_set.scenario.name,
         "data": str(folder),
         "features": list(features),
         "replicates": replicates,
@@ -802,19 +798,15 @@ def plot_anatomy(result: dict[str, Any], path: str | Path) -> Path:
 
 def sections(out: Path) -> list[Any]:
     """The report's section, from ``error_anatomy/error_anatomy.json``."""
-    from polarwater_experiments.report import Figure, Section, _findings_text, _from_file
+    from polarwater_experiments.report import StudyPage
 
-    folder = out / "error_anatomy"
-
-    def build(result: dict[str, Any]) -> Any:
-        figure = plot_anatomy(result, folder / "error_anatomy.png")
-        lines = findings(result)
-        return Section(
-            "Error anatomy: where the held-out F1 goes",
-            _findings_text(lines),
-            tables=tables(result),
-            figures=(Figure(figure, FIGURE_CAPTION),),
-            summary=lines[0] if lines else "",
-        )
-
-    return [_from_file(folder / "error_anatomy.json", "error anatomy", build)]
+    page = StudyPage(
+        "error_anatomy",
+        "Error anatomy: where the held-out F1 goes",
+        "error anatomy",
+        findings,
+        tables,
+        plot_anatomy,
+        FIGURE_CAPTION,
+    )
+    return page.sections(out)

@@ -104,29 +104,24 @@ def run_family_ablation(
     from polarwater_experiments import generalization as gen
     from polarwater_experiments.ablations import FEATURE_SETS
     from polarwater_experiments.runs import geometry_cache
-    from polarwater_simulator.backend import choose_variant
     from polarwater_simulator.scenario import load_scenario
 
     if size not in SIZES:
         raise ConfigError(f"unknown family_ablation size {size!r}; choose one of {', '.join(SIZES)}")
     set_name, replicates = SIZES[size]
-    world_set = gen.SIZES[set_name]
     out = ensure_folder(out)
-    variant = choose_variant()
-    base, drawn = gen.draw(scenario, world_set)
-    names = list(families) if families else list(FAMILIES.get(base.name, ()))
+    names = list(families) if families else list(FAMILIES.get(scenario, ()))
     if not names:
-        raise ConfigError(f"--families: no shipped family scenario of {base.name}; name one or more")
-    folder = Path(data) if data is not None else out / "worlds" / base.name
+        raise ConfigError(f"--families: no shipped family scenario of {scenario}; name one or more")
     start = time.perf_counter()
-    if data is None:
-        gen.render_worlds(folder, variant, base, drawn, progress)
-    drawn = gen.complete_worlds(folder, drawn)
-    pool = [w.name for w in drawn if w.role == "train"]
-    tests = [w for w in drawn if w.role == "test"]
-    gen.check_splits(folder, pool, [w.name for w in tests])
-    cache = geometry_cache(folder)
-    draws = [gen.training_draw(pool, world_set.train_worlds, r) for r in range(replicates)]
+    held_set = gen.held_out_set(out, set_name, replicates, scenario, data, progress)
+    base, folder, cache, tests, draws = (
+        held_set.scenario,
+        held_set.folder,
+        held_set.cache,
+        held_set.tests,
+        held_set.draws,
+    )
     models = {
         name: [train(folder, ws, SPLITS, features=f, seed=r, cache=cache) for r, ws in enumerate(draws)]
         for name, f in FEATURE_SETS.items()
@@ -137,9 +132,9 @@ def run_family_ablation(
     result_families: dict[str, Any] = {}
     for family_name in names:
         family = load_scenario(family_name)
-        worlds = family_worlds(base, family, tests, _family_overrides(world_set))
+        worlds = family_worlds(base, family, tests, _family_overrides(held_set.world_set))
         family_folder = out / "families" / family.name
-        gen.render_worlds(family_folder, variant, family, worlds, progress)
+        gen.render_worlds(family_folder, held_set.variant, family, worlds, progress)
         family_cache = geometry_cache(family_folder)
         pairs = dict(zip([w.name for w in worlds], [w.name for w in tests], strict=True))
         rows = {}
@@ -160,7 +155,7 @@ def run_family_ablation(
         "scenario": base.name,
         "data": str(folder),
         "replicates": replicates,
-        "train_worlds": pool,
+        "train_worlds": held_set.pool,
         "training_draws": draws,
         "test_worlds": [w.name for w in tests],
         "feature_sets": {name: list(f) for name, f in FEATURE_SETS.items()},
@@ -322,19 +317,15 @@ def plot_family_ablation(result: dict[str, Any], path: str | Path) -> Path:
 
 def sections(out: Path) -> list[Any]:
     """The report's section, from ``family_ablation/family_ablation.json``."""
-    from polarwater_experiments.report import Figure, Section, _findings_text, _from_file
+    from polarwater_experiments.report import StudyPage
 
-    folder = out / "family_ablation"
-
-    def build(result: dict[str, Any]) -> Any:
-        figure = plot_family_ablation(result, folder / "family_ablation.png")
-        lines = findings(result)
-        return Section(
-            "One family at a time, held out by world",
-            _findings_text(lines),
-            tables=(family_table(result),),
-            figures=(Figure(figure, FIGURE_CAPTION),),
-            summary=lines[0] if lines else "",
-        )
-
-    return [_from_file(folder / "family_ablation.json", "family ablation", build)]
+    page = StudyPage(
+        "family_ablation",
+        "One family at a time, held out by world",
+        "family ablation",
+        findings,
+        lambda result: (family_table(result),),
+        plot_family_ablation,
+        FIGURE_CAPTION,
+    )
+    return page.sections(out)

@@ -448,6 +448,47 @@ def held_out_cells(
     return cells, draws
 
 
+@dataclass
+class HeldOutSet:
+    """A scenario's complete worlds at a world-set size, checked for leaks and ready to train and score.
+
+    ``tests`` are the test worlds (drawn :class:`~polarwater_simulator.scenario.World` objects);
+    ``draws`` the training worlds of each replicate (:func:`training_draw`), as the held-out row draws them.
+    """
+
+    scenario: Any
+    world_set: WorldSet
+    folder: Path
+    worlds: list[Any]
+    pool: list[str]
+    tests: list[Any]
+    cache: Any
+    draws: list[list[str]]
+    variant: str
+
+
+def held_out_set(
+    out: Path, set_name: str, replicates: int, scenario: str, data: str | Path | None, progress: bool
+) -> HeldOutSet:
+    """Render (into ``out/worlds``) or read (``data``) the worlds of ``SIZES[set_name]``; check the splits."""
+    from polarwater_simulator.backend import choose_variant
+
+    world_set = SIZES[set_name]
+    variant = choose_variant()
+    scenario_obj, drawn = draw(scenario, world_set)
+    folder = Path(data) if data is not None else out / "worlds" / scenario_obj.name
+    if data is None:
+        render_worlds(folder, variant, scenario_obj, drawn, progress)
+    drawn = complete_worlds(folder, drawn)
+    pool = [w.name for w in drawn if w.role == "train"]
+    tests = [w for w in drawn if w.role == "test"]
+    check_splits(folder, pool, [w.name for w in tests])
+    draws = [training_draw(pool, world_set.train_worlds, r) for r in range(replicates)]
+    return HeldOutSet(
+        scenario_obj, world_set, folder, drawn, pool, tests, geometry_cache(folder), draws, variant
+    )
+
+
 def check_splits(data: Path, pool: list[str], tests: list[str]) -> dict[str, Any]:
     """Leak checks: held-out worlds share nothing with the training pool; the interleaved row shares a world.
 

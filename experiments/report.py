@@ -199,6 +199,39 @@ def _findings_text(lines: list[str]) -> str:
     return "\n".join(f"- {line}" for line in lines)
 
 
+@dataclass(frozen=True)
+class StudyPage:
+    """How a study's one JSON result becomes its report section: the verdict first, the figure, the tables.
+
+    ``stem`` names both the folder and the files (``<stem>/<stem>.json``, ``<stem>/<stem>.png``).
+    """
+
+    stem: str
+    title: str
+    what: str
+    findings: Callable[[Any], list[str]]
+    tables: Callable[[Any], tuple[Table, ...]]
+    plot: Callable[[Any, Path], Path]
+    caption: str
+
+    def sections(self, out: Path) -> list[Section | None]:
+        """The section from ``out/<stem>/<stem>.json`` (none when the study was not run)."""
+        folder = out / self.stem
+
+        def build(result: Any) -> Section:
+            figure = self.plot(result, folder / f"{self.stem}.png")
+            lines = self.findings(result)
+            return Section(
+                self.title,
+                _findings_text(lines),
+                tables=self.tables(result),
+                figures=(Figure(figure, self.caption),),
+                summary=lines[0] if lines else "",
+            )
+
+        return [_from_file(folder / f"{self.stem}.json", self.what, build)]
+
+
 def validate_sections(out: Path) -> list[Section | None]:
     """The energy model against the render (Fig. 4) and, where run, over the sweep of puddles."""
     path = out / "validate" / "validation.json"

@@ -311,19 +311,15 @@ def plot_surface_classes(result: dict[str, Any], path: str | Path) -> Path:
 
 def sections(out: Path) -> list[Any]:
     """The report's section, from ``surface_classes/surface_classes.json``."""
-    from polarwater_experiments.report import Figure, Section, _findings_text, _from_file
+    from polarwater_experiments.report import StudyPage
 
-    folder = out / "surface_classes"
-
-    def build(result: dict[str, Any]) -> Any:
-        figure = plot_surface_classes(result, folder / "surface_classes.png")
-        lines = findings(result)
-        return Section(
-            "Surface classes: what each surface looks like to the detector",
-            _findings_text(lines),
-            tables=tables(result),
-            figures=(Figure(figure, FIGURE_CAPTION),),
-            summary=lines[0] if lines else "",
-        )
-
-    return [_from_file(folder / "surface_classes.json", "surface-class statistics", build)]
+    page = StudyPage(
+        "surface_classes",
+        "Surface classes: what each surface looks like to the detector",
+        "surface-class statistics",
+        findings,
+        tables,
+        plot_surface_classes,
+        FIGURE_CAPTION,
+    )
+    return page.sections(out)
