@@ -5,7 +5,7 @@ From a rendered folder it gathers, over the listed frames of every world a scena
 
 - the puddles in view (``meta/<seq>/img_*.json``, ``visible_pixels > 0``): distance [m],
   diameter [m] and depth [m];
-- each world's sun zenith [deg], sky radiance model and polarization pattern;
+- each world's sun zenith [deg], sky radiance model (a CIE general sky by its group) and polarization pattern;
 - the water fraction of each frame (``masks/``);
 - the degree of linear polarization of water and of the road. With the Stokes layers it is
   the ground truth, ``sqrt(S1^2 + S2^2) / S0`` of the luminance; without them it is
@@ -114,6 +114,19 @@ def dataset_card(data: str | Path, worlds: list[str] | None = None) -> dict[str,
     return card
 
 
+def sky_label(sky: dict[str, Any]) -> str:
+    """A frame record's sky for the card: its model, a CIE general sky by its group.
+
+    >>> sky_label({"model": "rayleigh"}), sky_label({"model": "cie_general", "cie_type": 4})
+    ('rayleigh', 'CIE overcast')
+    """
+    from polarwater_simulator.sky import cie_group
+
+    if sky.get("model") == "cie_general":
+        return f"CIE {cie_group(int(sky['cie_type']))}"
+    return str(sky.get("model"))
+
+
 def _add_world(card: dict[str, Any], data: Path, world: str, rng: np.random.Generator) -> None:
     records = load_split(data, world, ("train", "test"))
     first = True
@@ -122,9 +135,11 @@ def _add_world(card: dict[str, Any], data: Path, world: str, rng: np.random.Gene
         if first:
             card["worlds"] += 1
             card["sun_zenith_deg"].append(float(meta["sun"]["zenith_deg"]))
-            for key, field in (("sky_model", "model"), ("sky_polarization", "polarization")):
-                value = str(meta["sky"].get(field))
-                card[key][value] = card[key].get(value, 0) + 1
+            for key, value in (
+                ("sky_model", sky_label(meta["sky"])),
+                ("sky_polarization", meta["sky"].get("polarization")),
+            ):
+                card[key][str(value)] = card[key].get(str(value), 0) + 1
             first = False
         card["frames"] += 1
         for puddle in meta["puddles"]:

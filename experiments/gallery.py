@@ -27,8 +27,6 @@ SCENARIOS = ("on_road_rich", "off_road_rich", "on_road_cloudy")
 """The scenarios the study's gallery shows, one figure each."""
 BY_SKY = ("on_road_cloudy",)
 """Scenarios whose rows are the first world of each CIE sky group (overcast, partly cloudy, clear)."""
-SKY_GROUPS = ((1, 5, "overcast"), (6, 10, "partly cloudy"), (11, 15, "clear"))
-"""The CIE standard general sky types' groups: first type, last type, name."""
 SEARCHED = 60
 """Worlds drawn to find the first of each sky group."""
 SIZES = {
@@ -53,27 +51,22 @@ def _tonemap(linear: np.ndarray, white: float) -> np.ndarray:
     return (np.clip(linear / max(white, 1e-12), 0.0, 1.0) ** (1 / 2.2) * 255).astype(np.uint8)
 
 
-def sky_group(cie_type: int) -> str:
-    """The group of a CIE standard general sky type.
-
-    >>> sky_group(3), sky_group(6), sky_group(15)
-    ('overcast', 'partly cloudy', 'clear')
-    """
-    return next(name for low, high, name in SKY_GROUPS if low <= cie_type <= high)
-
-
 def sky_text(config: Any) -> str:
     """The sky of a world in a caption: its model, and a general sky's CIE type and group."""
     sky = config.sky
     if sky.model != "cie_general":
         return f"sky {sky.model}"
-    return f"sky CIE type {sky.cie_type} ({sky_group(sky.cie_type)})"
+    from polarwater_simulator.sky import cie_group
+
+    return f"sky CIE type {sky.cie_type} ({cie_group(sky.cie_type)})"
 
 
 def by_sky_group(worlds: list[Any], count: int) -> list[Any]:
-    """The first world of each :data:`SKY_GROUPS` group, in the groups' order, at most ``count``."""
+    """The first world of each CIE group (overcast, partly cloudy, clear), at most ``count``."""
+    from polarwater_simulator.sky import CIE_GROUPS
+
     picked = []
-    for low, high, _ in SKY_GROUPS:
+    for low, high, _ in CIE_GROUPS:
         first = next((w for w in worlds if low <= w.config.sky.cie_type <= high), None)
         if first is not None:
             picked.append(first)

@@ -167,6 +167,20 @@ degree of polarization falls (:func:`polarwater_simulator.sky_polarization.cloud
 """
 
 
+CIE_GROUPS = ((1, 5, "overcast"), (6, 10, "partly cloudy"), (11, 15, "clear"))
+"""The standard's three groups of types: first type, last type, name."""
+
+
+def cie_group(cie_type: int) -> str:
+    """The group of CIE standard general sky ``cie_type`` (:data:`CIE_GROUPS`).
+
+    >>> cie_group(3), cie_group(6), cie_group(15)
+    ('overcast', 'partly cloudy', 'clear')
+    """
+    cie_parameters(cie_type)
+    return next(name for low, high, name in CIE_GROUPS if low <= cie_type <= high)
+
+
 def cie_parameters(cie_type: int) -> CieParameters:
     """The gradation and indicatrix parameters of CIE standard sky ``cie_type`` (1 to 15).
 
