@@ -22,8 +22,9 @@ beside the interleaved row (each test world's own ``train`` split), with the hea
     distance bin (the ground-truth depth);
 ``features``
     the two-sample Kolmogorov-Smirnov statistic of each feature between a test world's water
-    (and dry ground) pixels and those of the training worlds (held out), or of the world's own
-    training frames (interleaved), on :data:`SAMPLES_PER_FRAME` pixels per class and frame: the
+    (and dry ground) pixels and those of the training pool (held out: every training world, of
+    which each replicate draws K), or of the world's own training frames (interleaved: 0.27 m from
+    the test frames, a floor), on :data:`SAMPLES_PER_FRAME` pixels per class and frame: the
     features whose distribution moves between worlds and not within one.
 
 The average precision is the step-wise sum over the thresholds from high to low (as
@@ -567,7 +568,7 @@ def findings(result: dict[str, Any]) -> list[str]:
         moved = [n for _, n in order if _exceeds(held[n], own[n])]
         stable = [n for _, n in order if n not in moved]
         lines.append(
-            f"features ({kind} pixels): KS statistic against the training worlds (within the world's own "
+            f"features ({kind} pixels): KS statistic against the training pool (within the world's own "
             "frames in brackets); moved between worlds more than within one (by two SE): "
             + (", ".join(f"{n} {_text(held[n])} ({_text(own[n])})" for n in moved) or "none")
             + "; not: "
@@ -676,7 +677,7 @@ def feature_table(result: dict[str, Any]) -> Any:
     ]
     return Table(
         "How far each feature's distribution moves: the two-sample KS statistic between a test world's "
-        "test pixels and the training worlds' pixels (held out) or the world's own training frames' "
+        "test pixels and the training pool's pixels (held out) or the world's own training frames' "
         "(interleaved), water and dry ground pixels apart; mean +- SE over test worlds (0: the same "
         "distribution, 1: disjoint).",
         (
