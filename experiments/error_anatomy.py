@@ -326,8 +326,13 @@ def run_anatomy(
     scenario: str = "on_road",
     data: str | Path | None = None,
     progress: bool = True,
+    worlds: int | None = None,
 ) -> dict[str, Any]:
-    """Train both rows' models, tally every test world; write ``error_anatomy.json`` and ``.md``."""
+    """Train both rows' models, tally every test world; write ``error_anatomy.json`` and ``.md``.
+
+    ``data`` reads a rendered set of the scenario's worlds (the benchmark set at ``paper``), its
+    first ``worlds`` of those complete; without it the set is rendered into ``out/worlds``.
+    """
     from polarwater_detector.errors import ConfigError
     from polarwater_detector.fileio import ensure_folder, write_json, write_text
     from polarwater_detector.training import train
@@ -341,7 +346,7 @@ def run_anatomy(
     set_name, replicates = SIZES[size]
     out = ensure_folder(out)
     start = time.perf_counter()
-    held_set = gen.held_out_set(out, set_name, replicates, scenario, data, progress)
+    held_set = gen.held_out_set(out, set_name, replicates, scenario, data, progress, worlds)
     mi = load_mitsuba(held_set.variant)
     folder, cache, pool, tests, draws = (
         held_set.folder,
@@ -381,6 +386,7 @@ def run_anatomy(
     result = {
         "size": size,
         "world_set": set_name,
+        "worlds_read": worlds,
         "scenario": held_set.scenario.name,
         "data": str(folder),
         "features": list(features),
@@ -398,15 +404,20 @@ def run_anatomy(
     return result
 
 
-def run(out: Path, setting: str, scenario: str | None = None, data: list[Path] | None = None) -> str:
+def run(
+    out: Path,
+    setting: str,
+    scenario: str | None = None,
+    data: list[Path] | None = None,
+    worlds: int | None = None,
+) -> str:
     """The study at ``setting`` (``data``: one folder of the scenario's worlds); prints its findings."""
     from polarwater_detector.errors import ConfigError
+    from polarwater_experiments.study_runs import _progress
 
     if data and len(data) > 1:
         raise ConfigError("--data: error_anatomy reads one folder of worlds")
-    from polarwater_experiments.study_runs import _progress
-
-    result = run_anatomy(out, setting, scenario or "on_road", data[0] if data else None, _progress())
+    result = run_anatomy(out, setting, scenario or "on_road", data[0] if data else None, _progress(), worlds)
     return "\n".join(findings(result))
 
 

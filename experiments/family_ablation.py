@@ -96,8 +96,12 @@ def run_family_ablation(
     families: list[str] | None = None,
     data: str | Path | None = None,
     progress: bool = True,
+    worlds: int | None = None,
 ) -> dict[str, Any]:
-    """Render the families' test worlds, train the held-out models, score both versions; write the result."""
+    """Render the families' test worlds, train the held-out models, score both versions; write the result.
+
+    ``data`` and ``worlds``: the base set, as :func:`~polarwater_experiments.generalization.held_out_set`.
+    """
     from polarwater_detector.errors import ConfigError
     from polarwater_detector.fileio import ensure_folder, write_json, write_text
     from polarwater_detector.training import train
@@ -114,7 +118,7 @@ def run_family_ablation(
     if not names:
         raise ConfigError(f"--families: no shipped family scenario of {scenario}; name one or more")
     start = time.perf_counter()
-    held_set = gen.held_out_set(out, set_name, replicates, scenario, data, progress)
+    held_set = gen.held_out_set(out, set_name, replicates, scenario, data, progress, worlds)
     base, folder, cache, tests, draws = (
         held_set.scenario,
         held_set.folder,
@@ -132,11 +136,11 @@ def run_family_ablation(
     result_families: dict[str, Any] = {}
     for family_name in names:
         family = load_scenario(family_name)
-        worlds = family_worlds(base, family, tests, _family_overrides(held_set.world_set))
+        versions = family_worlds(base, family, tests, _family_overrides(held_set.world_set))
         family_folder = out / "families" / family.name
-        gen.render_worlds(family_folder, held_set.variant, family, worlds, progress)
+        gen.render_worlds(family_folder, held_set.variant, family, versions, progress)
         family_cache = geometry_cache(family_folder)
-        pairs = dict(zip([w.name for w in worlds], [w.name for w in tests], strict=True))
+        pairs = dict(zip([w.name for w in versions], [w.name for w in tests], strict=True))
         rows = {}
         for name, ms in models.items():
             scores = score_worlds(ms, family_folder, list(pairs), family_cache)
@@ -145,13 +149,16 @@ def run_family_ablation(
             "source": family.source,
             "changed_keys": changed_keys(base, family),
             "worlds": list(pairs),
-            "world_values": {w.name: {k: w.drawn.get(k) for k in changed_keys(base, family)} for w in worlds},
+            "world_values": {
+                w.name: {k: w.drawn.get(k) for k in changed_keys(base, family)} for w in versions
+            },
             "rows": rows,
         }
-        logger.info("family %s scored on %d test worlds", family.name, len(worlds))
+        logger.info("family %s scored on %d test worlds", family.name, len(versions))
     result = {
         "size": size,
         "world_set": set_name,
+        "worlds_read": worlds,
         "scenario": base.name,
         "data": str(folder),
         "replicates": replicates,
@@ -174,6 +181,7 @@ def run(
     scenario: str | None = None,
     data: list[Path] | None = None,
     families: list[str] | None = None,
+    worlds: int | None = None,
 ) -> str:
     """The study at ``setting``; prints its findings."""
     from polarwater_detector.errors import ConfigError
@@ -182,9 +190,8 @@ def run(
     if data and len(data) > 1:
         raise ConfigError("--data: family_ablation reads one folder of worlds")
     folder = data[0] if data else None
-    return "\n".join(
-        findings(run_family_ablation(out, setting, scenario or "on_road", families, folder, _progress()))
-    )
+    result = run_family_ablation(out, setting, scenario or "on_road", families, folder, _progress(), worlds)
+    return "\n".join(findings(result))
 
 
 # -- summaries and presentation ----------------------------------------------------------------------------

@@ -468,14 +468,23 @@ class HeldOutSet:
 
 
 def held_out_set(
-    out: Path, set_name: str, replicates: int, scenario: str, data: str | Path | None, progress: bool
+    out: Path,
+    set_name: str,
+    replicates: int,
+    scenario: str,
+    data: str | Path | None,
+    progress: bool,
+    worlds: int | None = None,
 ) -> HeldOutSet:
-    """Render (into ``out/worlds``) or read (``data``) the worlds of ``SIZES[set_name]``; check the splits."""
+    """Render (into ``out/worlds``) or read (``data``) the worlds of ``SIZES[set_name]``; check the splits.
+
+    ``worlds`` keeps only the first so many of the set (of those complete).
+    """
     from polarwater_simulator.backend import choose_variant
 
     world_set = SIZES[set_name]
     variant = choose_variant()
-    scenario_obj, drawn = draw(scenario, world_set)
+    scenario_obj, drawn = draw(scenario, world_set, worlds)
     folder = Path(data) if data is not None else out / "worlds" / scenario_obj.name
     if data is None:
         render_worlds(folder, variant, scenario_obj, drawn, progress)

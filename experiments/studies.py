@@ -54,6 +54,7 @@ OPTIONS = {
     "sweep": "also render the sweep of puddles",
     "range_only": "the range curve alone (realism at --size paper)",
     "no_stretch": "leave out the held-out road stretch (one long world of its own, rendered at the size)",
+    "worlds": "read only the first N worlds of --data (those a result was scored on, in a set grown since)",
     "families": "family scenarios drawing --scenario's worlds with one family changed (default: the shipped)",
 }
 """The options a study may take (``--data``, ``--seq``, ...), with their help."""
@@ -317,7 +318,7 @@ _ALL = (
             "generalization_paper.json": "generalization_paper/generalization.json",
             "dataset_card_paper.png": "generalization_paper/dataset_card.png",
         },
-        options=("scenario", "data", "no_stretch"),
+        options=("scenario", "data", "no_stretch", "worlds"),
         default_size="reduced",
     ),
     _study(
@@ -332,7 +333,7 @@ _ALL = (
             "error_anatomy.json": "error_anatomy/error_anatomy.json",
             "error_anatomy.png": "error_anatomy/error_anatomy.png",
         },
-        options=("scenario", "data"),
+        options=("scenario", "data", "worlds"),
         default_size="reduced",
     ),
     _study(
@@ -343,7 +344,7 @@ _ALL = (
         {"test": "test", "reduced": "reduced", "paper": "paper"},
         run="polarwater_experiments.family_ablation:run",
         sections="polarwater_experiments.family_ablation:sections",
-        options=("scenario", "data", "families"),
+        options=("scenario", "data", "families", "worlds"),
         default_size="reduced",
     ),
     _study(

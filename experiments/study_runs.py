@@ -332,15 +332,22 @@ def run_generalization(
     scenario: str | None = None,
     data: list[Path] | None = None,
     no_stretch: bool = False,
+    worlds: int | None = None,
 ) -> str:
-    """The generalization study on ``scenario``'s worlds (``data``: a rendered set of them)."""
+    """The generalization study on ``scenario``'s worlds (``data``: a rendered set, its first ``worlds``)."""
     from polarwater_experiments.generalization import findings, format_generalization, run_generalization
 
     if data and len(data) > 1:
         raise ConfigError("--data: generalization scores one folder of worlds")
     folder = data[0] if data else None
     result = run_generalization(
-        out, _variant(), size=setting, scenario=scenario or "on_road", data=folder, stretch=not no_stretch
+        out,
+        _variant(),
+        size=setting,
+        scenario=scenario or "on_road",
+        data=folder,
+        worlds=worlds,
+        stretch=not no_stretch,
     )
     return format_generalization(result) + "".join(f"\nfinding: {line}" for line in findings(result))
 

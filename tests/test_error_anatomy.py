@@ -134,3 +134,18 @@ def test_the_study_writes_its_files_and_the_report_section(anatomy):
     (folder / "error_anatomy" / "error_anatomy.json").write_text(json.dumps(saved))
     (section,) = ea.sections(folder)
     assert isinstance(section, Section) and len(section.tables) == 4 and section.figures
+
+
+def test_worlds_reads_only_the_first_worlds_of_the_set(anatomy, tmp_path):
+    from polarwater_detector.errors import DataError
+    from polarwater_experiments import generalization as gen
+
+    out, _ = anatomy
+    scenario, data = str(out.parent / "plain.yaml"), out / "worlds" / "plain"
+    held = gen.held_out_set(tmp_path, "quick", 1, scenario, data, progress=False, worlds=4)
+    assert [w.name for w in held.tests] == ["plain_aab", "plain_aad"] and held.pool == [
+        "plain_aaa",
+        "plain_aac",
+    ]
+    with pytest.raises(DataError, match="two of each role"):  # 3 worlds: one test world
+        gen.held_out_set(tmp_path, "quick", 1, scenario, data, progress=False, worlds=3)
