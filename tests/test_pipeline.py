@@ -23,8 +23,11 @@ def test_illumination_keeps_the_diffuse_fraction():
     e_sky = illumination.sky_horizontal_irradiance(sun, 0.0966, "rayleigh")
     beam = light.sun_normal_irradiance * float(sky.sun_transmittance(sun[2])) * sun[2]
     assert e_sky / (beam + e_sky) == pytest.approx(0.3)
-    with pytest.raises(ValueError, match="diffuse_fraction"):
-        illumination.Illumination.of(sun, 0.0966, "rayleigh", 1.0)
+    hidden = illumination.Illumination.of(sun, 0.0966, "rayleigh", 1.0)  # overcast: all of it is the sky's
+    assert hidden.sun_normal_irradiance == 0.0 and hidden.global_horizontal == pytest.approx(e_sky)
+    for share in (0.0, 1.5):
+        with pytest.raises(ValueError, match="diffuse_fraction"):
+            illumination.Illumination.of(sun, 0.0966, "rayleigh", share)
 
 
 def test_capture_maps_a_white_diffuser_to_the_exposure():
