@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 from polarwater_detector.evaluate import DISTANCE_EDGES_M
-from polarwater_experiments.generalization import world_mean
+from polarwater_experiments.generalization import fmt, world_mean
 
 logger = logging.getLogger(__name__)
 
@@ -412,12 +412,10 @@ def run(
     worlds: int | None = None,
 ) -> str:
     """The study at ``setting`` (``data``: one folder of the scenario's worlds); prints its findings."""
-    from polarwater_detector.errors import ConfigError
-    from polarwater_experiments.study_runs import _progress
+    from polarwater_experiments.study_runs import _progress, one_folder
 
-    if data and len(data) > 1:
-        raise ConfigError("--data: error_anatomy reads one folder of worlds")
-    result = run_anatomy(out, setting, scenario or "on_road", data[0] if data else None, _progress(), worlds)
+    folder = one_folder(data, "error_anatomy")
+    result = run_anatomy(out, setting, scenario or "on_road", folder, _progress(), worlds)
     return "\n".join(findings(result))
 
 
@@ -505,24 +503,14 @@ def feature_shifts(result: dict[str, Any], row: str, kind: str) -> dict[str, dic
 # -- presentation ------------------------------------------------------------------------------------------
 
 
-def _text(summary: dict[str, Any], sign: bool = False) -> str:
-    from polarwater_experiments.tables import round_to_uncertainty
-
-    if summary["mean"] is None:
-        return "n/a"
-    if not summary["se"]:
-        return f"{summary['mean']:+.3f}" if sign else f"{summary['mean']:.3f}"
-    return round_to_uncertainty(summary["mean"], summary["se"], sign=sign)
-
-
 def findings(result: dict[str, Any]) -> list[str]:
     """What the numbers say: ranking, threshold, surfaces, distance and features, each from its figures."""
     worlds = len(result["worlds"])
     lines = []
     held_ap, own_ap = metric(result, "held_out", "ap"), metric(result, "interleaved", "ap")
     lines.append(
-        f"ranking: average precision held out {_text(held_ap)} against interleaved {_text(own_ap)} "
-        f"(paired {_text(paired(result, 'ap'), sign=True)}, {worlds} test worlds): "
+        f"ranking: average precision held out {fmt(held_ap)} against interleaved {fmt(own_ap)} "
+        f"(paired {fmt(paired(result, 'ap'), sign=True)}, {worlds} test worlds): "
         + (
             "the features order a new world's pixels much worse, not only on the wrong side of the threshold"
             if (paired(result, "ap")["mean"] or 0.0) < -0.1
@@ -539,9 +527,9 @@ def findings(result: dict[str, Any]) -> list[str]:
         else "the held-out row loses nothing to the interleaved one here"
     )
     lines.append(
-        f"threshold: held-out F1 {_text(held_f1)} at the trained decision (0 nats), {_text(common)} at the "
+        f"threshold: held-out F1 {fmt(held_f1)} at the trained decision (0 nats), {fmt(common)} at the "
         f"one threshold best over the test worlds ({common['threshold_nats']:+g} nats, an oracle), "
-        f"{_text(best)} at each world's own best (an oracle); interleaved {_text(own_f1)}: {verdict}"
+        f"{fmt(best)} at each world's own best (an oracle); interleaved {fmt(own_f1)}: {verdict}"
     )
     fp_share = shares(result, "held_out", "class_fp")
     top = sorted(((v["mean"] or 0.0, k) for k, v in fp_share.items()), reverse=True)[:3]
@@ -552,13 +540,13 @@ def findings(result: dict[str, Any]) -> list[str]:
         if rates_held[k]["mean"] is not None and rates_own[k]["mean"] is not None
     ]
     line = "surfaces: the held-out false positives lie on "
-    line += ", ".join(f"{k} {_text(fp_share[k])}" for _, k in top)
+    line += ", ".join(f"{k} {fmt(fp_share[k])}" for _, k in top)
     line += " (shares of the false-positive pixels)"
     if rises:
         most = max(rises)[1]
         line += (
             f"; the largest rise of a class's false-positive rate over the interleaved row is {most}'s, "
-            f"from {_text(rates_own[most])} to {_text(rates_held[most])}"
+            f"from {fmt(rates_own[most])} to {fmt(rates_held[most])}"
         )
     lines.append(line)
     by_distance = shares(result, "held_out", "distance_fp")
@@ -570,8 +558,8 @@ def findings(result: dict[str, Any]) -> list[str]:
     )
     largest = max((v["mean"] or 0.0, k) for k, v in by_distance.items())[1]
     lines.append(
-        f"distance: {_text(far)} of the held-out false-positive pixels lie beyond {FAR_M:g} m; "
-        f"the bin holding most is {largest} ({_text(by_distance[largest])})"
+        f"distance: {fmt(far)} of the held-out false-positive pixels lie beyond {FAR_M:g} m; "
+        f"the bin holding most is {largest} ({fmt(by_distance[largest])})"
     )
     for kind in ("water", "dry"):
         held, own = feature_shifts(result, "held_out", kind), feature_shifts(result, "interleaved", kind)
@@ -581,9 +569,9 @@ def findings(result: dict[str, Any]) -> list[str]:
         lines.append(
             f"features ({kind} pixels): KS statistic against the training pool (within the world's own "
             "frames in brackets); moved between worlds more than within one (by two SE): "
-            + (", ".join(f"{n} {_text(held[n])} ({_text(own[n])})" for n in moved) or "none")
+            + (", ".join(f"{n} {fmt(held[n])} ({fmt(own[n])})" for n in moved) or "none")
             + "; not: "
-            + (", ".join(f"{n} {_text(held[n])} ({_text(own[n])})" for n in stable) or "none")
+            + (", ".join(f"{n} {fmt(held[n])} ({fmt(own[n])})" for n in stable) or "none")
         )
     return [line for line in lines if line]
 

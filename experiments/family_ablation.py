@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from polarwater_experiments.generalization import paired_difference, world_mean
+from polarwater_experiments.generalization import fmt, paired_difference, world_mean
 
 logger = logging.getLogger(__name__)
 
@@ -136,6 +136,7 @@ def run_family_ablation(
     result_families: dict[str, Any] = {}
     for family_name in names:
         family = load_scenario(family_name)
+        own = changed_keys(base, family)
         versions = family_worlds(base, family, tests, _family_overrides(held_set.world_set))
         family_folder = out / "families" / family.name
         gen.render_worlds(family_folder, held_set.variant, family, versions, progress)
@@ -147,11 +148,9 @@ def run_family_ablation(
             rows[name] = {"family": {pairs[w]: v for w, v in scores.items()}, "base": base_scores[name]}
         result_families[family.name] = {
             "source": family.source,
-            "changed_keys": changed_keys(base, family),
+            "changed_keys": own,
             "worlds": list(pairs),
-            "world_values": {
-                w.name: {k: w.drawn.get(k) for k in changed_keys(base, family)} for w in versions
-            },
+            "world_values": {w.name: {k: w.drawn.get(k) for k in own} for w in versions},
             "rows": rows,
         }
         logger.info("family %s scored on %d test worlds", family.name, len(versions))
@@ -184,12 +183,9 @@ def run(
     worlds: int | None = None,
 ) -> str:
     """The study at ``setting``; prints its findings."""
-    from polarwater_detector.errors import ConfigError
-    from polarwater_experiments.study_runs import _progress
+    from polarwater_experiments.study_runs import _progress, one_folder
 
-    if data and len(data) > 1:
-        raise ConfigError("--data: family_ablation reads one folder of worlds")
-    folder = data[0] if data else None
+    folder = one_folder(data, "family_ablation")
     result = run_family_ablation(out, setting, scenario or "on_road", families, folder, _progress(), worlds)
     return "\n".join(findings(result))
 
@@ -214,16 +210,6 @@ def polarization_pays(entry: dict[str, Any], version: str) -> dict[str, Any]:
     return paired_difference(rows["with_azimuth"][version], rows["left_only"][version], "f1")
 
 
-def _text(summary: dict[str, Any], sign: bool = False) -> str:
-    from polarwater_experiments.tables import round_to_uncertainty
-
-    if summary["mean"] is None:
-        return "n/a"
-    if not summary["se"]:
-        return f"{summary['mean']:+.3f}" if sign else f"{summary['mean']:.3f}"
-    return round_to_uncertainty(summary["mean"], summary["se"], sign=sign)
-
-
 def findings(result: dict[str, Any]) -> list[str]:
     """Per family: its F1 and precision move with azimuth, what polarization pays; the costliest family."""
     lines = []
@@ -231,10 +217,10 @@ def findings(result: dict[str, Any]) -> list[str]:
         f1, precision = move(entry, "with_azimuth", "f1"), move(entry, "with_azimuth", "precision")
         pays_f, pays_b = polarization_pays(entry, "family"), polarization_pays(entry, "base")
         lines.append(
-            f"{name} ({', '.join(entry['changed_keys'])}): with azimuth, F1 moves by {_text(f1, sign=True)} "
-            f"and precision by {_text(precision, sign=True)} from the base worlds (paired over "
+            f"{name} ({', '.join(entry['changed_keys'])}): with azimuth, F1 moves by {fmt(f1, sign=True)} "
+            f"and precision by {fmt(precision, sign=True)} from the base worlds (paired over "
             f"{f1['worlds']} test worlds, held-out models); polarization (with azimuth minus left only) "
-            f"pays {_text(pays_f, sign=True)} F1 in the family's worlds against {_text(pays_b, sign=True)} "
+            f"pays {fmt(pays_f, sign=True)} F1 in the family's worlds against {fmt(pays_b, sign=True)} "
             "in the base worlds"
         )
     costs = [(move(e, "with_azimuth", "precision")["mean"], n) for n, e in result["families"].items()]

@@ -834,16 +834,22 @@ def run_generalization(
 # -- presentation --------------------------------------------------------------------------------------------
 
 
-def fmt(summary: dict[str, Any] | None) -> str:
+def fmt(summary: dict[str, Any] | None, sign: bool = False) -> str:
     """``mean +- se`` rounded to the error's first significant digit (two when it starts with 1).
+
+    ``sign`` writes the mean's sign (a move or a difference).
 
     >>> fmt({"mean": 0.81234, "se": 0.0234}), fmt({"mean": 0.81234, "se": 0.0123}), fmt({"mean": None})
     ('0.81 +- 0.02', '0.812 +- 0.012', 'n/a')
+    >>> fmt({"mean": 0.05, "se": None}, sign=True)
+    '+0.050'
     """
     if not summary or summary.get("mean") is None:
         return "n/a"
     mean, se = float(summary["mean"]), summary.get("se")
-    return round_to_uncertainty(mean, se) if se else f"{mean:.3f}"
+    if not se:
+        return f"{mean:+.3f}" if sign else f"{mean:.3f}"
+    return round_to_uncertainty(mean, se, sign=sign)
 
 
 def data_notes(result: dict[str, Any]) -> list[str]:

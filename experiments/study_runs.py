@@ -74,6 +74,13 @@ def _progress() -> bool:
     return logging.getLogger().isEnabledFor(logging.INFO)
 
 
+def one_folder(data: list[Path] | None, study: str) -> Path | None:
+    """The one ``--data`` folder of a study that reads one set of worlds (None without ``--data``)."""
+    if data and len(data) > 1:
+        raise ConfigError(f"--data: {study} reads one folder of worlds")
+    return data[0] if data else None
+
+
 def study_dataset(out: Path, preset: str) -> Path:
     """The on-road Table I sequence at ``preset`` (a key of ``runs.PRESETS``), rendered into ``out/data``."""
     from polarwater_experiments.runs import render
@@ -337,9 +344,7 @@ def run_generalization(
     """The generalization study on ``scenario``'s worlds (``data``: a rendered set, its first ``worlds``)."""
     from polarwater_experiments.generalization import findings, format_generalization, run_generalization
 
-    if data and len(data) > 1:
-        raise ConfigError("--data: generalization scores one folder of worlds")
-    folder = data[0] if data else None
+    folder = one_folder(data, "generalization")
     result = run_generalization(
         out,
         _variant(),
