@@ -69,10 +69,11 @@ def _decode_colour_png(path: str | Path) -> np.ndarray | None:
     """
     try:
         with open(path, "rb") as file:
-            data = file.read()
+            data = file.read(33)  # the signature and IHDR first: a PPM frame is not read twice
+            if len(data) < 33 or not data.startswith(_PNG_SIGNATURE) or data[12:16] != b"IHDR":
+                return None
+            data += file.read()
     except OSError:
-        return None
-    if len(data) < 33 or not data.startswith(_PNG_SIGNATURE) or data[12:16] != b"IHDR":
         return None
     bit_depth, colour_type = data[24], data[25]
     if bit_depth != 8 or colour_type not in _PNG_COLOUR_TYPES:

@@ -160,7 +160,9 @@ def render_sequences(
     """Render short sequences of the shipped scenes at 1280x720 (or ``size``) and their measured budget.
 
     Compact layout without history frames and without the Stokes layers (the detector reads the
-    frames and masks only); consecutive frames, as a video. A rerun reuses the frames on disk.
+    frames and masks only), its frames written as binary PPM, the real dataset's format that
+    ``predict`` decodes on the real data (a lossless PNG of the same pixels costs about 25 CPU-ms more
+    a frame to decode); consecutive frames, as a video. A rerun reuses the frames on disk.
 
     Returns
     -------
@@ -174,7 +176,7 @@ def render_sequences(
     load_mitsuba()
     overrides: dict[str, Any] = {
         "drive": {"frames": frames, "history_frames": 0},
-        "render": {"layout": "compact", "stokes_layers": False},
+        "render": {"layout": "compact", "stokes_layers": False, "image_format": "ppm"},
     }
     if size is not None:
         overrides["camera"] = {"width": size[0], "height": size[1], "focal_px": zed_focal_px(size[0])}

@@ -139,6 +139,41 @@ def test_colour_pngs_decode_to_opencvs_pixels_and_others_keep_opencvs_messages(t
         read_image(tmp_path / "crc.png")
 
 
+def test_a_ppm_frame_is_read_once_by_opencv(tmp_path, monkeypatch):
+    """A PPM (the real layout's frames) is told from a PNG by its first bytes, then read by OpenCV alone."""
+    import builtins
+
+    from polarwater_detector import images
+
+    rng = np.random.default_rng(6)
+    frame = rng.integers(0, 256, (9, 32, 3), dtype=np.uint8)
+    path = tmp_path / "img_000000001.ppm"
+    cv2.imwrite(str(path), frame)
+    reads: list[int] = []
+    opened = builtins.open
+
+    class Counting:
+        def __init__(self, file):
+            self.file = file
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.file.close()
+
+        def read(self, size=-1):
+            data = self.file.read(size)
+            reads.append(len(data))
+            return data
+
+    monkeypatch.setattr(builtins, "open", lambda p, mode="r", *a, **k: Counting(opened(p, mode, *a, **k)))
+    assert images._decode_colour_png(path) is None
+    monkeypatch.setattr(builtins, "open", opened)
+    assert reads == [33]  # the signature's bytes only, not the frame's
+    np.testing.assert_array_equal(images.read_image(path), frame)
+
+
 def test_frame_names():
     assert frame_index("video/img_000000123.ppm") == 123 and frame_index("frame.png") is None
     assert shifted_frame_path("v/img_000000010.ppm", -2).name == "img_000000008.ppm"
