@@ -731,11 +731,10 @@ def tables(result: dict[str, Any]) -> tuple[Any, ...]:
 
 def markdown(result: dict[str, Any]) -> str:
     """The findings, then the tables."""
-    lines = [f"# Error anatomy: where the held-out F1 goes ({result['scenario']}, {result['size']})", ""]
-    lines += [f"- {line}" for line in findings(result)]
-    for table in tables(result):
-        lines += ["", table.to_markdown()]
-    return "\n".join(lines) + "\n"
+    from polarwater_experiments.tables import study_markdown
+
+    heading = f"Error anatomy: where the held-out F1 goes ({result['scenario']}, {result['size']})"
+    return study_markdown(heading, findings(result), tables(result))
 
 
 FIGURE_CAPTION = (

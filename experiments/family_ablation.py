@@ -268,9 +268,10 @@ def family_table(result: dict[str, Any]) -> Any:
 
 def markdown(result: dict[str, Any]) -> str:
     """The findings and the table."""
-    lines = [f"# One family at a time: {result['scenario']} ({result['size']})", ""]
-    lines += [f"- {line}" for line in findings(result)]
-    return "\n".join([*lines, "", family_table(result).to_markdown()]) + "\n"
+    from polarwater_experiments.tables import study_markdown
+
+    heading = f"One family at a time: {result['scenario']} ({result['size']})"
+    return study_markdown(heading, findings(result), [family_table(result)])
 
 
 FIGURE_CAPTION = (

@@ -152,10 +152,11 @@ def render_rate(folder: Path) -> dict[str, Any] | None:
     }
 
 
-def complete_worlds(folder: Path, worlds: list[Any]) -> list[Any]:
+def complete_worlds(folder: Path, worlds: list[Any], roles: tuple[str, ...] = ("train", "test")) -> list[Any]:
     """The leading worlds whose every frame is on disk (its metadata, written last), as drawn.
 
-    A benchmark set rendered in part is scored on the worlds finished so far.
+    A benchmark set rendered in part is scored on the worlds finished so far; at least two worlds
+    of each of ``roles`` must be complete (a range set's worlds are all test worlds: ``("test",)``).
 
     A record an older polarwater wrote (before keys with defaults were added) is the same world
     when today's schema reads it as the drawn one (:func:`~polarwater_simulator.generate.same_scene_record`).
@@ -163,7 +164,7 @@ def complete_worlds(folder: Path, worlds: list[Any]) -> list[Any]:
     Raises
     ------
     DataError
-        Fewer than two training or two test worlds are complete, or a world on disk is another
+        Fewer than two worlds of a role in ``roles`` are complete, or a world on disk is another
         scene than the one drawn (another scenario or seed).
     """
     from polarwater_detector.errors import DataError
@@ -180,9 +181,10 @@ def complete_worlds(folder: Path, worlds: list[Any]) -> list[Any]:
         if not same_scene_record(record, world.config.model_dump(mode="json")):
             raise DataError(f"{folder / scene_path(world.name)}: not the world this scenario and seed draw")
         done.append(world)
-    roles = [w.role for w in done]
-    if roles.count("train") < 2 or roles.count("test") < 2:
-        raise DataError(f"{folder}: {len(done)} complete world(s); the study needs two of each role")
+    done_roles = [w.role for w in done]
+    if any(done_roles.count(role) < 2 for role in roles):
+        need = " and ".join(f"two {role}" for role in roles)
+        raise DataError(f"{folder}: {len(done)} complete world(s); the study needs {need} worlds")
     logger.info("%s: scoring the %d complete worlds of %d", folder, len(done), len(worlds))
     return done
 
@@ -363,8 +365,11 @@ def group_difference(values_a: list[float], values_b: list[float]) -> dict[str, 
 # -- the protocols -------------------------------------------------------------------------------------------
 
 
-def _score(model: Any, data: Path, world: str, cache: Any, temporal: bool = True) -> dict[str, Any]:
-    """Score ``world``'s test split; the report keeps the metrics, bins and counts (:func:`_strip`)."""
+def score_world(model: Any, data: Path, world: str, cache: Any, temporal: bool = True) -> dict[str, Any]:
+    """Score ``world``'s test split; the report keeps the metrics, bins and counts (:func:`_strip`).
+
+    ``temporal`` adds the temporally filtered scores (the world needs its history frames).
+    """
     from polarwater_detector.evaluate import evaluate
 
     report = evaluate(
@@ -404,7 +409,7 @@ def interleaved_cells(
                 logger.warning("interleaved row, %s: %s", world, exc)
                 row.append(_empty_cell(str(exc)))
             else:
-                row.append(_score(model, data, world, cache))
+                row.append(score_world(model, data, world, cache))
             bar.update(1)
         cells.append(row)
     return cells
@@ -442,7 +447,7 @@ def held_out_cells(
     for replicate in range(size.replicates):
         worlds = training_draw(pool, size.train_worlds, replicate)
         model = train(data, worlds, ("train", "test"), features=features, seed=replicate, cache=cache)
-        cells.append([_score(model, data, world, cache) for world in tests])
+        cells.append([score_world(model, data, world, cache) for world in tests])
         draws.append(worlds)
         bar.update(len(tests))
     return cells, draws
@@ -732,7 +737,7 @@ def stretch_row(out: Path, variant: str, scenario: Any, size: WorldSet, progress
         cells = []
         for seed in range(size.replicates):
             model = train(data, seq, "train", features=features, seed=seed, cache=cache)
-            cells.append([_score(model, data, seq, cache, temporal=False)])
+            cells.append([score_world(model, data, seq, cache, temporal=False)])
         rows[name] = {"single": {m: summarize(metric_matrix(cells, m)) for m in METRICS}}
     sequence = config.sequence
     return {

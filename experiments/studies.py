@@ -56,6 +56,8 @@ OPTIONS = {
     "no_stretch": "leave out the held-out road stretch (one long world of its own, rendered at the size)",
     "worlds": "read only the first N worlds of --data (those a result was scored on, in a set grown since)",
     "families": "family scenarios drawing --scenario's worlds with one family changed (default: the shipped)",
+    "range_data": "a range scenario's rendered worlds (polarwater render --scenario <scenario>_range): "
+    "many short test worlds",
 }
 """The options a study may take (``--data``, ``--seq``, ...), with their help."""
 
@@ -345,6 +347,17 @@ _ALL = (
         run="polarwater_experiments.family_ablation:run",
         sections="polarwater_experiments.family_ablation:sections",
         options=("scenario", "data", "families", "worlds"),
+        default_size="reduced",
+    ),
+    _study(
+        "range_worlds",
+        "the range across many short test worlds (a range scenario's), held out by world, against the "
+        "benchmark set's test worlds",
+        "range_worlds",
+        {"test": "test", "reduced": "reduced", "paper": "paper"},
+        run="polarwater_experiments.range_worlds:run",
+        sections="polarwater_experiments.range_worlds:sections",
+        options=("scenario", "data", "range_data", "worlds"),
         default_size="reduced",
     ),
     _study(

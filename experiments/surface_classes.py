@@ -267,11 +267,10 @@ def findings(result: dict[str, Any]) -> list[str]:
 
 def markdown(result: dict[str, Any]) -> str:
     """The result as Markdown: the findings, then a table per scenario."""
-    lines = ["# Surface classes: today's worlds and the rich ones", ""]
-    lines += [f"- {line}" for line in findings(result)]
-    for table in tables(result):
-        lines += ["", table.to_markdown()]
-    return "\n".join(lines) + "\n"
+    from polarwater_experiments.tables import study_markdown
+
+    heading = "Surface classes: today's worlds and the rich ones"
+    return study_markdown(heading, findings(result), tables(result))
 
 
 FIGURE_CAPTION = (

@@ -238,3 +238,17 @@ def overstated(text: str) -> list[str]:
         if not supported or len(match.group(2) or "") != len(match.group(4) or ""):
             found.append(match.group(0))
     return found
+
+
+def study_markdown(heading: str, findings: Sequence[str], tables: Sequence[Table]) -> str:
+    """A study's Markdown page: the heading, its findings as a list, then each table.
+
+    >>> print(study_markdown("A study", ["it works"], []), end="")
+    # A study
+    <BLANKLINE>
+    - it works
+    """
+    lines = [f"# {heading}", "", *(f"- {line}" for line in findings)]
+    for table in tables:
+        lines += ["", table.to_markdown()]
+    return "\n".join(lines) + "\n"

@@ -58,8 +58,9 @@ SCENARIOS_DIR = SCENES_DIR / "scenarios"
 def scenario_names() -> list[str]:
     """The shipped scenarios' names, sorted.
 
-    >>> scenario_names()
-    ['off_road', 'off_road_cloudy', 'off_road_rich', 'on_road', 'on_road_cloudy', 'on_road_rich']
+    >>> scenario_names()  # doctest: +NORMALIZE_WHITESPACE
+    ['off_road', 'off_road_cloudy', 'off_road_range', 'off_road_rich',
+     'on_road', 'on_road_cloudy', 'on_road_range', 'on_road_rich']
     """
     return sorted(p.stem for p in SCENARIOS_DIR.glob("*.yaml"))
 

@@ -147,5 +147,5 @@ def test_worlds_reads_only_the_first_worlds_of_the_set(anatomy, tmp_path):
         "plain_aaa",
         "plain_aac",
     ]
-    with pytest.raises(DataError, match="two of each role"):  # 3 worlds: one test world
+    with pytest.raises(DataError, match="two train and two test worlds"):  # 3 worlds: one test world
         gen.held_out_set(tmp_path, "quick", 1, scenario, data, progress=False, worlds=3)
