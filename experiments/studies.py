@@ -381,7 +381,7 @@ _ALL = (
     _study(
         "surface_classes",
         "DoLP, value and right/left contrast of each surface class (water, glass, paint, foliage, ...), "
-        "today's worlds beside the rich ones",
+        "today's worlds beside the cloudy and the rich ones",
         "surface_classes",
         {"test": "test", "reduced": "reduced", "paper": "paper"},
         run="polarwater_experiments.surface_classes:run",

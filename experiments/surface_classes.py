@@ -1,8 +1,8 @@
-"""What the detector's inputs look like on each surface class, in today's worlds and the rich ones.
+"""What the detector's inputs look like on each surface class, in today's worlds, cloudy and rich ones.
 
-For each scenario of :data:`SCENARIOS` (the shipped scenes' scenarios and the rich ones, side by
-side), the first test frame of each of the first ``worlds`` worlds is rendered as a stereo pair
-(the Stokes truth of both views, no denoiser) and each view's pixels are labelled by the shape
+For each scenario of :data:`SCENARIOS` (the shipped scenes' scenarios, their cloudy and their rich
+versions, side by side), the first test frame of each of the first ``worlds`` worlds is rendered as
+a stereo pair (the Stokes truth of both views, no denoiser) and each view's pixels are labelled by the shape
 their centre ray hits first (:mod:`polarwater_simulator.surface_classes`). Per class and world:
 
 * ``share``: the class's share of the left view's pixels;
@@ -32,8 +32,10 @@ import numpy as np
 
 LOG = logging.getLogger(__name__)
 
-SCENARIOS = ("on_road", "on_road_rich", "off_road", "off_road_rich")
-"""Today's worlds and the rich worlds, each scene kind side by side."""
+SCENARIOS = ("on_road", "on_road_cloudy", "on_road_rich", "off_road", "off_road_cloudy", "off_road_rich")
+"""Today's worlds, the same worlds under cloudy skies, and the rich worlds, each scene kind side by side."""
+PANELS_PER_ROW = 3
+"""The figure's panels per row: one scene kind's three versions."""
 SIZES = {
     "test": (1, 160, 90, 4),
     "reduced": (4, 640, 360, 16),
@@ -269,7 +271,7 @@ def markdown(result: dict[str, Any]) -> str:
     """The result as Markdown: the findings, then a table per scenario."""
     from polarwater_experiments.tables import study_markdown
 
-    heading = "Surface classes: today's worlds and the rich ones"
+    heading = "Surface classes: today's worlds, under cloud, and the rich ones"
     return study_markdown(heading, findings(result), tables(result))
 
 
@@ -290,8 +292,14 @@ def plot_surface_classes(result: dict[str, Any], path: str | Path) -> Path:
     from polarwater_detector.fileio import write_figure
 
     scenarios = ordered(result)
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(4.2 * len(scenarios), 4.2), sharex=True, sharey=True)
-    for ax, scenario in zip(np.atleast_1d(axes), scenarios, strict=True):
+    columns = min(len(scenarios), PANELS_PER_ROW)
+    rows = math.ceil(len(scenarios) / columns)
+    fig, axes = plt.subplots(
+        rows, columns, figsize=(4.2 * columns, 4.2 * rows), sharex=True, sharey=True, squeeze=False
+    )
+    for ax in axes.flat[len(scenarios) :]:
+        ax.set_visible(False)
+    for ax, scenario in zip(axes.flat, scenarios, strict=False):
         for name, stats in result["scenarios"][scenario]["classes"].items():
             x, y = stats["dolp"], stats["right_over_left"]
             if x["mean"] is None or y["mean"] is None:
@@ -302,7 +310,8 @@ def plot_surface_classes(result: dict[str, Any], path: str | Path) -> Path:
             ax.annotate(name, (x["mean"], y["mean"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
         ax.axhline(1.0, color="0.7", lw=0.8)
         ax.set(title=scenario, xlabel="DoLP of the class's mean Stokes vector")
-    np.atleast_1d(axes)[0].set_ylabel("right film / left film")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("right film / left film")
     write_figure(path, fig, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return Path(path)
