@@ -29,10 +29,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import itertools
+import logging
 import os
 import tempfile
 import time
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -126,12 +126,10 @@ def score_setting(data: Path, seq: str, config: PipelineConfig, seeds: int = 1) 
 
     cache = GeometryCache.for_dataset(data, config)
     reports = []
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for seed in range(seeds):
-            model = train(data, seq, "train", seed=seed, cache=cache)
-            report = evaluate(model, data, seq, "test", cache=cache)
-            reports.append({key: report[key] for key in (*METRICS, "frames", "skipped")})
+    for seed in range(seeds):
+        model = train(data, seq, "train", seed=seed, cache=cache)
+        report = evaluate(model, data, seq, "test", cache=cache)
+        reports.append({key: report[key] for key in (*METRICS, "frames", "skipped")})
     scores, errors = seed_means(reports)
     frames = split_errors(data, seq, "test", cache=cache)["frames"]
     horizon = np.abs([f["horizon_row_error_px"] for f in frames if "horizon_row_error_px" in f])
@@ -272,9 +270,7 @@ def bench_sequences(
     """
     results: dict[str, Any] = {}
     for data, seq in datasets:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            model = train(data, seq, "train", config=FAST_PIPELINE)
+        model = train(data, seq, "train", config=FAST_PIPELINE)
         entry = time_sequence(model, data, seq, passes)
         entry["data"] = str(data)
         if score:
@@ -318,6 +314,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "--only", nargs="+", default=None, metavar="TEXT", help="run only the settings whose name holds TEXT"
     )
     args = parser.parse_args(argv)
+    logging.captureWarnings(True)  # a library's warnings (a mixture that did not converge) as log lines
     load_before = os.getloadavg()[0]
     results: dict[str, Any] = {"cpus": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:
