@@ -252,7 +252,8 @@ def family_table(result: dict[str, Any]) -> Any:
             )
     return Table(
         f"One family at a time ({result['scenario']}'s {len(result['test_worlds'])} test worlds, each again "
-        f"with the family; held-out models trained on {len(result['train_worlds'])} training worlds, "
+        f"with the family; held-out models, each trained on {len(result['training_draws'][0])} of the "
+        f"{len(result['train_worlds'])} training worlds, "
         f"{result['replicates']} replicate(s); every listed frame scored, single frame): the family's "
         "worlds' metrics and their paired moves from the base worlds, mean +- SE over test worlds.",
         (

@@ -309,8 +309,9 @@ def range_table(result: dict[str, Any]) -> Any:
     ]
     rows.append(("range - base", "", *diffs, ""))
     return Table(
-        f"Detection rate per distance bin across worlds ({result['scenario']}; held-out models trained on "
-        f"{len(result['train_worlds'])} training worlds, {result['replicates']} replicate(s), with azimuth, "
+        f"Detection rate per distance bin across worlds ({result['scenario']}; held-out models, each trained "
+        f"on {len(result['training_draws'][0])} of the {len(result['train_worlds'])} training worlds, "
+        f"{result['replicates']} replicate(s), with azimuth, "
         f"single frame): mean +- SE over test worlds (in brackets the worlds with water in the bin); "
         f"base: the base set's test worlds ({result['base_frames_per_world']} test frames each); range: the "
         f"{result['range_scenario']} worlds ({result['range_frames_per_world']} frames each); the last "

@@ -346,6 +346,10 @@ _ALL = (
         {"test": "test", "reduced": "reduced", "paper": "paper"},
         run="polarwater_experiments.family_ablation:run",
         sections="polarwater_experiments.family_ablation:sections",
+        docs={
+            "family_ablation.json": "family_ablation/family_ablation.json",
+            "family_ablation.png": "family_ablation/family_ablation.png",
+        },
         options=("scenario", "data", "families", "worlds"),
         default_size="reduced",
     ),
