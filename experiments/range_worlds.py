@@ -302,12 +302,12 @@ def range_table(result: dict[str, Any]) -> Any:
         cells = [
             f"{fmt(b)} ({b.get('worlds', 0)})" if b.get("mean") is not None else "n/a" for b in row["bins"]
         ]
-        rows.append((name, str(row["worlds"]), *cells, f"{row['target']['met']} of {row['target']['bins']}"))
+        rows.append((name, int(row["worlds"]), *cells, f"{row['target']['met']} of {row['target']['bins']}"))
     diffs = [
         fmt({"mean": a["difference"], "se": a["se"]}, sign=True) if a["difference"] is not None else "n/a"
         for a in result["agreement"]
     ]
-    rows.append(("range - base", "", *diffs, ""))
+    rows.append(("range - base", None, *diffs, ""))
     return Table(
         f"Detection rate per distance bin across worlds ({result['scenario']}; held-out models, each trained "
         f"on {len(result['training_draws'][0])} of the {len(result['train_worlds'])} training worlds, "
@@ -318,7 +318,7 @@ def range_table(result: dict[str, Any]) -> Any:
         "column: the bins from 3 to 60 m whose SE is <= 0.05.",
         (
             Column("worlds"),
-            Column("test worlds"),
+            Column("test worlds", fmt="{:d}"),
             *(Column(f"{b['min_m']:g}-{b['max_m']:g} [m]") for b in bins),
             Column("bins at target"),
         ),
@@ -361,9 +361,12 @@ def plot_range_worlds(result: dict[str, Any], path: str | Path) -> Path:
         left.errorbar(centres * (1 + offset), means, yerr=ses, marker="o", ms=4, capsize=3, label=label)
         right.plot(centres, ses, marker="o", ms=4, label=name)
     right.axhline(RANGE_TARGET_SE, color="0.3", ls="--", lw=1.0)
+    edges = [bins[0]["min_m"], *(b["max_m"] for b in bins)]
     for ax in (left, right):
         ax.set_xscale("log")
-        ax.set_xlabel("distance [m]")
+        ax.set_xticks(edges, [f"{e:g}" for e in edges])
+        ax.minorticks_off()
+        ax.set_xlabel("distance [m], the bins' edges")
     left.set(ylabel="detection rate", ylim=(0.0, 1.05))
     right.set(ylabel="SE over worlds", ylim=(0.0, None))
     left.legend(fontsize=8)

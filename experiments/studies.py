@@ -361,6 +361,10 @@ _ALL = (
         {"test": "test", "reduced": "reduced", "paper": "paper"},
         run="polarwater_experiments.range_worlds:run",
         sections="polarwater_experiments.range_worlds:sections",
+        docs={
+            "range_worlds.json": "range_worlds/range_worlds.json",
+            "range_worlds.png": "range_worlds/range_worlds.png",
+        },
         options=("scenario", "data", "range_data", "worlds"),
         default_size="reduced",
     ),

@@ -65,8 +65,8 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     # 3 rig comparison (Table I, Table I on the frames every capture keeps, the range bins), image
     # statistics, 6 surface classes (one a scenario), ablations, 3 run, and the 1280x720 on-road
     # section's stress axes and training-world curve, the error anatomy's 4 (summary, classes,
-    # features, worlds) and the family ablation's
-    assert len(page.tables) == 45, captions
+    # features, worlds), the family ablation's and the range worlds'
+    assert len(page.tables) == 46, captions
     for table in page.tables:
         assert table["caption"].strip(), table
         numbers = [(cls, text) for cls, text in table["body"] if NUMBER.match(text)]
@@ -77,17 +77,17 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     table1 = next(t for t in page.tables if t["caption"].startswith("Table I"))
     on_road = json.loads((results_folder / "table1" / "table1.json").read_text())["rows"]["on_road"]
     assert f"{on_road['with_azimuth']['precision']:.3f}" in [text for _, text in table1["body"]]
-    assert len(page.figcaptions) == 22 and all("Look" in c for c in page.figcaptions)
+    assert len(page.figcaptions) == 23 and all("Look" in c for c in page.figcaptions)
     assert "north up and east on the left" in page.figcaptions[2]  # as sky_maps.sky_camera is oriented
     for src in page.images:
         data = np.frombuffer(base64.b64decode(src.split(",", 1)[1]), np.uint8)
         assert cv2.imdecode(data, cv2.IMREAD_COLOR) is not None
 
     assert "```" not in md
-    assert md.count("Table: ") == 45
+    assert md.count("Table: ") == 46
     assert "| sequence | source | train [frames] | test [frames] | accuracy without ψ [fraction] |" in md
     assert "| :--- | :--- | ---: | ---: | ---: |" in md
-    assert md.count("![") == 22
+    assert md.count("![") == 23
 
 
 SECTION = re.compile(r"<section(?: data-study=\"[a-z_0-9]+\")?><h2>(.*?)</h2>(.*?)</section>", re.S)
@@ -113,7 +113,7 @@ def test_each_section_opens_with_its_verdict_and_every_number_is_rounded_to_its_
         assert re.search(r"\d", verdict), (title, verdict)  # generated from the numbers
         if "<figure>" in body and "<table" in body:
             assert body.index("<figure>") < body.index("<table"), title
-    assert len(sections) - len(without) == 19
+    assert len(sections) - len(without) == 20
     assert "holds at [" not in text and "fails at []" not in text  # the claims are a table now
     claims = next(body for title, body in sections if title.startswith("Energy model against"))
     assert '<th scope="col">fails at θ [deg]</th>' in claims
