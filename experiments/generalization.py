@@ -278,21 +278,24 @@ def summarize_cells(cells: list[list[dict[str, Any]]]) -> dict[str, Any]:
 
 def range_bins(cells: list[list[dict[str, Any]]], temporal: bool = False) -> list[dict[str, Any]]:
     """Detection rate per distance bin: mean over replicates per world, then mean +- SE over worlds."""
-    edges = DISTANCE_EDGES_M
     bins = []
-    for index, (low, high) in enumerate(itertools.pairwise(edges)):
-        matrix = [
-            [
-                ((c.get("temporal") or {}) if temporal else c)
-                .get("per_distance", [{}] * len(edges))[index]
-                .get("detection_rate")
-                for c in row
-            ]
-            for row in cells
-        ]
-        s = summarize(matrix)
+    for index, (low, high) in enumerate(itertools.pairwise(DISTANCE_EDGES_M)):
+        s = summarize(bin_matrix(cells, index, temporal))
         bins.append({"min_m": float(low), "max_m": float(high), **s})
     return bins
+
+
+def bin_matrix(cells: list[list[dict[str, Any]]], index: int, temporal: bool = False) -> list[list[Any]]:
+    """The (replicate x world) detection rates of distance bin ``index`` (None: no water in it)."""
+    empty: list[dict[str, Any]] = [{}] * (len(DISTANCE_EDGES_M) - 1)
+    reports = [[(c.get("temporal") or {}) if temporal else c for c in row] for row in cells]
+    return [[r.get("per_distance", empty)[index].get("detection_rate") for r in row] for row in reports]
+
+
+def world_rates(cells: list[list[dict[str, Any]]], index: int) -> list[float]:
+    """Each world's single-frame rate in bin ``index``, the mean over replicates (worlds with water only)."""
+    rates = [_nanmean(list(column)) for column in zip(*bin_matrix(cells, index), strict=True)]
+    return [r for r in rates if math.isfinite(r)]
 
 
 RANGE_TARGET_SE = 0.05

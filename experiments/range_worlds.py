@@ -112,17 +112,6 @@ def score_cells(models: list[Any], folder: Path, worlds: list[str], cache: Any) 
     return [[score_world(m, folder, w, cache, temporal=False) for w in worlds] for m in models]
 
 
-def bin_rates(cells: list[list[dict[str, Any]]], index: int) -> list[float]:
-    """Each world's detection rate in bin ``index``, the mean over replicates (worlds without water: none)."""
-    rates = []
-    for column in zip(*cells, strict=True):
-        values = [c["per_distance"][index].get("detection_rate") for c in column]
-        finite = [float(v) for v in values if v is not None and np.isfinite(v)]
-        if finite:
-            rates.append(float(np.mean(finite)))
-    return rates
-
-
 def row_summary(cells: list[list[dict[str, Any]]], worlds: int) -> dict[str, Any]:
     """A row: the bins (:func:`~polarwater_experiments.generalization.range_bins`), target and metrics."""
     from polarwater_experiments.generalization import metric_matrix, range_bins, range_target, summarize
@@ -139,11 +128,11 @@ def row_summary(cells: list[list[dict[str, Any]]], worlds: int) -> dict[str, Any
 def agreement(base: list[list[dict[str, Any]]], other: list[list[dict[str, Any]]]) -> list[dict[str, Any]]:
     """Per bin: the range worlds' mean rate minus the base worlds', its Welch SE, whether within 2 SE."""
     from polarwater_detector.evaluate import DISTANCE_EDGES_M
-    from polarwater_experiments.generalization import group_difference
+    from polarwater_experiments.generalization import group_difference, world_rates
 
     out = []
     for index, (low, high) in enumerate(itertools.pairwise(DISTANCE_EDGES_M)):
-        a, b = bin_rates(other, index), bin_rates(base, index)
+        a, b = world_rates(other, index), world_rates(base, index)
         d = group_difference(a, b) if len(a) >= 2 and len(b) >= 2 else {"difference": None, "se": None}
         diff, se = d.get("difference"), d.get("se")
         agrees = None if diff is None or not se else bool(abs(diff) <= AGREEMENT_SE * se)

@@ -58,13 +58,15 @@ def test_a_range_scenario_without_its_own_seed_or_with_training_worlds_is_refuse
         rw.started_worlds(tmp_path, "plain_range")
 
 
-def test_bin_rates_average_replicates_per_world_and_leave_out_worlds_without_water():
+def test_world_rates_average_replicates_per_world_and_leave_out_worlds_without_water():
+    from polarwater_experiments.generalization import world_rates
+
     def cell(*rates):
         return {"per_distance": [{"detection_rate": r} for r in rates]}
 
     cells = [[cell(0.2, None), cell(0.6, 0.5)], [cell(0.4, None), cell(1.0, 0.7)]]
-    assert rw.bin_rates(cells, 0) == pytest.approx([0.3, 0.8])
-    assert rw.bin_rates(cells, 1) == pytest.approx([0.6])
+    assert world_rates(cells, 0) == pytest.approx([0.3, 0.8])
+    assert world_rates(cells, 1) == pytest.approx([0.6])
 
 
 @pytest.fixture(scope="module")
