@@ -59,8 +59,8 @@ def scenario_names() -> list[str]:
     """The shipped scenarios' names, sorted.
 
     >>> scenario_names()  # doctest: +NORMALIZE_WHITESPACE
-    ['off_road', 'off_road_cloudy', 'off_road_range', 'off_road_rich',
-     'on_road', 'on_road_cloudy', 'on_road_range', 'on_road_rich']
+    ['off_road', 'off_road_cloudy', 'off_road_range', 'off_road_range_temporal', 'off_road_rich',
+     'on_road', 'on_road_cloudy', 'on_road_range', 'on_road_range_temporal', 'on_road_rich']
     """
     return sorted(p.stem for p in SCENARIOS_DIR.glob("*.yaml"))
 

@@ -69,7 +69,7 @@ def test_wheel_installs_into_a_fresh_venv_and_renders_a_shipped_scene_by_name(va
     assert tops - {f"polarwater-{PYPROJECT['project']['version']}.dist-info"} == set(PACKAGE_DIRS)
     assert {f"polarwater_scenes/{s}.yaml" for s in ("on_road", "off_road", "range")} <= names
     scenarios = ("on_road", "off_road", "on_road_rich", "off_road_rich", "on_road_cloudy", "off_road_cloudy")
-    scenarios += ("on_road_range", "off_road_range")
+    scenarios += ("on_road_range", "off_road_range", "on_road_range_temporal", "off_road_range_temporal")
     assert {f"polarwater_scenes/scenarios/{s}.yaml" for s in scenarios} <= names
 
     venv = _fresh_venv(tmp_path, wheel)
@@ -91,8 +91,8 @@ def test_wheel_installs_into_a_fresh_venv_and_renders_a_shipped_scene_by_name(va
         ).stdout
     )
     assert found.pop("scenes") == ["off_road", "off_road_dofp", "on_road", "on_road_dofp", "range"]
-    shipped = ["off_road", "off_road_cloudy", "off_road_range", "off_road_rich"]
-    shipped += ["on_road", "on_road_cloudy", "on_road_range", "on_road_rich"]
+    shipped = ["off_road", "off_road_cloudy", "off_road_range", "off_road_range_temporal", "off_road_rich"]
+    shipped += ["on_road", "on_road_cloudy", "on_road_range", "on_road_range_temporal", "on_road_rich"]
     assert found.pop("scenarios") == shipped  # in the wheel
     assert found.pop("experiment_scene") == "off_road"  # the experiments find the shipped scenes too
     for module, file in found.items():

@@ -44,6 +44,31 @@ def test_the_shipped_range_scenarios_draw_their_bases_distribution_as_short_test
         ]
 
 
+def test_the_temporal_range_scenarios_render_only_the_earlier_frames_the_filter_reads():
+    for name in ("on_road", "off_road"):
+        base = sc.load_scenario(name)
+        short = sc.load_scenario(f"{rw.range_scenario_name(name)}_temporal")
+        worlds = sc.draw_worlds(short, 4)
+        assert {w.role for w in worlds} == {"test"}
+        others = {s.config.seed for s in (base, sc.load_scenario(rw.range_scenario_name(name)))}
+        assert short.config.seed not in others
+        seq, full = worlds[0].config.sequence, sc.draw_worlds(base, 1)[0].config.sequence
+        # the 5 earlier frames of each listed frame, and nothing else, are rendered
+        assert list(seq.rendered_frames) == list(range(7)) and seq.test_frames() == [5, 6]
+        # ... standing as far back in time as the base set's (the filter's frame interval is the same)
+        drive, base_drive = worlds[0].config.drive, sc.draw_worlds(base, 1)[0].config.drive
+        assert drive.earlier_step / drive.fps == pytest.approx(base_drive.earlier_step / base_drive.fps)
+        assert full.history_frames >= 5 * base_drive.earlier_step
+        changed = changed_keys(base, short)
+        assert set(changed) <= {
+            "drive.earlier_step",
+            "drive.fps",
+            "drive.frames",
+            "drive.history_frames",
+            "drive.test_fraction",
+        }
+
+
 def test_a_range_scenario_without_its_own_seed_or_with_training_worlds_is_refused(tmp_path):
     _write(tmp_path, "plain", PLAIN)
     base = sc.draw_worlds(sc.load_scenario(str(tmp_path / "plain.yaml")), 4)

@@ -224,10 +224,12 @@ def test_a_shipped_scenarios_ranges_cover_its_shipped_scene(name, base):
         "off_road",
         "off_road_cloudy",
         "off_road_range",
+        "off_road_range_temporal",
         "off_road_rich",
         "on_road",
         "on_road_cloudy",
         "on_road_range",
+        "on_road_range_temporal",
         "on_road_rich",
     ]
     covered = 0
