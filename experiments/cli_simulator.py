@@ -342,7 +342,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-stretch", action="store_true", help=OPTIONS["no_stretch"] + " (generalization)")
     p.add_argument("--families", nargs="+", default=None, help=OPTIONS["families"] + " (family_ablation)")
     p.add_argument("--worlds", type=_positive_int, default=None, help=OPTIONS["worlds"])
-    p.add_argument("--range-data", type=Path, default=None, help=OPTIONS["range_data"] + " (range_worlds)")
+    p.add_argument(
+        "--range-data", type=Path, nargs="+", default=None, help=OPTIONS["range_data"] + " (range_worlds)"
+    )
     p.set_defaults(handler=cmd_experiment)
 
     p = sub.add_parser("report", help="write report.html and report.md from a results folder")

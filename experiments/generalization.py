@@ -292,9 +292,9 @@ def bin_matrix(cells: list[list[dict[str, Any]]], index: int, temporal: bool = F
     return [[r.get("per_distance", empty)[index].get("detection_rate") for r in row] for row in reports]
 
 
-def world_rates(cells: list[list[dict[str, Any]]], index: int) -> list[float]:
-    """Each world's single-frame rate in bin ``index``, the mean over replicates (worlds with water only)."""
-    rates = [_nanmean(list(column)) for column in zip(*bin_matrix(cells, index), strict=True)]
+def world_rates(cells: list[list[dict[str, Any]]], index: int, temporal: bool = False) -> list[float]:
+    """Each world's rate in bin ``index``, the mean over replicates (worlds with water only)."""
+    rates = [_nanmean(list(column)) for column in zip(*bin_matrix(cells, index, temporal), strict=True)]
     return [r for r in rates if math.isfinite(r)]
 
 

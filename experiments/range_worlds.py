@@ -23,12 +23,25 @@ With each row, the range target (:func:`~polarwater_experiments.generalization.r
 per bin the range row minus the base row with its Welch SE: both estimate the same curve, so a
 difference beyond 2 SE would say that the short worlds measure something else.
 
+The temporal rows: a *temporal range scenario* (``on_road_range_temporal``,
+``off_road_range_temporal``) draws test worlds of 2 listed frames with only the 5 earlier frames
+the temporal filter reads, at the base set's time offsets (7 rendered frames a world). The range
+worlds with history frames (:func:`has_history`) are scored filtered too, beside the base set's
+test worlds, and give the same three rows for the temporal filter.
+
+The stress axes: the pooled worlds split by each drawn value the generalization study splits by
+(:func:`~polarwater_experiments.generalization.axis_groups`: a number at its median, a choice by
+value), each group's rate per bin as a mean +- SE over its worlds, and the move between groups
+with its Welch SE (:func:`stress_ranges`).
+
 Checks: no range world shares a name or a scene seed with a world of the base set (train or
-test), and the range worlds are all test worlds.
+test) or with another range world, and the range worlds are all test worlds.
 
 Run: ``polarwater experiment range_worlds --size paper --data BENCHMARK_SET --range-data RANGE_SET
---out DIR``, the range set rendered by ``polarwater render --scenario on_road_range --worlds N --out
-RANGE_SET`` (without ``--range-data`` the study renders ``RANGE_WORLDS`` of them into ``DIR``).
+[TEMPORAL_SET] --out DIR``, each set rendered by ``polarwater render --scenario on_road_range
+--worlds N --out RANGE_SET`` (``on_road_range_temporal`` for the temporal one; a folder's scenarios
+are read from its ``dataset.json``); without ``--range-data`` the study renders the size's count
+of the base scenario's range worlds into ``DIR/range_worlds``.
 """
 
 from __future__ import annotations
@@ -36,6 +49,7 @@ from __future__ import annotations
 import itertools
 import logging
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -65,32 +79,112 @@ def range_scenario_name(scenario: str) -> str:
 def started_worlds(folder: Path, scenario: str) -> int:
     """How many of ``scenario``'s worlds a folder holds (complete or not): its ``meta/<world>`` folders.
 
+    A world is named ``<scenario>_<three letters>``, so another scenario whose name starts with this
+    one's (``on_road_range_temporal`` beside ``on_road_range``) is not counted.
+
     Raises
     ------
     DataError
         If the folder holds none.
     """
+    import re
+
     from polarwater_detector.errors import DataError
 
-    count = sum(1 for p in (Path(folder) / "meta").glob(f"{scenario}_*") if p.is_dir())
+    pattern = re.compile(rf"{re.escape(scenario)}_[a-z]{{3}}")
+    count = sum(
+        1 for p in (Path(folder) / "meta").glob(f"{scenario}_*") if p.is_dir() and pattern.fullmatch(p.name)
+    )
     if not count:
         raise DataError(f"{folder}: no world of scenario {scenario} (render it with --scenario {scenario})")
     return count
 
 
-def check_disjoint(base_worlds: list[Any], range_worlds: list[Any]) -> dict[str, int]:
-    """No range world is a base world: names and scene seeds disjoint, every range world a test world.
+def recorded_scenarios(folder: Path) -> dict[str, Any]:
+    """The scenarios a rendered folder's ``dataset.json`` records (``polarwater render --scenario``).
 
     Raises
     ------
     DataError
-        If a name or a seed is shared, or a range world is a training world.
+        If the folder has no ``dataset.json`` or it records no scenario.
+    """
+    from polarwater_detector.errors import DataError
+    from polarwater_detector.fileio import read_json
+    from polarwater_detector.layout import DATASET_FILE
+
+    path = Path(folder) / DATASET_FILE
+    if not path.is_file():
+        raise DataError(f"{path}: missing (a range set is a folder rendered with --scenario)")
+    scenarios = read_json(path, "dataset record").get("scenarios") or {}
+    if not scenarios:
+        raise DataError(f"{path}: no scenario recorded (render the range set with --scenario)")
+    return dict(scenarios)
+
+
+def has_history(folder: Path, world: str) -> bool:
+    """Whether frames were rendered before a world's first listed frame (``history_frames``, dataset.json).
+
+    Those are the earlier frames the temporal filter reads: the ones its split lines name (the real
+    layout), else the frames before each listed one (:func:`polarwater_detector.evaluate.temporal_history`).
+    """
+    from polarwater_detector.fileio import read_json
+    from polarwater_detector.layout import DATASET_FILE
+
+    record = read_json(Path(folder) / DATASET_FILE, "dataset record")
+    return int(record.get("sequences", {}).get(world, {}).get("history_frames", 0)) > 0
+
+
+@dataclass(frozen=True)
+class RangeSet:
+    """One range scenario's complete worlds in a folder; ``temporal``: all have history frames."""
+
+    folder: Path
+    scenario: Any
+    worlds: list[Any]
+    temporal: bool
+
+
+def range_sets(folders: list[Path], world_set: Any) -> list[RangeSet]:
+    """Every scenario the folders record, drawn again and cut to its complete worlds (all test worlds).
+
+    A scenario is loaded from the file its record names when that file exists, else by its name
+    (a shipped scenario); each world on disk must be the one drawn
+    (:func:`~polarwater_experiments.generalization.complete_worlds`).
+    """
+    from polarwater_experiments import generalization as gen
+
+    out = []
+    for folder in folders:
+        for name, record in sorted(recorded_scenarios(folder).items()):
+            source = str(record.get("source") or "")
+            scenario, drawn = gen.draw(
+                source if Path(source).is_file() else name, world_set, started_worlds(folder, name)
+            )
+            drawn = gen.complete_worlds(folder, drawn, roles=("test",))
+            temporal = all(has_history(folder, w.name) for w in drawn)
+            out.append(RangeSet(Path(folder), scenario, drawn, temporal))
+    return out
+
+
+def check_disjoint(base_worlds: list[Any], range_worlds: list[Any]) -> dict[str, int]:
+    """No range world is a base world or another range world: names and scene seeds disjoint, all test worlds.
+
+    Raises
+    ------
+    DataError
+        If a name or a seed is shared (or repeats among the range worlds), or a range world is a
+        training world.
     """
     from polarwater_detector.errors import DataError
 
     names = {w.name for w in base_worlds} & {w.name for w in range_worlds}
     seeds = {w.config.seed for w in base_worlds} & {w.config.seed for w in range_worlds}
     training = [w.name for w in range_worlds if w.role != "test"]
+    repeated = len(range_worlds) - len({w.config.seed for w in range_worlds})
+    if repeated or len({w.name for w in range_worlds}) < len(range_worlds):
+        raise DataError(
+            f"range worlds repeat a world: {repeated} repeated scene seed(s) among the range sets"
+        )
     if names or seeds or training:
         raise DataError(
             f"range worlds overlap the base set: {len(names)} shared name(s), {len(seeds)} shared scene "
@@ -105,41 +199,101 @@ def check_disjoint(base_worlds: list[Any], range_worlds: list[Any]) -> dict[str,
     }
 
 
-def score_cells(models: list[Any], folder: Path, worlds: list[str], cache: Any) -> list[list[dict[str, Any]]]:
-    """(replicate x world) single-frame reports of each world's test split by each model."""
+def score_cells(
+    models: list[Any], folder: Path, worlds: list[str], cache: Any, temporal: bool = False
+) -> list[list[dict[str, Any]]]:
+    """(replicate x world) reports of each world's test split by each model (``temporal``: filtered too)."""
     from polarwater_experiments.generalization import score_world
 
-    return [[score_world(m, folder, w, cache, temporal=False) for w in worlds] for m in models]
+    return [[score_world(m, folder, w, cache, temporal=temporal) for w in worlds] for m in models]
 
 
-def row_summary(cells: list[list[dict[str, Any]]], worlds: int) -> dict[str, Any]:
+def row_summary(cells: list[list[dict[str, Any]]], worlds: int, temporal: bool = False) -> dict[str, Any]:
     """A row: the bins (:func:`~polarwater_experiments.generalization.range_bins`), target and metrics."""
     from polarwater_experiments.generalization import metric_matrix, range_bins, range_target, summarize
 
-    bins = range_bins(cells)
+    bins = range_bins(cells, temporal)
     return {
         "worlds": worlds,
         "bins": bins,
         "target": range_target(bins, worlds),
-        "metrics": {m: summarize(metric_matrix(cells, m)) for m in METRICS},
+        "metrics": {m: summarize(metric_matrix(cells, m, temporal)) for m in METRICS},
     }
 
 
-def agreement(base: list[list[dict[str, Any]]], other: list[list[dict[str, Any]]]) -> list[dict[str, Any]]:
-    """Per bin: the range worlds' mean rate minus the base worlds', its Welch SE, whether within 2 SE."""
+def bin_differences(
+    cells_a: list[list[dict[str, Any]]], cells_b: list[list[dict[str, Any]]], temporal: bool = False
+) -> list[dict[str, Any]]:
+    """Per bin: worlds ``a``'s mean rate minus worlds ``b``'s, its Welch SE, whether within 2 SE."""
     from polarwater_detector.evaluate import DISTANCE_EDGES_M
     from polarwater_experiments.generalization import group_difference, world_rates
 
     out = []
     for index, (low, high) in enumerate(itertools.pairwise(DISTANCE_EDGES_M)):
-        a, b = world_rates(other, index), world_rates(base, index)
+        a, b = world_rates(cells_a, index, temporal), world_rates(cells_b, index, temporal)
         d = group_difference(a, b) if len(a) >= 2 and len(b) >= 2 else {"difference": None, "se": None}
         diff, se = d.get("difference"), d.get("se")
-        agrees = None if diff is None or not se else bool(abs(diff) <= AGREEMENT_SE * se)
+        within = None if diff is None or not se else bool(abs(diff) <= AGREEMENT_SE * se)
         out.append(
-            {"min_m": float(low), "max_m": float(high), "difference": diff, "se": se, "agrees": agrees}
+            {"min_m": float(low), "max_m": float(high), "difference": diff, "se": se, "agrees": within}
         )
     return out
+
+
+def protocol_rows(
+    base: list[list[dict[str, Any]]], short: list[list[dict[str, Any]]], temporal: bool = False
+) -> dict[str, Any]:
+    """Rows base, range and pooled of one filter, and the range-minus-base agreement per bin."""
+    pooled = [b + r for b, r in zip(base, short, strict=True)]
+    return {
+        "rows": {
+            "base": row_summary(base, len(base[0]), temporal),
+            "range": row_summary(short, len(short[0]), temporal),
+            "pooled": row_summary(pooled, len(pooled[0]), temporal),
+        },
+        "agreement": bin_differences(short, base, temporal),
+    }
+
+
+STRESS_FIGURE_AXES = ("sun zenith", "puddle size", "film efficiency", "sky turbidity")
+"""The issue's stress axes, drawn in the figure (the table gives every axis the worlds span)."""
+
+
+def stress_ranges(
+    cells: list[list[dict[str, Any]]], names: list[str], values: dict[str, dict[str, Any]]
+) -> list[dict[str, Any]]:
+    """The test worlds split by each stress axis (:func:`~polarwater_experiments.generalization.axis_groups`).
+
+    Per axis and group: the detection rate per bin, mean +- SE over the group's worlds, with the
+    range target; per bin the move (group a minus group b, Welch SE); and the F1 move.
+    """
+    from polarwater_experiments import generalization as gen
+
+    column = {name: i for i, name in enumerate(names)}
+    f1 = {w: m["f1"] for w, m in gen.per_world_means(cells, names).items()}
+    out = []
+    for axis, group_a, group_b, label_a, label_b in gen.axis_groups(names, values):
+        part_a, part_b = ([[row[column[w]] for w in group] for row in cells] for group in (group_a, group_b))
+        out.append(
+            {
+                "axis": axis,
+                "a": label_a,
+                "b": label_b,
+                "rows": {"a": row_summary(part_a, len(group_a)), "b": row_summary(part_b, len(group_b))},
+                "move": bin_differences(part_a, part_b),
+                "f1": gen.group_difference([f1[w] for w in group_a], [f1[w] for w in group_b]),
+            }
+        )
+    return out
+
+
+def joined(cells_of_sets: list[list[list[dict[str, Any]]]]) -> list[list[dict[str, Any]]]:
+    """Several sets' (replicate x world) cells as one: each replicate's worlds, set after set.
+
+    >>> joined([[["a"], ["b"]], [["c", "d"], ["e", "f"]]])
+    [['a', 'c', 'd'], ['b', 'e', 'f']]
+    """
+    return [list(itertools.chain.from_iterable(rows)) for rows in zip(*cells_of_sets, strict=True)]
 
 
 def run_range_worlds(
@@ -147,16 +301,18 @@ def run_range_worlds(
     size: str = "reduced",
     scenario: str = "on_road",
     data: str | Path | None = None,
-    range_data: str | Path | None = None,
+    range_data: list[Path] | None = None,
     progress: bool = True,
     worlds: int | None = None,
-    range_scenario: str | None = None,
+    range_scenarios: list[str] | None = None,
 ) -> dict[str, Any]:
     """Train the held-out models on the base set, score the base and range worlds; write the result.
 
     ``data`` and ``worlds``: the base set, as :func:`~polarwater_experiments.generalization.held_out_set`;
-    ``range_data``: the rendered range set (every complete world is scored), else rendered into ``out``;
-    ``range_scenario``: a name or file (default: the base scenario's, :func:`range_scenario_name`).
+    ``range_data``: rendered range sets (folders; every complete world of every scenario each
+    records is scored), else ``range_scenarios`` (names or files; default: the base scenario's,
+    :func:`range_scenario_name`) are rendered into ``out/range_worlds``. The temporal rows come from
+    the range worlds with history frames (a ``*_range_temporal`` scenario's, :func:`has_history`).
     """
     from polarwater_detector.errors import ConfigError
     from polarwater_detector.fileio import ensure_folder, write_json, write_text
@@ -167,60 +323,74 @@ def run_range_worlds(
     if size not in SIZES:
         raise ConfigError(f"unknown range_worlds size {size!r}; choose one of {', '.join(SIZES)}")
     set_name, replicates, default_count = SIZES[size]
-    out = ensure_folder(out)
+    root = ensure_folder(out)
     start = time.perf_counter()
-    held = gen.held_out_set(out, set_name, replicates, scenario, data, progress, worlds)
-    range_name = range_scenario or range_scenario_name(held.scenario.name)
-    range_folder = Path(range_data) if range_data is not None else out / "range_worlds"
-    if range_data is None:
-        range_obj, drawn = gen.draw(range_name, held.world_set, default_count)
-        gen.render_worlds(range_folder, held.variant, range_obj, drawn, progress)
-    else:
-        from polarwater_simulator.scenario import load_scenario
-
-        count = started_worlds(range_folder, load_scenario(range_name).name)
-        range_obj, drawn = gen.draw(range_name, held.world_set, count)
-    drawn = gen.complete_worlds(range_folder, drawn, roles=("test",))
-    disjoint = check_disjoint(held.worlds, drawn)
+    held = gen.held_out_set(root, set_name, replicates, scenario, data, progress, worlds)
+    folders = [Path(f) for f in range_data or ()]
+    if not folders:
+        folders = [root / "range_worlds"]
+        for name in range_scenarios or [range_scenario_name(held.scenario.name)]:
+            range_obj, drawn = gen.draw(name, held.world_set, default_count)
+            gen.render_worlds(folders[0], held.variant, range_obj, drawn, progress)
+    sets = range_sets(folders, held.world_set)
+    disjoint = check_disjoint(held.worlds, [w for s in sets for w in s.worlds])
     rendered = time.perf_counter()
     models = [
         train(held.folder, ws, ("train", "test"), features=WITH_AZIMUTH, seed=r, cache=held.cache)
         for r, ws in enumerate(held.draws)
     ]
-    base_names, range_names = [w.name for w in held.tests], [w.name for w in drawn]
-    base_cells = score_cells(models, held.folder, base_names, held.cache)
-    range_cells = score_cells(models, range_folder, range_names, geometry_cache(range_folder))
-    pooled = [b + r for b, r in zip(base_cells, range_cells, strict=True)]
-    rows = {
-        "base": row_summary(base_cells, len(base_names)),
-        "range": row_summary(range_cells, len(range_names)),
-        "pooled": row_summary(pooled, len(base_names) + len(range_names)),
-    }
+    temporal = any(s.temporal for s in sets)
+    base_names = [w.name for w in held.tests]
+    base_cells = score_cells(models, held.folder, base_names, held.cache, temporal)
+    set_cells = [
+        score_cells(models, s.folder, [w.name for w in s.worlds], geometry_cache(s.folder), s.temporal)
+        for s in sets
+    ]
+    range_cells = joined(set_cells)
+    range_names = [w.name for s in sets for w in s.worlds]
+    filtered = [c for s, c in zip(sets, set_cells, strict=True) if s.temporal]
+    names = [*base_names, *range_names]
+    values = gen.world_values([*held.tests, *(w for s in sets for w in s.worlds)])
     result = {
         "size": size,
         "world_set": set_name,
         "worlds_read": worlds,
         "scenario": held.scenario.name,
-        "range_scenario": range_obj.name,
         "data": str(held.folder),
-        "range_data": str(range_folder),
+        "range_sets": [
+            {
+                "folder": str(s.folder),
+                "scenario": s.scenario.name,
+                "worlds": len(s.worlds),
+                "frames_per_world": len(s.worlds[0].config.sequence.test_frames()),
+                "temporal": s.temporal,
+                "render_rate": gen.render_rate(s.folder),
+            }
+            for s in sets
+        ],
         "replicates": replicates,
         "features": "with_azimuth",
         "train_worlds": held.pool,
         "training_draws": held.draws,
         "test_worlds": base_names,
         "range_worlds": range_names,
-        "range_frames_per_world": len(drawn[0].config.sequence.test_frames()),
         "base_frames_per_world": len(held.tests[0].config.sequence.test_frames()),
         "disjoint": disjoint,
-        "rows": rows,
-        "agreement": agreement(base_cells, range_cells),
-        "render_rate": gen.render_rate(range_folder),
-        "seconds": {"render": rendered - start, "detector": time.perf_counter() - rendered},
+        **protocol_rows(base_cells, range_cells),
+        "temporal": None,
+        "stress": stress_ranges([b + r for b, r in zip(base_cells, range_cells, strict=True)], names, values),
     }
-    write_json(out / "range_worlds.json", result, sort_keys=False, allow_nan=True)
-    write_text(out / "range_worlds.md", markdown(result))
-    plot_range_worlds(result, out / "range_worlds.png")
+    if temporal:
+        cells = joined(filtered)
+        temporal_names = [w.name for s in sets if s.temporal for w in s.worlds]
+        result["temporal"] = {
+            "range_worlds": temporal_names,
+            **protocol_rows(base_cells, cells, temporal=True),
+        }
+    result["seconds"] = {"render": rendered - start, "detector": time.perf_counter() - rendered}
+    write_json(root / "range_worlds.json", result, sort_keys=False, allow_nan=True)
+    write_text(root / "range_worlds.md", markdown(result))
+    plot_range_worlds(result, root / "range_worlds.png")
     return result
 
 
@@ -229,7 +399,7 @@ def run(
     setting: str,
     scenario: str | None = None,
     data: list[Path] | None = None,
-    range_data: Path | None = None,
+    range_data: list[Path] | None = None,
     worlds: int | None = None,
 ) -> str:
     """The study at ``setting``; prints its findings."""
@@ -254,81 +424,187 @@ def _target_text(row: dict[str, Any]) -> str:
     return text
 
 
-def findings(result: dict[str, Any]) -> list[str]:
-    """The target on the range and pooled rows, the agreement of short and benchmark worlds, the F1s."""
-    rows = result["rows"]
-    base, short, pooled = rows["base"], rows["range"], rows["pooled"]
-    checked = [a for a in result["agreement"] if a["agrees"] is not None]
-    agree = sum(a["agrees"] for a in checked)
+def _sets_text(result: dict[str, Any], temporal: bool = False) -> str:
+    sets = [s for s in result["range_sets"] if s["temporal"] or not temporal]
+    return ", ".join(f"{s['worlds']} {s['scenario']} of {s['frames_per_world']} frames" for s in sets)
+
+
+def _agreement_text(agreement: list[dict[str, Any]]) -> str | None:
+    checked = [a for a in agreement if a["agrees"] is not None]
     largest = max(checked, key=lambda a: abs(a["difference"]) / a["se"], default=None)
+    if largest is None:
+        return None
+    return (
+        f"the short worlds' rate agrees with the base set's within {AGREEMENT_SE:g} SE in "
+        f"{sum(a['agrees'] for a in checked)} of {len(checked)} bins (largest: {largest['difference']:+.2f} "
+        f"+- {largest['se']:.2f} at {largest['min_m']:g}-{largest['max_m']:g} m)"
+    )
+
+
+def _protocol_findings(result: dict[str, Any], part: dict[str, Any], kind: str) -> list[str]:
+    rows = part["rows"]
+    base, short, pooled = rows["base"], rows["range"], rows["pooled"]
     lines = [
-        f"range worlds ({short['worlds']} test worlds of {result['range_frames_per_world']} frames, held-out "
-        f"models, single frame, with azimuth): {_target_text(short)}",
-        f"pooled with the base set's {base['worlds']} test worlds ({pooled['worlds']} worlds): "
+        f"{kind}: range worlds ({_sets_text(result, kind == 'temporal')}; held-out models, with azimuth): "
+        f"{_target_text(short)}",
+        f"{kind}: pooled with the base set's {base['worlds']} test worlds ({pooled['worlds']} worlds): "
         f"{_target_text(pooled)}; the base set alone: {_target_text(base)}",
     ]
-    if largest is not None:
-        lines.append(
-            f"the short worlds' rate agrees with the base set's within {AGREEMENT_SE:g} SE in {agree} of "
-            f"{len(checked)} bins (largest: {largest['difference']:+.2f} +- {largest['se']:.2f} at "
-            f"{largest['min_m']:g}-{largest['max_m']:g} m)"
-        )
+    agreement = _agreement_text(part["agreement"])
+    lines += [f"{kind}: {agreement}"] if agreement else []
     lines.append(
-        f"held-out F1 (single frame): {fmt(short['metrics']['f1'])} on the range worlds, "
+        f"{kind}: held-out F1 {fmt(short['metrics']['f1'])} on the range worlds, "
         f"{fmt(base['metrics']['f1'])} on the base set's test worlds"
     )
     return lines
 
 
+def _stress_text(axis: dict[str, Any]) -> str:
+    moves = [m for m in axis["move"] if m["agrees"] is not None]
+    beyond = [m for m in moves if not m["agrees"]]
+    largest = max(moves, key=lambda m: abs(m["difference"]) / m["se"], default=None)
+    rows, f1 = axis["rows"], axis["f1"]
+    text = (
+        f"stress axis {axis['axis']} ({axis['a']}: {rows['a']['worlds']} worlds, {axis['b']}: "
+        f"{rows['b']['worlds']}): F1 a - b {fmt({'mean': f1['difference'], 'se': f1['se']}, True)}; "
+        f"the rate moves beyond {AGREEMENT_SE:g} SE in {len(beyond)} of {len(moves)} bins"
+    )
+    if largest is not None:
+        text += (
+            f" (largest {largest['difference']:+.2f} +- {largest['se']:.2f} at "
+            f"{largest['min_m']:g}-{largest['max_m']:g} m)"
+        )
+    return text + f"; SE <= 0.05 in {rows['a']['target']['met']} and {rows['b']['target']['met']} of 5 bins"
+
+
+def findings(result: dict[str, Any]) -> list[str]:
+    """Per filter the target, the agreement of short and base worlds and the F1s; each stress axis's move."""
+    lines = _protocol_findings(result, result, "single frame")
+    if result.get("temporal"):
+        lines += _protocol_findings(result, result["temporal"], "temporal")
+    else:
+        lines.append("temporal: no range world has history frames (render a *_range_temporal scenario)")
+    return lines + [_stress_text(axis) for axis in result["stress"]]
+
+
+def _bin_cells(bins: list[dict[str, Any]]) -> list[str]:
+    return [f"{fmt(b)} ({b.get('worlds', 0)})" if b.get("mean") is not None else "n/a" for b in bins]
+
+
+def _move_cells(moves: list[dict[str, Any]]) -> list[str]:
+    return [
+        fmt({"mean": m["difference"], "se": m["se"]}, sign=True) if m["difference"] is not None else "n/a"
+        for m in moves
+    ]
+
+
+def _bin_columns(result: dict[str, Any]) -> tuple[Any, ...]:
+    from polarwater_experiments.tables import Column
+
+    return tuple(Column(f"{b['min_m']:g}-{b['max_m']:g} [m]") for b in result["rows"]["base"]["bins"])
+
+
 def range_table(result: dict[str, Any]) -> Any:
-    """Rows base, range, pooled and range minus base: the rate per bin, mean +- SE (worlds with water)."""
+    """Per filter rows base, range, pooled and range minus base: the rate per bin, mean +- SE."""
     from polarwater_experiments.tables import Column, Table
 
-    bins = result["rows"]["base"]["bins"]
     rows = []
-    for name in ROWS:
-        row = result["rows"][name]
-        cells = [
-            f"{fmt(b)} ({b.get('worlds', 0)})" if b.get("mean") is not None else "n/a" for b in row["bins"]
-        ]
-        rows.append((name, int(row["worlds"]), *cells, f"{row['target']['met']} of {row['target']['bins']}"))
-    diffs = [
-        fmt({"mean": a["difference"], "se": a["se"]}, sign=True) if a["difference"] is not None else "n/a"
-        for a in result["agreement"]
-    ]
-    rows.append(("range - base", None, *diffs, ""))
+    parts = [("single", result), *([("temporal", result["temporal"])] if result.get("temporal") else [])]
+    for kind, part in parts:
+        for name in ROWS:
+            row = part["rows"][name]
+            target = f"{row['target']['met']} of {row['target']['bins']}"
+            rows.append((name, kind, int(row["worlds"]), *_bin_cells(row["bins"]), target))
+        rows.append(("range - base", kind, None, *_move_cells(part["agreement"]), ""))
     return Table(
         f"Detection rate per distance bin across worlds ({result['scenario']}; held-out models, each trained "
         f"on {len(result['training_draws'][0])} of the {len(result['train_worlds'])} training worlds, "
-        f"{result['replicates']} replicate(s), with azimuth, "
-        f"single frame): mean +- SE over test worlds (in brackets the worlds with water in the bin); "
-        f"base: the base set's test worlds ({result['base_frames_per_world']} test frames each); range: the "
-        f"{result['range_scenario']} worlds ({result['range_frames_per_world']} frames each); the last "
-        "column: the bins from 3 to 60 m whose SE is <= 0.05.",
+        f"{result['replicates']} replicate(s), with azimuth): mean +- SE over test worlds (in brackets the "
+        f"worlds with water in the bin); base: the base set's test worlds ({result['base_frames_per_world']} "
+        f"test frames each); range: {_sets_text(result)} (temporal: those with history "
+        "frames); the last column: the bins from 3 to 60 m whose SE is <= 0.05.",
         (
             Column("worlds"),
+            Column("filter"),
             Column("test worlds", fmt="{:d}"),
-            *(Column(f"{b['min_m']:g}-{b['max_m']:g} [m]") for b in bins),
+            *_bin_columns(result),
             Column("bins at target"),
         ),
         rows,
     )
 
 
+def stress_table(result: dict[str, Any]) -> Any:
+    """Per stress axis, the two groups' rates per bin and the move, over the pooled worlds, single frame."""
+    from polarwater_experiments.tables import Column, Table
+
+    rows = []
+    for axis in result["stress"]:
+        for group in ("a", "b"):
+            row = axis["rows"][group]
+            rows.append(
+                (
+                    axis["axis"],
+                    axis[group],
+                    int(row["worlds"]),
+                    *_bin_cells(row["bins"]),
+                    fmt(row["metrics"]["f1"]),
+                )
+            )
+        f1 = fmt({"mean": axis["f1"]["difference"], "se": axis["f1"]["se"]}, sign=True)
+        rows.append((axis["axis"], "a - b", None, *_move_cells(axis["move"]), f1))
+    return Table(
+        "Stress axes across worlds: the pooled test worlds (the base set's and the range worlds) split at "
+        "the median of a drawn number, or by a drawn choice; per group the held-out detection rate per "
+        "distance bin (single frame, with azimuth), mean +- SE over the group's worlds, and F1; the a - b "
+        "rows: the move with its Welch SE.",
+        (
+            Column("axis"),
+            Column("group"),
+            Column("test worlds", fmt="{:d}"),
+            *_bin_columns(result),
+            Column("F1"),
+        ),
+        rows,
+    )
+
+
 def markdown(result: dict[str, Any]) -> str:
-    """The findings and the table."""
+    """The findings and the tables."""
     from polarwater_experiments.tables import study_markdown
 
     heading = f"The range across many short test worlds: {result['scenario']} ({result['size']})"
-    return study_markdown(heading, findings(result), [range_table(result)])
+    return study_markdown(heading, findings(result), list(tables(result)))
+
+
+def tables(result: dict[str, Any]) -> tuple[Any, ...]:
+    """The range table, and the stress table when some axis splits the worlds."""
+    return (range_table(result),) + ((stress_table(result),) if result["stress"] else ())
 
 
 FIGURE_CAPTION = (
-    "Left: the held-out detection rate against distance (single frame, with azimuth), mean +- SE over "
-    "test worlds, for the base set's test worlds, the short range worlds and both pooled. Right: each "
-    "row's SE per bin against the 0.05 target (dashed). Look at whether the short worlds follow the "
-    "benchmark worlds' curve, and which bins still miss the target."
+    "Top left: the held-out detection rate against distance (with azimuth), mean +- SE over test worlds, "
+    "for the base set's test worlds, the short range worlds and both pooled (solid: single frame; "
+    "dashed: temporal, over the range worlds with history frames). Top right: each row's SE per bin against "
+    "the 0.05 target (dashed grey). Below: the pooled worlds split by each stress axis, single frame. "
+    "Look at whether the short worlds follow the benchmark worlds' curve, which bins still miss the "
+    "target, and which axes move the curve by more than its error bars."
 )
+
+
+def _log_distance_axis(ax: Any, bins: list[dict[str, Any]]) -> None:
+    edges = [bins[0]["min_m"], *(b["max_m"] for b in bins)]
+    ax.set_xscale("log")
+    ax.set_xticks(edges, [f"{e:g}" for e in edges])
+    ax.minorticks_off()
+    ax.set_xlabel("distance [m], the bins' edges")
+
+
+def _curve(ax: Any, bins: list[dict[str, Any]], offset: float, **style: Any) -> Any:
+    centres = np.array([np.sqrt(b["min_m"] * b["max_m"]) for b in bins])
+    means = np.array([np.nan if b["mean"] is None else b["mean"] for b in bins])
+    ses = np.array([np.nan if b.get("se") is None else b["se"] for b in bins])
+    return ax.errorbar(centres * (1 + offset), means, yerr=ses, marker="o", ms=3.5, capsize=3, **style)
 
 
 def plot_range_worlds(result: dict[str, Any], path: str | Path) -> Path:
@@ -340,25 +616,48 @@ def plot_range_worlds(result: dict[str, Any], path: str | Path) -> Path:
     from polarwater_detector.fileio import write_figure
     from polarwater_experiments.generalization import RANGE_TARGET_SE
 
-    fig, (left, right) = plt.subplots(1, 2, figsize=(9.5, 3.6))
-    for offset, name in zip((-0.04, 0.0, 0.04), ROWS, strict=True):
-        bins = result["rows"][name]["bins"]
-        centres = np.array([np.sqrt(b["min_m"] * b["max_m"]) for b in bins])
-        means = np.array([np.nan if b["mean"] is None else b["mean"] for b in bins])
-        ses = np.array([np.nan if b.get("se") is None else b["se"] for b in bins])
-        label = f"{name} ({result['rows'][name]['worlds']} worlds)"
-        left.errorbar(centres * (1 + offset), means, yerr=ses, marker="o", ms=4, capsize=3, label=label)
-        right.plot(centres, ses, marker="o", ms=4, label=name)
-    right.axhline(RANGE_TARGET_SE, color="0.3", ls="--", lw=1.0)
-    edges = [bins[0]["min_m"], *(b["max_m"] for b in bins)]
+    axes_shown = [a for a in result["stress"] if a["axis"] in STRESS_FIGURE_AXES]
+    fig = plt.figure(figsize=(12.0, 7.2 if axes_shown else 3.8))
+    grid = fig.add_gridspec(2 if axes_shown else 1, 4, height_ratios=[1.15, 1.0] if axes_shown else None)
+    left, right = fig.add_subplot(grid[0, :2]), fig.add_subplot(grid[0, 2:])
+    parts = [
+        ("single", result, "-"),
+        *([("temporal", result["temporal"], "--")] if result.get("temporal") else []),
+    ]
+    for kind, part, ls in parts:
+        for offset, name, colour in zip((-0.04, 0.0, 0.04), ROWS, ("C0", "C1", "C2"), strict=True):
+            bins = part["rows"][name]["bins"]
+            label = f"{name}, {kind} ({part['rows'][name]['worlds']} worlds)"
+            _curve(
+                left, bins, offset + (0.015 if kind == "temporal" else 0.0), ls=ls, color=colour, label=label
+            )
+            centres = [np.sqrt(b["min_m"] * b["max_m"]) for b in bins]
+            right.plot(
+                centres,
+                [np.nan if b.get("se") is None else b["se"] for b in bins],
+                ls=ls,
+                color=colour,
+                marker="o",
+                ms=3.5,
+                label=f"{name}, {kind}",
+            )
+    right.axhline(RANGE_TARGET_SE, color="0.5", ls=":", lw=1.2)
+    bins = result["rows"]["base"]["bins"]
     for ax in (left, right):
-        ax.set_xscale("log")
-        ax.set_xticks(edges, [f"{e:g}" for e in edges])
-        ax.minorticks_off()
-        ax.set_xlabel("distance [m], the bins' edges")
+        _log_distance_axis(ax, bins)
     left.set(ylabel="detection rate", ylim=(0.0, 1.05))
     right.set(ylabel="SE over worlds", ylim=(0.0, None))
-    left.legend(fontsize=8)
+    left.legend(fontsize=7, ncol=2)
+    right.legend(fontsize=7, ncol=2)
+    for column, axis in enumerate(axes_shown[:4]):
+        ax = fig.add_subplot(grid[1, column])
+        for offset, group, colour in ((-0.03, "a", "C3"), (0.03, "b", "C4")):
+            row = axis["rows"][group]
+            _curve(ax, row["bins"], offset, color=colour, label=f"{axis[group]} ({row['worlds']})")
+        _log_distance_axis(ax, bins)
+        ax.set(title=axis["axis"], ylim=(0.0, 1.05), ylabel="detection rate" if column == 0 else None)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
     write_figure(path, fig, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return Path(path)
@@ -373,7 +672,7 @@ def sections(out: Path) -> list[Any]:
         "The range across many short test worlds",
         "range worlds",
         findings,
-        lambda result: (range_table(result),),
+        tables,
         plot_range_worlds,
         FIGURE_CAPTION,
     )

@@ -56,8 +56,8 @@ OPTIONS = {
     "no_stretch": "leave out the held-out road stretch (one long world of its own, rendered at the size)",
     "worlds": "read only the first N worlds of --data (those a result was scored on, in a set grown since)",
     "families": "family scenarios drawing --scenario's worlds with one family changed (default: the shipped)",
-    "range_data": "a range scenario's rendered worlds (polarwater render --scenario <scenario>_range): "
-    "many short test worlds",
+    "range_data": "range scenarios' rendered worlds (polarwater render --scenario <scenario>_range, "
+    "<scenario>_range_temporal): many short test worlds, one folder or more",
 }
 """The options a study may take (``--data``, ``--seq``, ...), with their help."""
 

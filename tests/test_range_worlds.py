@@ -22,9 +22,12 @@ def _write(folder, name, data):
     return str(path)
 
 
-def _range(folder, seed=77):
-    data = {"name": "plain_range", "extends": "plain.yaml", "test_worlds": 1.0, "scene": SHORT}
-    return _write(folder, "plain_range", data | ({"seed": seed} if seed is not None else {}))
+HISTORY = {"drive": {"frames": 2, "fps": 15.0, "earlier_step": 1, "history_frames": 5, "test_fraction": 1.0}}
+
+
+def _range(folder, seed=77, name="plain_range", scene=None):
+    data = {"name": name, "extends": "plain.yaml", "test_worlds": 1.0, "scene": scene or SHORT}
+    return _write(folder, name, data | ({"seed": seed} if seed is not None else {}))
 
 
 def test_the_shipped_range_scenarios_draw_their_bases_distribution_as_short_test_worlds():
@@ -79,6 +82,9 @@ def test_a_range_scenario_without_its_own_seed_or_with_training_worlds_is_refuse
     mixed = sc.draw_worlds(sc.load_scenario(_write(tmp_path, "mixed", data)), 2)
     with pytest.raises(DataError, match="1 training world"):
         rw.check_disjoint(base, mixed)
+    short = sc.draw_worlds(sc.load_scenario(_range(tmp_path)), 2)
+    with pytest.raises(DataError, match="2 repeated scene seed"):
+        rw.check_disjoint(base, short + short)  # a range set given twice
     with pytest.raises(DataError, match="no world of scenario plain_range"):
         rw.started_worlds(tmp_path, "plain_range")
 
@@ -99,22 +105,31 @@ def study(tmp_path_factory, variant):
     folder = tmp_path_factory.mktemp("range_worlds")
     plain = _write(folder, "plain", PLAIN)
     short = _range(folder)
-    result = rw.run_range_worlds(folder / "out", "test", plain, progress=False, range_scenario=short)
+    temporal = _range(folder, seed=78, name="plain_range_temporal", scene=HISTORY)
+    result = rw.run_range_worlds(
+        folder / "out", "test", plain, progress=False, range_scenarios=[short, temporal]
+    )
     return folder / "out", result
 
 
 def test_the_range_rows_are_the_evaluators_scores_of_disjoint_worlds(study):
     from polarwater_detector.evaluate import evaluate
     from polarwater_detector.training import train
-    from polarwater_experiments.runs import WITH_AZIMUTH, geometry_cache
+    from polarwater_experiments.runs import WITH_AZIMUTH, geometry_cache, temporal_settings
 
     out, result = study
-    assert len(result["range_worlds"]) == 3 and result["range_frames_per_world"] == 3
+    assert [(s["scenario"], s["worlds"], s["temporal"]) for s in result["range_sets"]] == [
+        ("plain_range", 3, False),
+        ("plain_range_temporal", 3, True),
+    ]
+    assert len(result["range_worlds"]) == 6 and result["range_sets"][0]["frames_per_world"] == 3
+    # one folder holds both scenarios; a scenario's count is not the longer name's worlds too
+    assert rw.started_worlds(out / "range_worlds", "plain_range") == 3
     assert result["disjoint"]["shared_seeds"] == 0 and not set(result["range_worlds"]) & set(
         result["train_worlds"]
     )
     rows = result["rows"]
-    assert rows["pooled"]["worlds"] == rows["base"]["worlds"] + rows["range"]["worlds"] == 5
+    assert rows["pooled"]["worlds"] == rows["base"]["worlds"] + rows["range"]["worlds"] == 8
     for b, r, p in zip(rows["base"]["bins"], rows["range"]["bins"], rows["pooled"]["bins"], strict=True):
         assert p.get("worlds", 0) == b.get("worlds", 0) + r.get("worlds", 0)
     (draw,) = result["training_draws"]  # one replicate at the test size: the study's model, again
@@ -128,6 +143,34 @@ def test_the_range_rows_are_the_evaluators_scores_of_disjoint_worlds(study):
     # against a detector that finds nothing (rate 0 in every bin): the held-out model finds water
     rates = [b["mean"] for b in rows["range"]["bins"] if b["mean"] is not None]
     assert rates and max(rates) > 0.2
+    # the temporal rows: the filtered scores of the worlds with history, as `evaluate` gives them
+    temporal = result["temporal"]
+    assert temporal["range_worlds"] == result["range_worlds"][3:]
+    filtered = [
+        evaluate(
+            model, range_folder, w, "test", temporal=True, temporal_config=temporal_settings(range_folder, w)
+        )
+        for w in temporal["range_worlds"]
+    ]
+    assert all(r["full_history"] == r["frames"] for r in filtered)  # every frame had its 5 earlier frames
+    f1 = np.mean([r["temporal"]["f1"] for r in filtered])
+    assert temporal["rows"]["range"]["metrics"]["f1"]["mean"] == pytest.approx(f1, abs=1e-9)
+    assert temporal["rows"]["pooled"]["worlds"] == rows["base"]["worlds"] + 3
+
+
+def test_the_stress_axes_split_the_pooled_worlds_into_two_groups(study):
+    _, result = study
+    pooled = result["rows"]["pooled"]
+    assert result["stress"]  # 8 worlds span the numeric axes at least
+    for axis in result["stress"]:
+        a, b = axis["rows"]["a"], axis["rows"]["b"]
+        if axis["axis"] in ("sun zenith", "puddle size", "film efficiency", "sky turbidity"):
+            assert a["worlds"] + b["worlds"] == pooled["worlds"]  # a median split covers every world
+        for ba, bb, bp in zip(a["bins"], b["bins"], pooled["bins"], strict=True):
+            assert ba.get("worlds", 0) + bb.get("worlds", 0) <= bp.get("worlds", 0)
+        for move, ba, bb in zip(axis["move"], a["bins"], b["bins"], strict=True):
+            if move["difference"] is not None:
+                assert move["difference"] == pytest.approx(ba["mean"] - bb["mean"], abs=1e-12)
 
 
 def test_the_study_writes_its_files_and_the_report_section(study):
@@ -135,12 +178,14 @@ def test_the_study_writes_its_files_and_the_report_section(study):
 
     out, result = study
     saved = json.loads((out / "range_worlds.json").read_text())
-    assert saved["rows"]["range"]["worlds"] == 3 and len(saved["agreement"]) == 6
+    assert saved["rows"]["range"]["worlds"] == 6 and len(saved["agreement"]) == 6
     assert (out / "range_worlds.png").stat().st_size > 5_000
     text = (out / "range_worlds.md").read_text()
-    assert "range worlds (3 test worlds of 3 frames" in text and "| range - base |" in text
+    assert "single frame: range worlds (3 plain_range of 3 frames, 3 plain_range_temporal of 3 frames" in text
+    assert "temporal: range worlds (3 plain_range_temporal of 3 frames" in text and "| range - base |" in text
     folder = out.parent / "results" / "range_worlds"
     folder.mkdir(parents=True)
     (folder / "range_worlds.json").write_text(json.dumps(saved))
     (section,) = rw.sections(out.parent / "results")
-    assert isinstance(section, Section) and len(section.tables[0].rows) == 4 and section.figures
+    assert isinstance(section, Section) and len(section.tables[0].rows) == 8 and section.figures
+    assert len(section.tables) == 2 and len(section.tables[1].rows) == 3 * len(saved["stress"])
