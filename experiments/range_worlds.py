@@ -55,6 +55,7 @@ from typing import Any
 
 import numpy as np
 from polarwater_experiments.generalization import METRICS, fmt
+from tqdm import tqdm
 
 logger = logging.getLogger(__name__)
 
@@ -200,12 +201,23 @@ def check_disjoint(base_worlds: list[Any], range_worlds: list[Any]) -> dict[str,
 
 
 def score_cells(
-    models: list[Any], folder: Path, worlds: list[str], cache: Any, temporal: bool = False
+    models: list[Any], folder: Path, worlds: list[str], cache: Any, temporal: bool = False, bar: Any = None
 ) -> list[list[dict[str, Any]]]:
-    """(replicate x world) reports of each world's test split by each model (``temporal``: filtered too)."""
+    """(replicate x world) reports of each world's test split by each model (``temporal``: filtered too).
+
+    ``bar`` (a tqdm bar) advances by one a world scored.
+    """
     from polarwater_experiments.generalization import score_world
 
-    return [[score_world(m, folder, w, cache, temporal=temporal) for w in worlds] for m in models]
+    cells = []
+    for model in models:
+        row = []
+        for world in worlds:
+            row.append(score_world(model, folder, world, cache, temporal=temporal))
+            if bar is not None:
+                bar.update(1)
+        cells.append(row)
+    return cells
 
 
 def row_summary(cells: list[list[dict[str, Any]]], worlds: int, temporal: bool = False) -> dict[str, Any]:
@@ -341,11 +353,15 @@ def run_range_worlds(
     ]
     temporal = any(s.temporal for s in sets)
     base_names = [w.name for w in held.tests]
-    base_cells = score_cells(models, held.folder, base_names, held.cache, temporal)
-    set_cells = [
-        score_cells(models, s.folder, [w.name for w in s.worlds], geometry_cache(s.folder), s.temporal)
-        for s in sets
-    ]
+    total = replicates * (len(base_names) + sum(len(s.worlds) for s in sets))
+    with tqdm(total=total, desc="range worlds", unit="score", disable=not progress) as bar:
+        base_cells = score_cells(models, held.folder, base_names, held.cache, temporal, bar)
+        set_cells = [
+            score_cells(
+                models, s.folder, [w.name for w in s.worlds], geometry_cache(s.folder), s.temporal, bar
+            )
+            for s in sets
+        ]
     range_cells = joined(set_cells)
     range_names = [w.name for s in sets for w in s.worlds]
     filtered = [c for s, c in zip(sets, set_cells, strict=True) if s.temporal]

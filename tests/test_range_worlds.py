@@ -189,3 +189,18 @@ def test_the_study_writes_its_files_and_the_report_section(study):
     (section,) = rw.sections(out.parent / "results")
     assert isinstance(section, Section) and len(section.tables[0].rows) == 8 and section.figures
     assert len(section.tables) == 2 and len(section.tables[1].rows) == 3 * len(saved["stress"])
+
+
+def test_the_shipped_range_result_has_the_generalization_studys_held_out_base_rows():
+    """docs/results: the same models on the same benchmark test worlds give the same bins, to the bit."""
+    from pathlib import Path
+
+    docs = Path(__file__).resolve().parents[1] / "docs" / "results"
+    shipped = json.loads((docs / "range_worlds.json").read_text())
+    general = json.loads((docs / "generalization_paper.json").read_text())
+    assert shipped["test_worlds"] == general["test_worlds"]
+    assert shipped["training_draws"] == general["rows"]["held_out"]["with_azimuth"]["training_worlds"]
+    for kind, part in (("single", shipped), ("temporal", shipped["temporal"])):
+        held = general["rows"]["held_out"]["with_azimuth"][kind]
+        assert [b["mean"] for b in part["rows"]["base"]["bins"]] == [b["mean"] for b in held["per_distance"]]
+        assert part["rows"]["base"]["metrics"]["f1"]["mean"] == held["f1"]["mean"]

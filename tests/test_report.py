@@ -65,8 +65,8 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
     # 3 rig comparison (Table I, Table I on the frames every capture keeps, the range bins), image
     # statistics, 6 surface classes (one a scenario), ablations, 3 run, and the 1280x720 on-road
     # section's stress axes and training-world curve, the error anatomy's 4 (summary, classes,
-    # features, worlds), the family ablation's and the range worlds'
-    assert len(page.tables) == 46, captions
+    # features, worlds), the family ablation's and the range worlds' 2 (the range, the stress axes)
+    assert len(page.tables) == 47, captions
     for table in page.tables:
         assert table["caption"].strip(), table
         numbers = [(cls, text) for cls, text in table["body"] if NUMBER.match(text)]
@@ -84,7 +84,7 @@ def test_every_table_is_a_captioned_html_table_with_units_and_right_aligned_numb
         assert cv2.imdecode(data, cv2.IMREAD_COLOR) is not None
 
     assert "```" not in md
-    assert md.count("Table: ") == 46
+    assert md.count("Table: ") == 47
     assert "| sequence | source | train [frames] | test [frames] | accuracy without ψ [fraction] |" in md
     assert "| :--- | :--- | ---: | ---: | ---: |" in md
     assert md.count("![") == 23

@@ -92,7 +92,7 @@ def test_report_in_chromium_images_decode_and_nothing_overflows(results_folder, 
     page, _ = write_report(results_folder)
     found = measure(page)
     assert found["innerWidth"] == WIDTH
-    assert found["tables"] == 46
+    assert found["tables"] == 47
     assert len(found["images"]) == 23
     # as the reader sees it: no value +- error shows more digits than its error supports
     assert "+- " in found["text"] and overstated(found["text"]) == []
