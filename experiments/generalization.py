@@ -320,11 +320,16 @@ def worlds_for_target(se: float | None, worlds: int, target: float = RANGE_TARGE
 
 
 def range_target(bins: list[dict[str, Any]], test_worlds: int) -> dict[str, Any]:
-    """The bins of :data:`RANGE_TARGET_M`: how many meet the target, the widest, the test worlds it needs."""
+    """The bins of :data:`RANGE_TARGET_M`: how many meet the target, the widest, the test worlds it needs.
+
+    A bin meets the target only with an SE over worlds: with water in one world the bin's SE is the
+    replicates' alone, and says nothing of the spread between worlds.
+    """
     low, high = RANGE_TARGET_M
     inside = [b for b in bins if b["min_m"] >= low and b["max_m"] <= high]
-    ses = [b["se"] for b in inside]
-    met = sum(se is not None and se <= RANGE_TARGET_SE for se in ses)
+    met = sum(
+        b["se"] is not None and b["se"] <= RANGE_TARGET_SE and b.get("se_worlds") is not None for b in inside
+    )
     needed = [worlds_for_target(b["se"], test_worlds) for b in inside]
     worst = max((b for b in inside if b["se"] is not None), key=lambda b: b["se"], default=None)
     return {

@@ -66,6 +66,10 @@ ROWS = ("base", "range", "pooled")
 """The rows: the base set's test worlds, the range worlds, both."""
 AGREEMENT_SE = 2.0
 """A bin's range-minus-base difference within this many standard errors counts as agreeing."""
+CHANCE_BEYOND = 0.0455
+"""The chance that a normal difference with no true move lies beyond :data:`AGREEMENT_SE` standard errors."""
+FEW_WORLDS = 5
+"""Below this many worlds a row's spread, and so its estimate of the worlds the target needs, is rough."""
 
 
 def range_scenario_name(scenario: str) -> str:
@@ -101,38 +105,81 @@ def started_worlds(folder: Path, scenario: str) -> int:
     return count
 
 
-def recorded_scenarios(folder: Path) -> dict[str, Any]:
-    """The scenarios a rendered folder's ``dataset.json`` records (``polarwater render --scenario``).
+def dataset_record(folder: Path) -> dict[str, Any]:
+    """A rendered folder's ``dataset.json``, checked (:func:`polarwater_detector.layout.read_dataset_record`).
 
     Raises
     ------
     DataError
-        If the folder has no ``dataset.json`` or it records no scenario.
+        If the folder has none, or it is not one this polarwater reads.
     """
     from polarwater_detector.errors import DataError
     from polarwater_detector.fileio import read_json
-    from polarwater_detector.layout import DATASET_FILE
+    from polarwater_detector.layout import DATASET_FILE, read_dataset_record
 
     path = Path(folder) / DATASET_FILE
     if not path.is_file():
         raise DataError(f"{path}: missing (a range set is a folder rendered with --scenario)")
-    scenarios = read_json(path, "dataset record").get("scenarios") or {}
-    if not scenarios:
-        raise DataError(f"{path}: no scenario recorded (render the range set with --scenario)")
+    return read_dataset_record(read_json(path, "dataset record"), str(path))
+
+
+def recorded_scenarios(record: dict[str, Any], source: str) -> dict[str, Any]:
+    """The scenarios a dataset record names (a folder of ``polarwater render --scenario``).
+
+    Raises
+    ------
+    DataError
+        If it records none (``source`` names the file).
+    """
+    from polarwater_detector.errors import DataError
+
+    scenarios = record.get("scenarios")
+    if not isinstance(scenarios, dict) or not scenarios:
+        raise DataError(f"{source}: no scenario recorded (render the range set with --scenario)")
     return dict(scenarios)
 
 
-def has_history(folder: Path, world: str) -> bool:
-    """Whether frames were rendered before a world's first listed frame (``history_frames``, dataset.json).
+def has_history(record: dict[str, Any], world: str) -> bool:
+    """Whether frames were rendered before a world's first listed frame (the record's ``history_frames``).
 
     Those are the earlier frames the temporal filter reads: the ones its split lines name (the real
     layout), else the frames before each listed one (:func:`polarwater_detector.evaluate.temporal_history`).
     """
-    from polarwater_detector.fileio import read_json
-    from polarwater_detector.layout import DATASET_FILE
+    return int(record["sequences"].get(world, {}).get("history_frames", 0)) > 0
 
-    record = read_json(Path(folder) / DATASET_FILE, "dataset record")
-    return int(record.get("sequences", {}).get(world, {}).get("history_frames", 0)) > 0
+
+RANGE_KEYS = frozenset(
+    {
+        "drive.earlier_step",
+        "drive.fps",
+        "drive.frames",
+        "drive.history_frames",
+        "drive.test_fraction",
+        "render.layout",
+    }
+)
+"""The draws a range scenario may give otherwise than its base: its drive and layout, nothing of the world."""
+
+
+def check_extends(base: Any, scenario: Any, source: str) -> None:
+    """A range scenario draws its base's distribution: it changes no draw outside :data:`RANGE_KEYS`.
+
+    Raises
+    ------
+    DataError
+        If it does (another scenario's worlds given as range worlds), naming ``source`` and the keys.
+    """
+    from polarwater_detector.errors import DataError
+    from polarwater_experiments.family_ablation import changed_keys
+
+    other = {k for k in changed_keys(base, scenario) if k not in RANGE_KEYS}
+    other |= {k for k in base.draws if k not in scenario.draws and k not in RANGE_KEYS}
+    if other:
+        shown = ", ".join(sorted(other)[:4]) + (", ..." if len(other) > 4 else "")
+        raise DataError(
+            f"{source}: scenario {scenario.name} is not a range scenario of {base.name} (it draws {shown} "
+            "otherwise)"
+        )
 
 
 @dataclass(frozen=True)
@@ -145,24 +192,31 @@ class RangeSet:
     temporal: bool
 
 
-def range_sets(folders: list[Path], world_set: Any) -> list[RangeSet]:
-    """Every scenario the folders record, drawn again and cut to its complete worlds (all test worlds).
+def range_sets(
+    folders: list[Path], world_set: Any, base: Any, only: list[str] | None = None
+) -> list[RangeSet]:
+    """Every scenario the folders record (``only``: those named), drawn again, cut to its complete worlds.
 
     A scenario is loaded from the file its record names when that file exists, else by its name
-    (a shipped scenario); each world on disk must be the one drawn
-    (:func:`~polarwater_experiments.generalization.complete_worlds`).
+    (a shipped scenario); it must draw ``base``'s distribution (:func:`check_extends`), and each world
+    on disk must be the one drawn (:func:`~polarwater_experiments.generalization.complete_worlds`).
     """
+    from polarwater_detector.layout import DATASET_FILE
     from polarwater_experiments import generalization as gen
 
     out = []
     for folder in folders:
-        for name, record in sorted(recorded_scenarios(folder).items()):
-            source = str(record.get("source") or "")
+        record, source = dataset_record(folder), str(Path(folder) / DATASET_FILE)
+        for name, entry in sorted(recorded_scenarios(record, source).items()):
+            if only is not None and name not in only:
+                continue
+            file = str(entry.get("source") or "")
             scenario, drawn = gen.draw(
-                source if Path(source).is_file() else name, world_set, started_worlds(folder, name)
+                file if Path(file).is_file() else name, world_set, started_worlds(folder, name)
             )
+            check_extends(base, scenario, source)
             drawn = gen.complete_worlds(folder, drawn, roles=("test",))
-            temporal = all(has_history(folder, w.name) for w in drawn)
+            temporal = all(has_history(record, w.name) for w in drawn)
             out.append(RangeSet(Path(folder), scenario, drawn, temporal))
     return out
 
@@ -181,10 +235,12 @@ def check_disjoint(base_worlds: list[Any], range_worlds: list[Any]) -> dict[str,
     names = {w.name for w in base_worlds} & {w.name for w in range_worlds}
     seeds = {w.config.seed for w in base_worlds} & {w.config.seed for w in range_worlds}
     training = [w.name for w in range_worlds if w.role != "test"]
-    repeated = len(range_worlds) - len({w.config.seed for w in range_worlds})
-    if repeated or len({w.name for w in range_worlds}) < len(range_worlds):
+    repeated_seeds = len(range_worlds) - len({w.config.seed for w in range_worlds})
+    repeated_names = len(range_worlds) - len({w.name for w in range_worlds})
+    if repeated_seeds or repeated_names:
         raise DataError(
-            f"range worlds repeat a world: {repeated} repeated scene seed(s) among the range sets"
+            f"range worlds repeat a world: {repeated_seeds} repeated scene seed(s), "
+            f"{repeated_names} repeated name(s) among the range sets"
         )
     if names or seeds or training:
         raise DataError(
@@ -245,7 +301,7 @@ def bin_differences(
         a, b = world_rates(cells_a, index, temporal), world_rates(cells_b, index, temporal)
         d = group_difference(a, b) if len(a) >= 2 and len(b) >= 2 else {"difference": None, "se": None}
         diff, se = d.get("difference"), d.get("se")
-        within = None if diff is None or not se else bool(abs(diff) <= AGREEMENT_SE * se)
+        within = None if diff is None or se is None else bool(abs(diff) <= AGREEMENT_SE * se)
         out.append(
             {"min_m": float(low), "max_m": float(high), "difference": diff, "se": se, "agrees": within}
         )
@@ -339,12 +395,14 @@ def run_range_worlds(
     start = time.perf_counter()
     held = gen.held_out_set(root, set_name, replicates, scenario, data, progress, worlds)
     folders = [Path(f) for f in range_data or ()]
+    rendered_names = None  # folders given: every scenario each records
     if not folders:
-        folders = [root / "range_worlds"]
+        folders, rendered_names = [root / "range_worlds"], []
         for name in range_scenarios or [range_scenario_name(held.scenario.name)]:
             range_obj, drawn = gen.draw(name, held.world_set, default_count)
             gen.render_worlds(folders[0], held.variant, range_obj, drawn, progress)
-    sets = range_sets(folders, held.world_set)
+            rendered_names.append(range_obj.name)
+    sets = range_sets(folders, held.world_set, held.scenario, rendered_names)
     disjoint = check_disjoint(held.worlds, [w for s in sets for w in s.worlds])
     rendered = time.perf_counter()
     models = [
@@ -356,10 +414,9 @@ def run_range_worlds(
     total = replicates * (len(base_names) + sum(len(s.worlds) for s in sets))
     with tqdm(total=total, desc="range worlds", unit="score", disable=not progress) as bar:
         base_cells = score_cells(models, held.folder, base_names, held.cache, temporal, bar)
+        caches = {folder: geometry_cache(folder) for folder in {s.folder for s in sets}}
         set_cells = [
-            score_cells(
-                models, s.folder, [w.name for w in s.worlds], geometry_cache(s.folder), s.temporal, bar
-            )
+            score_cells(models, s.folder, [w.name for w in s.worlds], caches[s.folder], s.temporal, bar)
             for s in sets
         ]
     range_cells = joined(set_cells)
@@ -437,6 +494,8 @@ def _target_text(row: dict[str, Any]) -> str:
         text += f" (widest {worst['se']:.3f} at {worst['min_m']:g}-{worst['max_m']:g} m)"
     if target["met"] < target["bins"] and target["worlds_needed"] is not None:
         text += f"; about {target['worlds_needed']} worlds of this kind would reach it at this spread"
+        if row["worlds"] < FEW_WORLDS:
+            text += f" (a rough estimate from {row['worlds']} worlds)"
     return text
 
 
@@ -490,7 +549,21 @@ def _stress_text(axis: dict[str, Any]) -> str:
             f" (largest {largest['difference']:+.2f} +- {largest['se']:.2f} at "
             f"{largest['min_m']:g}-{largest['max_m']:g} m)"
         )
-    return text + f"; SE <= 0.05 in {rows['a']['target']['met']} and {rows['b']['target']['met']} of 5 bins"
+    target = rows["a"]["target"]
+    return text + (
+        f"; SE <= {target['target_se']:g} in {target['met']} and {rows['b']['target']['met']} of "
+        f"{target['bins']} bins"
+    )
+
+
+def _chance_text(stress: list[dict[str, Any]]) -> str:
+    moves = [m for axis in stress for m in axis["move"] if m["agrees"] is not None]
+    beyond = sum(not m["agrees"] for m in moves)
+    return (
+        f"stress axes: {beyond} of {len(moves)} bin moves lie beyond {AGREEMENT_SE:g} SE, where chance alone "
+        f"would put about {CHANCE_BEYOND * len(moves):.0f} (the axes split the same worlds, so the moves are "
+        "not independent)"
+    )
 
 
 def findings(result: dict[str, Any]) -> list[str]:
@@ -500,7 +573,8 @@ def findings(result: dict[str, Any]) -> list[str]:
         lines += _protocol_findings(result, result["temporal"], "temporal")
     else:
         lines.append("temporal: no range world has history frames (render a *_range_temporal scenario)")
-    return lines + [_stress_text(axis) for axis in result["stress"]]
+    stress = result["stress"]
+    return lines + [_stress_text(axis) for axis in stress] + ([_chance_text(stress)] if stress else [])
 
 
 def _bin_cells(bins: list[dict[str, Any]]) -> list[str]:
@@ -535,12 +609,14 @@ def range_table(result: dict[str, Any]) -> Any:
     return Table(
         f"Detection rate per distance bin across worlds ({result['scenario']}; held-out models, each trained "
         f"on {len(result['training_draws'][0])} of the {len(result['train_worlds'])} training worlds, "
-        f"{result['replicates']} replicate(s), with azimuth): mean +- SE over test worlds (in brackets the "
+        f"{result['replicates']} replicate(s), with azimuth): mean +- SE over test worlds and replicates (in "
+        "brackets the "
         f"worlds with water in the bin); base: the base set's test worlds ({result['base_frames_per_world']} "
         f"test frames each); range: {_sets_text(result)} (temporal: those with history "
-        "frames); the last column: the bins from 3 to 60 m whose SE is <= 0.05.",
+        "frames); the range - base rows: the difference with its Welch SE over worlds; the last column: the "
+        "bins from 3 to 60 m whose SE is <= 0.05 (with water in two worlds at least).",
         (
-            Column("worlds"),
+            Column("row"),
             Column("filter"),
             Column("test worlds", fmt="{:d}"),
             *_bin_columns(result),
@@ -572,8 +648,9 @@ def stress_table(result: dict[str, Any]) -> Any:
     return Table(
         "Stress axes across worlds: the pooled test worlds (the base set's and the range worlds) split at "
         "the median of a drawn number, or by a drawn choice; per group the held-out detection rate per "
-        "distance bin (single frame, with azimuth), mean +- SE over the group's worlds, and F1; the a - b "
-        "rows: the move with its Welch SE.",
+        "distance bin (single frame, with azimuth), mean +- SE (over the group's worlds and the replicates), "
+        "and F1; the a - b rows: the move with its Welch SE over worlds (of each world's mean over the "
+        "replicates).",
         (
             Column("axis"),
             Column("group"),
@@ -602,7 +679,9 @@ FIGURE_CAPTION = (
     "Top left: the held-out detection rate against distance (with azimuth), mean +- SE over test worlds, "
     "for the base set's test worlds, the short range worlds and both pooled (solid: single frame; "
     "dashed: temporal, over the range worlds with history frames). Top right: each row's SE per bin against "
-    "the 0.05 target (dashed grey). Below: the pooled worlds split by each stress axis, single frame. "
+    "the 0.05 target (dotted grey). Below: the pooled worlds split by the four stress axes of the issue "
+    "(sun zenith, puddle size, film efficiency, sky turbidity) at their median, single frame (the table "
+    "gives every axis). "
     "Look at whether the short worlds follow the benchmark worlds' curve, which bins still miss the "
     "target, and which axes move the curve by more than its error bars."
 )

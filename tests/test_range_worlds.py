@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -61,7 +62,7 @@ def test_the_temporal_range_scenarios_render_only_the_earlier_frames_the_filter_
         # ... standing as far back in time as the base set's (the filter's frame interval is the same)
         drive, base_drive = worlds[0].config.drive, sc.draw_worlds(base, 1)[0].config.drive
         assert drive.earlier_step / drive.fps == pytest.approx(base_drive.earlier_step / base_drive.fps)
-        assert full.history_frames >= 5 * base_drive.earlier_step
+        assert full.history_frames >= seq.history_frames  # the base set renders the earlier frames too
         changed = changed_keys(base, short)
         assert set(changed) <= {
             "drive.earlier_step",
@@ -85,6 +86,24 @@ def test_a_range_scenario_without_its_own_seed_or_with_training_worlds_is_refuse
     short = sc.draw_worlds(sc.load_scenario(_range(tmp_path)), 2)
     with pytest.raises(DataError, match="2 repeated scene seed"):
         rw.check_disjoint(base, short + short)  # a range set given twice
+    other = sc.draw_worlds(sc.load_scenario(_range(tmp_path, seed=79, name="other")), 2)
+    twin = other[1].config.model_copy(update={"name": short[0].name})  # another seed, a taken name
+    renamed = [other[0], dataclasses.replace(other[1], config=twin)]
+    with pytest.raises(DataError, match="0 repeated scene seed.*1 repeated name"):
+        rw.check_disjoint(base, short[:1] + renamed)
+
+
+def test_a_folder_of_another_scenario_is_not_taken_as_range_worlds(tmp_path):
+    plain = sc.load_scenario(_write(tmp_path, "plain", PLAIN))
+    rw.check_extends(plain, sc.load_scenario(_range(tmp_path)), "x")  # drive and layout only: taken
+    rw.check_extends(plain, sc.load_scenario(_range(tmp_path, name="t", scene=HISTORY)), "x")
+    for name in ("off_road_range", "on_road"):  # another distribution; the base scenario itself differs too
+        with pytest.raises(DataError, match=f"x: scenario {name} is not a range scenario of plain"):
+            rw.check_extends(plain, sc.load_scenario(name), "x")
+    with pytest.raises(DataError, match="dataset.json: missing"):
+        rw.dataset_record(tmp_path)
+    with pytest.raises(DataError, match="f: no scenario recorded"):
+        rw.recorded_scenarios({"sequences": {}}, "f")
     with pytest.raises(DataError, match="no world of scenario plain_range"):
         rw.started_worlds(tmp_path, "plain_range")
 
@@ -98,6 +117,9 @@ def test_world_rates_average_replicates_per_world_and_leave_out_worlds_without_w
     cells = [[cell(0.2, None), cell(0.6, 0.5)], [cell(0.4, None), cell(1.0, 0.7)]]
     assert world_rates(cells, 0) == pytest.approx([0.3, 0.8])
     assert world_rates(cells, 1) == pytest.approx([0.6])
+    filtered = [[{"temporal": c} for c in row] for row in cells]  # the same rates, as the filter's
+    assert world_rates(filtered, 0, temporal=True) == pytest.approx([0.3, 0.8])
+    assert world_rates(filtered, 0) == []  # single frame: these reports hold none
 
 
 @pytest.fixture(scope="module")
@@ -156,6 +178,14 @@ def test_the_range_rows_are_the_evaluators_scores_of_disjoint_worlds(study):
     f1 = np.mean([r["temporal"]["f1"] for r in filtered])
     assert temporal["rows"]["range"]["metrics"]["f1"]["mean"] == pytest.approx(f1, abs=1e-9)
     assert temporal["rows"]["pooled"]["worlds"] == rows["base"]["worlds"] + 3
+    base = [
+        evaluate(
+            model, base_folder, w, "test", temporal=True, temporal_config=temporal_settings(base_folder, w)
+        )
+        for w in result["test_worlds"]
+    ]
+    base_f1 = np.mean([r["temporal"]["f1"] for r in base])
+    assert temporal["rows"]["base"]["metrics"]["f1"]["mean"] == pytest.approx(base_f1, abs=1e-9)
 
 
 def test_the_stress_axes_split_the_pooled_worlds_into_two_groups(study):
