@@ -327,9 +327,7 @@ def range_target(bins: list[dict[str, Any]], test_worlds: int) -> dict[str, Any]
     """
     low, high = RANGE_TARGET_M
     inside = [b for b in bins if b["min_m"] >= low and b["max_m"] <= high]
-    met = sum(
-        b["se"] is not None and b["se"] <= RANGE_TARGET_SE and b.get("se_worlds") is not None for b in inside
-    )
+    met = sum(b["se"] is not None and b["se"] <= RANGE_TARGET_SE and b.get("worlds", 0) >= 2 for b in inside)
     needed = [worlds_for_target(b["se"], test_worlds) for b in inside]
     worst = max((b for b in inside if b["se"] is not None), key=lambda b: b["se"], default=None)
     return {

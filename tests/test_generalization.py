@@ -71,6 +71,9 @@ def test_the_worlds_a_range_bin_needs_follow_the_error_of_more_worlds():
     ]
     target = gen.range_target(bins, 12)  # only the bins from 3 to 60 m count
     assert (target["bins"], target["met"], target["worst"]["se"], target["worlds_needed"]) == (2, 1, 0.1, 48)
+    # water in one world only: its SE is the replicates' alone, and does not meet the target
+    one = [{**b, "worlds": 1} if b["min_m"] == 3.0 else b for b in bins]
+    assert gen.range_target(one, 12)["met"] == 0
 
 
 def test_training_draws_vary_with_the_replicate_and_stay_in_the_pool():
