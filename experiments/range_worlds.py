@@ -92,20 +92,15 @@ def started_worlds(folder: Path, scenario: str) -> int:
     DataError
         If the folder holds none.
     """
-    import re
-
     from polarwater_detector.errors import DataError
 
-    pattern = re.compile(rf"{re.escape(scenario)}_[a-z]{{3}}")
-    count = sum(
-        1 for p in (Path(folder) / "meta").glob(f"{scenario}_*") if p.is_dir() and pattern.fullmatch(p.name)
-    )
+    count = sum(1 for p in (Path(folder) / "meta").glob(f"{scenario}_[a-z][a-z][a-z]") if p.is_dir())
     if not count:
         raise DataError(f"{folder}: no world of scenario {scenario} (render it with --scenario {scenario})")
     return count
 
 
-def dataset_record(folder: Path) -> dict[str, Any]:
+def read_range_record(folder: Path) -> dict[str, Any]:
     """A rendered folder's ``dataset.json``, checked (:func:`polarwater_detector.layout.read_dataset_record`).
 
     Raises
@@ -206,7 +201,7 @@ def range_sets(
 
     out = []
     for folder in folders:
-        record, source = dataset_record(folder), str(Path(folder) / DATASET_FILE)
+        record, source = read_range_record(folder), str(Path(folder) / DATASET_FILE)
         for name, entry in sorted(recorded_scenarios(record, source).items()):
             if only is not None and name not in only:
                 continue
@@ -312,7 +307,7 @@ def protocol_rows(
     base: list[list[dict[str, Any]]], short: list[list[dict[str, Any]]], temporal: bool = False
 ) -> dict[str, Any]:
     """Rows base, range and pooled of one filter, and the range-minus-base agreement per bin."""
-    pooled = [b + r for b, r in zip(base, short, strict=True)]
+    pooled = joined([base, short])
     return {
         "rows": {
             "base": row_summary(base, len(base[0]), temporal),
@@ -451,7 +446,7 @@ def run_range_worlds(
         "disjoint": disjoint,
         **protocol_rows(base_cells, range_cells),
         "temporal": None,
-        "stress": stress_ranges([b + r for b, r in zip(base_cells, range_cells, strict=True)], names, values),
+        "stress": stress_ranges(joined([base_cells, range_cells]), names, values),
     }
     if temporal:
         cells = joined(filtered)
@@ -504,9 +499,14 @@ def _sets_text(result: dict[str, Any], temporal: bool = False) -> str:
     return ", ".join(f"{s['worlds']} {s['scenario']} of {s['frames_per_world']} frames" for s in sets)
 
 
+def _tested(moves: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], dict[str, Any] | None]:
+    """The bins whose move has a verdict, and the largest of them in standard errors (None: none)."""
+    checked = [m for m in moves if m["agrees"] is not None]
+    return checked, max(checked, key=lambda m: abs(m["difference"]) / m["se"], default=None)
+
+
 def _agreement_text(agreement: list[dict[str, Any]]) -> str | None:
-    checked = [a for a in agreement if a["agrees"] is not None]
-    largest = max(checked, key=lambda a: abs(a["difference"]) / a["se"], default=None)
+    checked, largest = _tested(agreement)
     if largest is None:
         return None
     return (
@@ -535,9 +535,8 @@ def _protocol_findings(result: dict[str, Any], part: dict[str, Any], kind: str) 
 
 
 def _stress_text(axis: dict[str, Any]) -> str:
-    moves = [m for m in axis["move"] if m["agrees"] is not None]
+    moves, largest = _tested(axis["move"])
     beyond = [m for m in moves if not m["agrees"]]
-    largest = max(moves, key=lambda m: abs(m["difference"]) / m["se"], default=None)
     rows, f1 = axis["rows"], axis["f1"]
     text = (
         f"stress axis {axis['axis']} ({axis['a']}: {rows['a']['worlds']} worlds, {axis['b']}: "
@@ -557,7 +556,7 @@ def _stress_text(axis: dict[str, Any]) -> str:
 
 
 def _chance_text(stress: list[dict[str, Any]]) -> str:
-    moves = [m for axis in stress for m in axis["move"] if m["agrees"] is not None]
+    moves = [m for axis in stress for m in _tested(axis["move"])[0]]
     beyond = sum(not m["agrees"] for m in moves)
     return (
         f"stress axes: {beyond} of {len(moves)} bin moves lie beyond {AGREEMENT_SE:g} SE, where chance alone "
@@ -575,6 +574,11 @@ def findings(result: dict[str, Any]) -> list[str]:
         lines.append("temporal: no range world has history frames (render a *_range_temporal scenario)")
     stress = result["stress"]
     return lines + [_stress_text(axis) for axis in stress] + ([_chance_text(stress)] if stress else [])
+
+
+def _filters(result: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """The filters a result holds rows for: ("single", the result) and, when scored, ("temporal", ...)."""
+    return [("single", result), *([("temporal", result["temporal"])] if result.get("temporal") else [])]
 
 
 def _bin_cells(bins: list[dict[str, Any]]) -> list[str]:
@@ -599,8 +603,7 @@ def range_table(result: dict[str, Any]) -> Any:
     from polarwater_experiments.tables import Column, Table
 
     rows = []
-    parts = [("single", result), *([("temporal", result["temporal"])] if result.get("temporal") else [])]
-    for kind, part in parts:
+    for kind, part in _filters(result):
         for name in ROWS:
             row = part["rows"][name]
             target = f"{row['target']['met']} of {row['target']['bins']}"
@@ -695,10 +698,16 @@ def _log_distance_axis(ax: Any, bins: list[dict[str, Any]]) -> None:
     ax.set_xlabel("distance [m], the bins' edges")
 
 
-def _curve(ax: Any, bins: list[dict[str, Any]], offset: float, **style: Any) -> Any:
+def _bin_arrays(bins: list[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each bin's geometric centre [m], mean and SE (NaN where undefined)."""
     centres = np.array([np.sqrt(b["min_m"] * b["max_m"]) for b in bins])
     means = np.array([np.nan if b["mean"] is None else b["mean"] for b in bins])
     ses = np.array([np.nan if b.get("se") is None else b["se"] for b in bins])
+    return centres, means, ses
+
+
+def _curve(ax: Any, bins: list[dict[str, Any]], offset: float, **style: Any) -> Any:
+    centres, means, ses = _bin_arrays(bins)
     return ax.errorbar(centres * (1 + offset), means, yerr=ses, marker="o", ms=3.5, capsize=3, **style)
 
 
@@ -715,21 +724,18 @@ def plot_range_worlds(result: dict[str, Any], path: str | Path) -> Path:
     fig = plt.figure(figsize=(12.0, 7.2 if axes_shown else 3.8))
     grid = fig.add_gridspec(2 if axes_shown else 1, 4, height_ratios=[1.15, 1.0] if axes_shown else None)
     left, right = fig.add_subplot(grid[0, :2]), fig.add_subplot(grid[0, 2:])
-    parts = [
-        ("single", result, "-"),
-        *([("temporal", result["temporal"], "--")] if result.get("temporal") else []),
-    ]
-    for kind, part, ls in parts:
+    for kind, part in _filters(result):
+        ls = "--" if kind == "temporal" else "-"
         for offset, name, colour in zip((-0.04, 0.0, 0.04), ROWS, ("C0", "C1", "C2"), strict=True):
             bins = part["rows"][name]["bins"]
             label = f"{name}, {kind} ({part['rows'][name]['worlds']} worlds)"
             _curve(
                 left, bins, offset + (0.015 if kind == "temporal" else 0.0), ls=ls, color=colour, label=label
             )
-            centres = [np.sqrt(b["min_m"] * b["max_m"]) for b in bins]
+            centres, _, ses = _bin_arrays(bins)
             right.plot(
                 centres,
-                [np.nan if b.get("se") is None else b["se"] for b in bins],
+                ses,
                 ls=ls,
                 color=colour,
                 marker="o",

@@ -101,7 +101,7 @@ def test_a_folder_of_another_scenario_is_not_taken_as_range_worlds(tmp_path):
         with pytest.raises(DataError, match=f"x: scenario {name} is not a range scenario of plain"):
             rw.check_extends(plain, sc.load_scenario(name), "x")
     with pytest.raises(DataError, match="dataset.json: missing"):
-        rw.dataset_record(tmp_path)
+        rw.read_range_record(tmp_path)
     with pytest.raises(DataError, match="f: no scenario recorded"):
         rw.recorded_scenarios({"sequences": {}}, "f")
     with pytest.raises(DataError, match="no world of scenario plain_range"):
