@@ -17,6 +17,7 @@ Training is in :mod:`polarwater_detector.training`.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import struct
 import zipfile
@@ -251,7 +252,12 @@ class WaterModel:
             existing model at ``path`` is left as it was.
         """
         path = Path(path)
-        arrays: dict[str, Any] = {
+        write_npz(path, self.arrays())
+        return path
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The arrays a model file holds (:meth:`save`), by name."""
+        arrays: dict[str, np.ndarray] = {
             "format_version": np.array(FORMAT_VERSION),
             "features": np.array(self.features, dtype=np.str_),
             "calibration": np.array(json.dumps(self.calibration)),
@@ -261,9 +267,19 @@ class WaterModel:
         }
         for cls, mixture in zip(_CLASSES, (self.water, self.ground), strict=False):
             for param in _PARAMS:
-                arrays[f"{cls}_{param}"] = getattr(mixture, param)
-        write_npz(path, arrays)
-        return path
+                arrays[f"{cls}_{param}"] = np.asarray(getattr(mixture, param))
+        return arrays
+
+    def fingerprint(self) -> str:
+        """SHA-256 (hex) of the model's content: every array of its file, name, dtype, shape and bytes.
+
+        Two models score alike when their fingerprints are equal (the file's zip timestamps do not count).
+        """
+        digest = hashlib.sha256()
+        for name, array in sorted(self.arrays().items()):
+            digest.update(f"{name}:{array.dtype.str}:{array.shape};".encode())
+            digest.update(np.ascontiguousarray(array).tobytes())
+        return digest.hexdigest()
 
 
 def load_model(path: str | Path) -> WaterModel:

@@ -41,11 +41,14 @@ Run: ``polarwater experiment range_worlds --size paper --data BENCHMARK_SET --ra
 [TEMPORAL_SET] --out DIR``, each set rendered by ``polarwater render --scenario on_road_range
 --worlds N --out RANGE_SET`` (``on_road_range_temporal`` for the temporal one; a folder's scenarios
 are read from its ``dataset.json``); without ``--range-data`` the study renders the size's count
-of the base scenario's range worlds into ``DIR/range_worlds``.
+of the base scenario's range worlds into ``DIR/range_worlds``. The scores are kept in ``DIR/scores``
+(:class:`~polarwater_experiments.score_store.ScoreStore`, keyed by model, world files and code), so
+a rerun into the same ``DIR`` after more worlds are rendered scores only the new ones.
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
 import logging
 import time
@@ -55,6 +58,7 @@ from typing import Any
 
 import numpy as np
 from polarwater_experiments.generalization import METRICS, fmt
+from polarwater_experiments.score_store import ScoreStore
 from tqdm import tqdm
 
 logger = logging.getLogger(__name__)
@@ -68,6 +72,8 @@ AGREEMENT_SE = 2.0
 """A bin's range-minus-base difference within this many standard errors counts as agreeing."""
 CHANCE_BEYOND = 0.0455
 """The chance that a normal difference with no true move lies beyond :data:`AGREEMENT_SE` standard errors."""
+SCORES_FOLDER = "scores"
+"""The output's folder of kept scores (:class:`~polarwater_experiments.score_store.ScoreStore`)."""
 FEW_WORLDS = 5
 """Below this many worlds a row's spread, and so its estimate of the worlds the target needs, is rough."""
 
@@ -252,23 +258,38 @@ def check_disjoint(base_worlds: list[Any], range_worlds: list[Any]) -> dict[str,
 
 
 def score_cells(
-    models: list[Any], folder: Path, worlds: list[str], cache: Any, temporal: bool = False, bar: Any = None
+    models: list[Any],
+    folder: Path,
+    worlds: list[str],
+    cache: Any,
+    temporal: bool = False,
+    bar: Any = None,
+    store: ScoreStore | None = None,
 ) -> list[list[dict[str, Any]]]:
     """(replicate x world) reports of each world's test split by each model (``temporal``: filtered too).
 
-    ``bar`` (a tqdm bar) advances by one a world scored.
+    Each world is scored by every model in turn, so that its frames' geometry is computed once while
+    ``cache`` holds it. ``store`` (a :class:`~polarwater_experiments.score_store.ScoreStore`) gives
+    the scores it holds and keeps the new ones. ``bar`` (a tqdm bar) advances by one a score.
     """
     from polarwater_experiments.generalization import score_world
+    from polarwater_experiments.runs import temporal_settings
 
-    cells = []
-    for model in models:
-        row = []
-        for world in worlds:
-            row.append(score_world(model, folder, world, cache, temporal=temporal))
+    fingerprints = [m.fingerprint() for m in models] if store is not None else []
+    by_world = []
+    for world in worlds:
+        scores = []
+        for index, model in enumerate(models):
+            compute = functools.partial(score_world, model, folder, world, cache, temporal=temporal)
+            if store is None:
+                scores.append(compute())
+            else:
+                settings = temporal_settings(folder, world) if temporal else None
+                scores.append(store.score(fingerprints[index], folder, world, settings, compute))
             if bar is not None:
                 bar.update(1)
-        cells.append(row)
-    return cells
+        by_world.append(scores)
+    return [[scores[r] for scores in by_world] for r in range(len(models))]
 
 
 def row_summary(cells: list[list[dict[str, Any]]], worlds: int, temporal: bool = False) -> dict[str, Any]:
@@ -407,13 +428,17 @@ def run_range_worlds(
     temporal = any(s.temporal for s in sets)
     base_names = [w.name for w in held.tests]
     total = replicates * (len(base_names) + sum(len(s.worlds) for s in sets))
+    store = ScoreStore(root / SCORES_FOLDER)
     with tqdm(total=total, desc="range worlds", unit="score", disable=not progress) as bar:
-        base_cells = score_cells(models, held.folder, base_names, held.cache, temporal, bar)
+        base_cells = score_cells(models, held.folder, base_names, held.cache, temporal, bar, store)
         caches = {folder: geometry_cache(folder) for folder in {s.folder for s in sets}}
         set_cells = [
-            score_cells(models, s.folder, [w.name for w in s.worlds], caches[s.folder], s.temporal, bar)
+            score_cells(
+                models, s.folder, [w.name for w in s.worlds], caches[s.folder], s.temporal, bar, store
+            )
             for s in sets
         ]
+    logger.info("%d scores read from %s, %d scored", store.reused, store.root, store.scored)
     range_cells = joined(set_cells)
     range_names = [w.name for s in sets for w in s.worlds]
     filtered = [c for s, c in zip(sets, set_cells, strict=True) if s.temporal]
@@ -456,6 +481,7 @@ def run_range_worlds(
             **protocol_rows(base_cells, cells, temporal=True),
         }
     result["seconds"] = {"render": rendered - start, "detector": time.perf_counter() - rendered}
+    result["scores"] = {"folder": str(store.root), "read": store.reused, "scored": store.scored}
     write_json(root / "range_worlds.json", result, sort_keys=False, allow_nan=True)
     write_text(root / "range_worlds.md", markdown(result))
     plot_range_worlds(result, root / "range_worlds.png")

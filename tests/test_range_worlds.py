@@ -234,3 +234,19 @@ def test_the_shipped_range_result_has_the_generalization_studys_held_out_base_ro
         held = general["rows"]["held_out"]["with_azimuth"][kind]
         assert [b["mean"] for b in part["rows"]["base"]["bins"]] == [b["mean"] for b in held["per_distance"]]
         assert part["rows"]["base"]["metrics"]["f1"]["mean"] == held["f1"]["mean"]
+
+
+def test_a_rerun_into_the_same_folder_reads_every_score_and_gives_the_same_rows(study):
+    out, result = study
+    assert result["scores"]["read"] == 0 and result["scores"]["scored"] == 1 * (2 + 6)
+    folder = out.parent
+    again = rw.run_range_worlds(
+        out,
+        "test",
+        str(folder / "plain.yaml"),
+        progress=False,
+        range_scenarios=[str(folder / "plain_range.yaml"), str(folder / "plain_range_temporal.yaml")],
+    )
+    assert again["scores"] == {**result["scores"], "read": result["scores"]["scored"], "scored": 0}
+    for key in ("rows", "agreement", "temporal", "stress"):
+        assert json.dumps(again[key], allow_nan=True) == json.dumps(result[key], allow_nan=True)
