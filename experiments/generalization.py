@@ -304,39 +304,104 @@ RANGE_TARGET_M = (3.0, 60.0)
 """The distances [m] whose bins the target covers."""
 
 
-def worlds_for_target(se: float | None, worlds: int, target: float = RANGE_TARGET_SE) -> int | None:
+def worlds_for_target(
+    se: float | None, worlds: int, target: float = RANGE_TARGET_SE, se_replicates: float | None = None
+) -> int | None:
     """Test worlds a bin needs for its standard error to reach ``target``, at today's spread.
 
     ``worlds`` is the number of test worlds the SE ``se`` came from. The worlds with water in a
-    bin grow in proportion to the test worlds, and the SE falls as 1/sqrt(n), so the study needs
-    ``ceil(worlds (se / target)^2)`` test worlds; None without an SE.
+    bin grow in proportion to the test worlds, and the part of the SE over worlds falls as
+    1/sqrt(n). The part over training replicates (``se_replicates``, :func:`summarize`: ``se`` is
+    the root sum of squares of both) does not fall with more test worlds, so the study needs
+    ``ceil(worlds (se^2 - se_r^2) / (target^2 - se_r^2))`` test worlds, and none are enough
+    (``None``) when the replicates' part alone reaches the target (:func:`replicates_for_target`
+    says how many replicates would do then). ``None`` without an SE.
 
     >>> worlds_for_target(0.10, 8), worlds_for_target(0.04, 8), worlds_for_target(None, 1)
     (32, 8, None)
+    >>> worlds_for_target(0.06, 8, se_replicates=0.03), worlds_for_target(0.06, 8, se_replicates=0.05)
+    (14, None)
     """
     if se is None or worlds < 2:
         return None
-    return worlds if se <= target else math.ceil(worlds * (se / target) ** 2 - 1e-9)
+    if se <= target:
+        return worlds
+    replicate_part = (se_replicates or 0.0) ** 2
+    if replicate_part >= target**2:
+        return None
+    return math.ceil(worlds * (se**2 - replicate_part) / (target**2 - replicate_part) - 1e-9)
+
+
+def replicates_for_target(
+    se_replicates: float | None, replicates: int, se_worlds: float | None, target: float = RANGE_TARGET_SE
+) -> int | None:
+    """Training replicates a bin needs for its SE to reach ``target`` at today's test worlds.
+
+    The replicates' part of the SE falls as 1/sqrt(replicates), the worlds' part stays:
+    ``ceil(replicates se_r^2 / (target^2 - se_w^2))``; ``None`` when the worlds' part alone reaches
+    the target (more test worlds are needed first) or without both parts.
+
+    >>> replicates_for_target(0.06, 4, 0.02), replicates_for_target(0.06, 4, 0.05)
+    (7, None)
+    """
+    if se_replicates is None or se_worlds is None or replicates < 2 or se_worlds >= target:
+        return None
+    return max(replicates, math.ceil(replicates * se_replicates**2 / (target**2 - se_worlds**2) - 1e-9))
 
 
 def range_target(bins: list[dict[str, Any]], test_worlds: int) -> dict[str, Any]:
-    """The bins of :data:`RANGE_TARGET_M`: how many meet the target, the widest, the test worlds it needs.
+    """The bins of :data:`RANGE_TARGET_M`: how many meet the target, the widest, what would reach it.
 
     A bin meets the target only with an SE over worlds: with water in one world the bin's SE is the
-    replicates' alone, and says nothing of the spread between worlds.
+    replicates' alone, and says nothing of the spread between worlds. ``worlds_needed``: the test
+    worlds that would bring every bin to the target (:func:`worlds_for_target`), ``None`` when the
+    training replicates' part of some bin's SE reaches it alone; ``replicates_limited``: how many
+    bins those are; ``replicates_needed``: the training replicates that would bring every bin to the
+    target at today's test worlds (:func:`replicates_for_target`), ``None`` when some bin needs more
+    worlds first.
     """
     low, high = RANGE_TARGET_M
     inside = [b for b in bins if b["min_m"] >= low and b["max_m"] <= high]
     met = sum(b["se"] is not None and b["se"] <= RANGE_TARGET_SE and b.get("worlds", 0) >= 2 for b in inside)
-    needed = [worlds_for_target(b["se"], test_worlds) for b in inside]
-    worst = max((b for b in inside if b["se"] is not None), key=lambda b: b["se"], default=None)
+    known = [b for b in inside if b["se"] is not None]
+    needed = [worlds_for_target(b["se"], test_worlds, se_replicates=b.get("se_replicates")) for b in known]
+    short = [b for b in known if b["se"] > RANGE_TARGET_SE]
+    replicates = [
+        replicates_for_target(b.get("se_replicates"), b.get("replicates", 0), b.get("se_worlds"))
+        for b in short
+    ]
+    worst = max(known, key=lambda b: b["se"], default=None)
     return {
         "target_se": RANGE_TARGET_SE,
         "bins": len(inside),
         "met": int(met),
         "worst": None if worst is None else {k: worst[k] for k in ("min_m", "max_m", "se", "worlds")},
-        "worlds_needed": max((n for n in needed if n is not None), default=None),
+        "worlds_needed": None if None in needed else max((n for n in needed if n is not None), default=None),
+        "replicates_limited": int(sum(n is None for n in needed)),
+        "replicates_needed": None if not short or None in replicates else max(r for r in replicates if r),
     }
+
+
+def target_needs(target: dict[str, Any], what: str = "test worlds") -> str:
+    r"""What would bring a row's bins to the SE target (:func:`range_target`), in words.
+
+    >>> target_needs({"worlds_needed": 60, "replicates_limited": 0, "replicates_needed": 5})
+    'about 60 test worlds would reach it at this spread'
+    >>> short = {"worlds_needed": None, "replicates_limited": 2, "replicates_needed": 9, "target_se": 0.05}
+    >>> print(target_needs(short).replace("; ", ";\n"))
+    more test worlds alone cannot reach it: in 2 bins the training replicates' part of the SE is 0.05 or more;
+    about 9 training replicates would, at these test worlds
+    """
+    if target["worlds_needed"] is not None:
+        return f"about {target['worlds_needed']} {what} would reach it at this spread"
+    limited = target["replicates_limited"]
+    text = (
+        f"more {what} alone cannot reach it: in {limited} bin{'s' if limited != 1 else ''} the training "
+        f"replicates' part of the SE is {target['target_se']:g} or more"
+    )
+    if target["replicates_needed"] is not None:
+        return text + f"; about {target['replicates_needed']} training replicates would, at these {what}"
+    return text + "; it needs more replicates and more worlds both"
 
 
 def group_difference(values_a: list[float], values_b: list[float]) -> dict[str, Any]:
@@ -1006,8 +1071,8 @@ def findings(result: dict[str, Any]) -> list[str]:
             f"{target['met']} of {target['bins']} bins from {RANGE_TARGET_M[0]:g} to "
             f"{RANGE_TARGET_M[1]:g} m; "
             f"the widest is {worst['se']:.2f} at {worst['min_m']:g}-{worst['max_m']:g} m over "
-            f"{worst['worlds']} of {len(result['test_worlds'])} test worlds with water there, so every bin "
-            f"would need about {target['worlds_needed']} test worlds"
+            f"{worst['worlds']} of {len(result['test_worlds'])} test worlds with water there; "
+            + target_needs(target)
         )
     out += curve_findings(result)
     film = result.get("film_frame")
@@ -1120,14 +1185,13 @@ def generalization_tables(result: dict[str, Any]) -> tuple[Any, ...]:
             )
     for kind in ("single", "temporal"):
         cells = result["rows"]["held_out"]["with_azimuth"][kind]["per_distance"]
-        needed = (worlds_for_target(b["se"], len(result["test_worlds"])) for b in cells)
         label = f"test worlds for SE <= {RANGE_TARGET_SE:g}"
-        range_rows.append((label, kind, *("" if n is None else f"{n} worlds" for n in needed)))
+        range_rows.append((label, kind, *(_worlds_cell(b, len(result["test_worlds"])) for b in cells)))
     ranges = Table(
         "Detection rate per distance bin, with azimuth: mean +- SE over test worlds "
         "(in brackets the worlds with water in the bin). The last rows: the held-out test worlds each bin "
         f"would need for its SE to reach {RANGE_TARGET_SE:g} at today's spread "
-        f"(n (SE / {RANGE_TARGET_SE:g})^2).",
+        f"(the part over worlds falls as 1/sqrt(n); the part over training replicates does not).",
         (
             Column("protocol"),
             Column("filter"),
@@ -1191,6 +1255,14 @@ def training_curve_table(result: dict[str, Any]) -> Any:
         ),
         rows,
     )
+
+
+def _worlds_cell(b: dict[str, Any], test_worlds: int) -> str:
+    """A bin's test worlds for the SE target, or why more worlds alone cannot reach it."""
+    if b["se"] is None:
+        return ""
+    n = worlds_for_target(b["se"], test_worlds, se_replicates=b.get("se_replicates"))
+    return "more replicates" if n is None else f"{n} worlds"
 
 
 def film_frame_table(result: dict[str, Any]) -> Any:

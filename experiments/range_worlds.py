@@ -57,7 +57,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from polarwater_experiments.generalization import METRICS, fmt
+from polarwater_experiments.generalization import METRICS, fmt, target_needs
 from polarwater_experiments.score_store import ScoreStore
 from tqdm import tqdm
 
@@ -339,6 +339,19 @@ def protocol_rows(
     }
 
 
+def generalization_rows(base: list[list[dict[str, Any]]], replicates: int, temporal: bool) -> dict[str, Any]:
+    """The base set's rows over the generalization study's first ``replicates`` alone, single and temporal.
+
+    The same models on the same frames: these equal that study's held-out range and F1, to the bit.
+    """
+    first = base[:replicates]
+    return {
+        "replicates": len(first),
+        "single": row_summary(first, len(first[0])),
+        "temporal": row_summary(first, len(first[0]), temporal=True) if temporal else None,
+    }
+
+
 STRESS_FIGURE_AXES = ("sun zenith", "puddle size", "film efficiency", "sky turbidity")
 """The issue's stress axes, drawn in the figure (the table gives every axis the worlds span)."""
 
@@ -389,6 +402,7 @@ def run_range_worlds(
     progress: bool = True,
     worlds: int | None = None,
     range_scenarios: list[str] | None = None,
+    replicates: int | None = None,
 ) -> dict[str, Any]:
     """Train the held-out models on the base set, score the base and range worlds; write the result.
 
@@ -397,6 +411,9 @@ def run_range_worlds(
     records is scored), else ``range_scenarios`` (names or files; default: the base scenario's,
     :func:`range_scenario_name`) are rendered into ``out/range_worlds``. The temporal rows come from
     the range worlds with history frames (a ``*_range_temporal`` scenario's, :func:`has_history`).
+    ``replicates``: the training replicates (default: the size's); replicate ``r`` is the
+    generalization study's replicate ``r`` (the same draw and seed) whatever the count, and the
+    result's ``generalization_rows`` give the base rows over that study's replicates alone.
     """
     from polarwater_detector.errors import ConfigError
     from polarwater_detector.fileio import ensure_folder, write_json, write_text
@@ -406,7 +423,10 @@ def run_range_worlds(
 
     if size not in SIZES:
         raise ConfigError(f"unknown range_worlds size {size!r}; choose one of {', '.join(SIZES)}")
-    set_name, replicates, default_count = SIZES[size]
+    set_name, size_replicates, default_count = SIZES[size]
+    if replicates is not None and replicates < 1:
+        raise ConfigError(f"range_worlds needs a training replicate at least, got {replicates}")
+    replicates = replicates or size_replicates
     root = ensure_folder(out)
     start = time.perf_counter()
     held = gen.held_out_set(root, set_name, replicates, scenario, data, progress, worlds)
@@ -470,6 +490,7 @@ def run_range_worlds(
         "base_frames_per_world": len(held.tests[0].config.sequence.test_frames()),
         "disjoint": disjoint,
         **protocol_rows(base_cells, range_cells),
+        "generalization_rows": generalization_rows(base_cells, held.world_set.replicates, temporal),
         "temporal": None,
         "stress": stress_ranges(joined([base_cells, range_cells]), names, values),
     }
@@ -495,12 +516,15 @@ def run(
     data: list[Path] | None = None,
     range_data: list[Path] | None = None,
     worlds: int | None = None,
+    seeds: int | None = None,
 ) -> str:
-    """The study at ``setting``; prints its findings."""
+    """The study at ``setting``; prints its findings (``seeds``: the training replicates)."""
     from polarwater_experiments.study_runs import _progress, one_folder
 
     folder = one_folder(data, "range_worlds")
-    result = run_range_worlds(out, setting, scenario or "on_road", folder, range_data, _progress(), worlds)
+    result = run_range_worlds(
+        out, setting, scenario or "on_road", folder, range_data, _progress(), worlds, replicates=seeds
+    )
     return "\n".join(findings(result))
 
 
@@ -513,8 +537,8 @@ def _target_text(row: dict[str, Any]) -> str:
     text = f"SE <= {target['target_se']:g} in {target['met']} of {target['bins']} bins from 3 to 60 m"
     if worst is not None:
         text += f" (widest {worst['se']:.3f} at {worst['min_m']:g}-{worst['max_m']:g} m)"
-    if target["met"] < target["bins"] and target["worlds_needed"] is not None:
-        text += f"; about {target['worlds_needed']} worlds of this kind would reach it at this spread"
+    if target["met"] < target["bins"]:
+        text += "; " + target_needs(target, "worlds of this kind")
         if row["worlds"] < FEW_WORLDS:
             text += f" (a rough estimate from {row['worlds']} worlds)"
     return text

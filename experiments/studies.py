@@ -365,7 +365,7 @@ _ALL = (
             "range_worlds.json": "range_worlds/range_worlds.json",
             "range_worlds.png": "range_worlds/range_worlds.png",
         },
-        options=("scenario", "data", "range_data", "worlds"),
+        options=("scenario", "data", "range_data", "worlds", "seeds"),
         default_size="reduced",
     ),
     _study(

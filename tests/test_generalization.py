@@ -76,6 +76,41 @@ def test_the_worlds_a_range_bin_needs_follow_the_error_of_more_worlds():
     assert gen.range_target(one, 12)["met"] == 0
 
 
+def test_the_worlds_a_bin_needs_count_only_the_part_of_its_se_that_more_worlds_shrink():
+    """A bin's SE has a part over training replicates that no number of test worlds removes."""
+    rng = np.random.default_rng(3)
+
+    def matrix(offsets, n):  # each replicate's model its own offset; worlds spread 0.3; a little noise
+        values = 0.5 + np.asarray(offsets)[:, None] + rng.normal(0, 0.3, n)[None, :]
+        return (values + rng.normal(0, 0.01, (len(offsets), n))).tolist()
+
+    wide = [-0.15, -0.05, 0.05, 0.15]  # the replicates' part alone: 0.065, above the target
+    few, many = gen.summarize(matrix(wide, 80)), gen.summarize(matrix(wide, 4000))
+    assert many["se_worlds"] < 0.2 * few["se_worlds"] and many["se_replicates"] > 0.9 * few["se_replicates"]
+    assert many["se"] > gen.RANGE_TARGET_SE  # 4000 worlds: still above
+    assert gen.worlds_for_target(few["se"], 80, se_replicates=few["se_replicates"]) is None
+    assert (
+        gen.worlds_for_target(few["se"], 40) is not None
+    )  # the rule that ignores the part would say a number
+    more = gen.replicates_for_target(few["se_replicates"], 4, few["se_worlds"])
+    assert more is not None and more > 4
+    # a small replicates' part: the worlds the rule gives bring the whole SE to the target
+    narrow = [-0.05, -0.0167, 0.0167, 0.05]
+    start = gen.summarize(matrix(narrow, 12))
+    needed = gen.worlds_for_target(start["se"], 12, se_replicates=start["se_replicates"])
+    assert needed > 12
+    ses = [gen.summarize(matrix(narrow, needed))["se"] for _ in range(200)]
+    expected = np.sqrt(start["se_replicates"] ** 2 + (0.3 / np.sqrt(needed)) ** 2)  # at the true spread
+    assert float(np.median(ses)) == pytest.approx(expected, rel=0.05)
+    bins = [
+        {"min_m": 3.0, "max_m": 5.0, "worlds": 10, **few},
+        {"min_m": 5.0, "max_m": 10.0, "worlds": 10, **start},
+    ]
+    target = gen.range_target(bins, 80)
+    assert target["worlds_needed"] is None and target["replicates_limited"] == 1
+    assert "more test worlds alone cannot reach it: in 1 bin the training" in gen.target_needs(target)
+
+
 def test_training_draws_vary_with_the_replicate_and_stay_in_the_pool():
     pool = [f"w_{c}" for c in "abcdefghij"]
     draws = [gen.training_draw(pool, 4, r) for r in range(5)]

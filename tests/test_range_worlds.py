@@ -229,11 +229,15 @@ def test_the_shipped_range_result_has_the_generalization_studys_held_out_base_ro
     shipped = json.loads((docs / "range_worlds.json").read_text())
     general = json.loads((docs / "generalization_paper.json").read_text())
     assert shipped["test_worlds"] == general["test_worlds"]
-    assert shipped["training_draws"] == general["rows"]["held_out"]["with_azimuth"]["training_worlds"]
-    for kind, part in (("single", shipped), ("temporal", shipped["temporal"])):
+    draws = general["rows"]["held_out"]["with_azimuth"]["training_worlds"]
+    assert shipped["training_draws"][: len(draws)] == draws  # replicate r is the study's replicate r
+    rows = shipped["generalization_rows"]  # the base rows over the study's replicates alone
+    assert rows["replicates"] == len(draws)
+    for kind in ("single", "temporal"):
         held = general["rows"]["held_out"]["with_azimuth"][kind]
-        assert [b["mean"] for b in part["rows"]["base"]["bins"]] == [b["mean"] for b in held["per_distance"]]
-        assert part["rows"]["base"]["metrics"]["f1"]["mean"] == held["f1"]["mean"]
+        assert [b["mean"] for b in rows[kind]["bins"]] == [b["mean"] for b in held["per_distance"]]
+        assert [b["se"] for b in rows[kind]["bins"]] == [b["se"] for b in held["per_distance"]]
+        assert rows[kind]["metrics"]["f1"]["mean"] == held["f1"]["mean"]
 
 
 def test_a_rerun_into_the_same_folder_reads_every_score_and_gives_the_same_rows(study):
@@ -248,5 +252,21 @@ def test_a_rerun_into_the_same_folder_reads_every_score_and_gives_the_same_rows(
         range_scenarios=[str(folder / "plain_range.yaml"), str(folder / "plain_range_temporal.yaml")],
     )
     assert again["scores"] == {**result["scores"], "read": result["scores"]["scored"], "scored": 0}
-    for key in ("rows", "agreement", "temporal", "stress"):
+    for key in ("rows", "agreement", "temporal", "stress", "generalization_rows"):
         assert json.dumps(again[key], allow_nan=True) == json.dumps(result[key], allow_nan=True)
+    # another replicate: the first is read, the second scored; the first replicate's rows stay
+    two = rw.run_range_worlds(
+        out,
+        "test",
+        str(folder / "plain.yaml"),
+        progress=False,
+        range_scenarios=[str(folder / "plain_range.yaml"), str(folder / "plain_range_temporal.yaml")],
+        replicates=2,
+    )
+    assert (two["replicates"], two["scores"]["read"], two["scores"]["scored"]) == (2, 8, 8)
+    assert two["training_draws"][0] == result["training_draws"][0]
+    assert two["rows"]["base"]["bins"][0]["replicates"] in (0, 2)
+    assert two["generalization_rows"]["replicates"] == 2  # the quick generalization study's 2 replicates
+    assert json.dumps(two["generalization_rows"]["single"], allow_nan=True) == json.dumps(
+        two["rows"]["base"], allow_nan=True
+    )
