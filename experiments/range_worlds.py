@@ -19,6 +19,11 @@ detection rate, mean +- SE over worlds (each world a mean over the replicates), 
 - ``range``: the range worlds;
 - ``pooled``: both (they are draws of one distribution).
 
+A bin's SE has a part over worlds and a part over training replicates
+(:func:`~polarwater_experiments.generalization.summarize`): more test worlds shrink only the first,
+more replicates (``--seeds N``; the size's are the generalization study's 4) only the second, and
+the target's estimate says which is short (:func:`~polarwater_experiments.generalization.target_needs`).
+
 With each row, the range target (:func:`~polarwater_experiments.generalization.range_target`), and
 per bin the range row minus the base row with its Welch SE: both estimate the same curve, so a
 difference beyond 2 SE would say that the short worlds measure something else.
@@ -570,7 +575,8 @@ def _protocol_findings(result: dict[str, Any], part: dict[str, Any], kind: str) 
     rows = part["rows"]
     base, short, pooled = rows["base"], rows["range"], rows["pooled"]
     lines = [
-        f"{kind}: range worlds ({_sets_text(result, kind == 'temporal')}; held-out models, with azimuth): "
+        f"{kind}: range worlds ({_sets_text(result, kind == 'temporal')}; held-out models, "
+        f"{result['replicates']} replicates, with azimuth): "
         f"{_target_text(short)}",
         f"{kind}: pooled with the base set's {base['worlds']} test worlds ({pooled['worlds']} worlds): "
         f"{_target_text(pooled)}; the base set alone: {_target_text(base)}",

@@ -240,29 +240,25 @@ def test_the_shipped_range_result_has_the_generalization_studys_held_out_base_ro
         assert rows[kind]["metrics"]["f1"]["mean"] == held["f1"]["mean"]
 
 
+def _rerun(out, replicates=None):
+    """The study fixture's run again, into its folder."""
+    folder = out.parent
+    scenarios = [str(folder / "plain_range.yaml"), str(folder / "plain_range_temporal.yaml")]
+    plain = str(folder / "plain.yaml")
+    return rw.run_range_worlds(
+        out, "test", plain, progress=False, range_scenarios=scenarios, replicates=replicates
+    )
+
+
 def test_a_rerun_into_the_same_folder_reads_every_score_and_gives_the_same_rows(study):
     out, result = study
     assert result["scores"]["read"] == 0 and result["scores"]["scored"] == 1 * (2 + 6)
-    folder = out.parent
-    again = rw.run_range_worlds(
-        out,
-        "test",
-        str(folder / "plain.yaml"),
-        progress=False,
-        range_scenarios=[str(folder / "plain_range.yaml"), str(folder / "plain_range_temporal.yaml")],
-    )
+    again = _rerun(out)
     assert again["scores"] == {**result["scores"], "read": result["scores"]["scored"], "scored": 0}
     for key in ("rows", "agreement", "temporal", "stress", "generalization_rows"):
         assert json.dumps(again[key], allow_nan=True) == json.dumps(result[key], allow_nan=True)
     # another replicate: the first is read, the second scored; the first replicate's rows stay
-    two = rw.run_range_worlds(
-        out,
-        "test",
-        str(folder / "plain.yaml"),
-        progress=False,
-        range_scenarios=[str(folder / "plain_range.yaml"), str(folder / "plain_range_temporal.yaml")],
-        replicates=2,
-    )
+    two = _rerun(out, replicates=2)
     assert (two["replicates"], two["scores"]["read"], two["scores"]["scored"]) == (2, 8, 8)
     assert two["training_draws"][0] == result["training_draws"][0]
     assert two["rows"]["base"]["bins"][0]["replicates"] in (0, 2)
