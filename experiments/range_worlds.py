@@ -13,7 +13,8 @@ held-out models on the base set's training worlds (the generalization study's dr
 :func:`~polarwater_experiments.generalization.training_draw`: K worlds and a training seed per
 replicate, with azimuth), scores every frame of each range world and the test split of each of the
 base set's test worlds with the same models, single frame, and gives per distance bin the
-detection rate, mean +- SE over worlds (each world a mean over the replicates), for three rows:
+detection rate, mean +- SE (each world a mean over the replicates; the SE over worlds and
+replicates), for three rows:
 
 - ``base``: the base set's test worlds (the generalization study's held-out range, single frame);
 - ``range``: the range worlds;
@@ -803,7 +804,7 @@ def plot_range_worlds(result: dict[str, Any], path: str | Path) -> Path:
     for ax in (left, right):
         _log_distance_axis(ax, bins)
     left.set(ylabel="detection rate", ylim=(0.0, 1.05))
-    right.set(ylabel="SE over worlds", ylim=(0.0, None))
+    right.set(ylabel="SE (worlds and replicates)", ylim=(0.0, None))
     left.legend(fontsize=7, ncol=2)
     right.legend(fontsize=7, ncol=2)
     for column, axis in enumerate(axes_shown[:4]):
