@@ -704,9 +704,15 @@ def _nanmean(values: list[Any]) -> float:
     return float(np.mean(finite)) if finite else math.nan
 
 
-def per_world_means(cells: list[list[dict[str, Any]]], tests: list[str]) -> dict[str, dict[str, float]]:
-    """Each test world's single-frame metrics, averaged over the replicates (NaN where undefined)."""
-    return {w: {m: _nanmean([r[i].get(m) for r in cells]) for m in METRICS} for i, w in enumerate(tests)}
+def per_world_means(
+    cells: list[list[dict[str, Any]]], tests: list[str], temporal: bool = False
+) -> dict[str, dict[str, float]]:
+    """Each test world's metrics (single frame; ``temporal``: filtered), averaged over the replicates.
+
+    NaN where a metric is undefined in every replicate.
+    """
+    matrices = {m: metric_matrix(cells, m, temporal) for m in METRICS}
+    return {w: {m: _nanmean([row[i] for row in matrices[m]]) for m in METRICS} for i, w in enumerate(tests)}
 
 
 def curve_sizes(pool: int, k: int) -> list[int]:

@@ -363,17 +363,21 @@ STRESS_FIGURE_AXES = ("sun zenith", "puddle size", "film efficiency", "sky turbi
 
 
 def stress_ranges(
-    cells: list[list[dict[str, Any]]], names: list[str], values: dict[str, dict[str, Any]]
+    cells: list[list[dict[str, Any]]],
+    names: list[str],
+    values: dict[str, dict[str, Any]],
+    temporal: bool = False,
 ) -> list[dict[str, Any]]:
     """The test worlds split by each stress axis (:func:`~polarwater_experiments.generalization.axis_groups`).
 
     Per axis and group: the detection rate per bin, mean +- SE over the group's worlds, with the
-    range target; per bin the move (group a minus group b, Welch SE); and the F1 move.
+    range target; per bin the move (group a minus group b, Welch SE); and the F1 move. ``temporal``:
+    the temporally filtered rates and F1 (the cells of worlds with history frames).
     """
     from polarwater_experiments import generalization as gen
 
     column = {name: i for i, name in enumerate(names)}
-    f1 = {w: m["f1"] for w, m in gen.per_world_means(cells, names).items()}
+    f1 = {w: m["f1"] for w, m in gen.per_world_means(cells, names, temporal).items()}
     out = []
     for axis, group_a, group_b, label_a, label_b in gen.axis_groups(names, values):
         part_a, part_b = ([[row[column[w]] for w in group] for row in cells] for group in (group_a, group_b))
@@ -382,8 +386,11 @@ def stress_ranges(
                 "axis": axis,
                 "a": label_a,
                 "b": label_b,
-                "rows": {"a": row_summary(part_a, len(group_a)), "b": row_summary(part_b, len(group_b))},
-                "move": bin_differences(part_a, part_b),
+                "rows": {
+                    "a": row_summary(part_a, len(group_a), temporal),
+                    "b": row_summary(part_b, len(group_b), temporal),
+                },
+                "move": bin_differences(part_a, part_b, temporal),
                 "f1": gen.group_difference([f1[w] for w in group_a], [f1[w] for w in group_b]),
             }
         )
@@ -503,9 +510,11 @@ def run_range_worlds(
     if temporal:
         cells = joined(filtered)
         temporal_names = [w.name for s in sets if s.temporal for w in s.worlds]
+        pooled_names = [*base_names, *temporal_names]
         result["temporal"] = {
             "range_worlds": temporal_names,
             **protocol_rows(base_cells, cells, temporal=True),
+            "stress": stress_ranges(joined([base_cells, cells]), pooled_names, values, temporal=True),
         }
     result["seconds"] = {"render": rendered - start, "detector": time.perf_counter() - rendered}
     result["scores"] = {"folder": str(store.root), "read": store.reused, "scored": store.scored}
@@ -629,8 +638,17 @@ def findings(result: dict[str, Any]) -> list[str]:
         lines += _protocol_findings(result, result["temporal"], "temporal")
     else:
         lines.append("temporal: no range world has history frames (render a *_range_temporal scenario)")
-    stress = result["stress"]
-    return lines + [_stress_text(axis) for axis in stress] + ([_chance_text(stress)] if stress else [])
+    for prefix, stress in _stress_parts(result):
+        lines += [prefix + _stress_text(axis) for axis in stress] + (
+            [prefix + _chance_text(stress)] if stress else []
+        )
+    return lines
+
+
+def _stress_parts(result: dict[str, Any]) -> list[tuple[str, list[dict[str, Any]]]]:
+    """The stress axes of each filter the result holds, with the findings' prefix."""
+    temporal = (result.get("temporal") or {}).get("stress")
+    return [("", result["stress"])] + ([("temporal: ", temporal)] if temporal else [])
 
 
 def _filters(result: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
@@ -687,32 +705,29 @@ def range_table(result: dict[str, Any]) -> Any:
 
 
 def stress_table(result: dict[str, Any]) -> Any:
-    """Per stress axis, the two groups' rates per bin and the move, over the pooled worlds, single frame."""
+    """Per stress axis and filter, the two groups' rates per bin and the move, over the pooled worlds."""
     from polarwater_experiments.tables import Column, Table
 
     rows = []
-    for axis in result["stress"]:
-        for group in ("a", "b"):
-            row = axis["rows"][group]
-            rows.append(
-                (
-                    axis["axis"],
-                    axis[group],
-                    int(row["worlds"]),
-                    *_bin_cells(row["bins"]),
-                    fmt(row["metrics"]["f1"]),
-                )
-            )
-        f1 = fmt({"mean": axis["f1"]["difference"], "se": axis["f1"]["se"]}, sign=True)
-        rows.append((axis["axis"], "a - b", None, *_move_cells(axis["move"]), f1))
+    for prefix, stress in _stress_parts(result):
+        kind = "temporal" if prefix else "single"
+        for axis in stress:
+            for group in ("a", "b"):
+                row = axis["rows"][group]
+                cells = (int(row["worlds"]), *_bin_cells(row["bins"]), fmt(row["metrics"]["f1"]))
+                rows.append((axis["axis"], kind, axis[group], *cells))
+            f1 = fmt({"mean": axis["f1"]["difference"], "se": axis["f1"]["se"]}, sign=True)
+            rows.append((axis["axis"], kind, "a - b", None, *_move_cells(axis["move"]), f1))
     return Table(
-        "Stress axes across worlds: the pooled test worlds (the base set's and the range worlds) split at "
-        "the median of a drawn number, or by a drawn choice; per group the held-out detection rate per "
-        "distance bin (single frame, with azimuth), mean +- SE (over the group's worlds and the replicates), "
+        "Stress axes across worlds: the pooled test worlds (the base set's and the range worlds; temporal: "
+        "those with history frames) split at the median of a drawn number, or by a drawn choice; per group "
+        "the held-out detection rate per distance bin (with azimuth), mean +- SE (over the group's worlds "
+        "and the replicates), "
         "and F1; the a - b rows: the move with its Welch SE over worlds (of each world's mean over the "
         "replicates).",
         (
             Column("axis"),
+            Column("filter"),
             Column("group"),
             Column("test worlds", fmt="{:d}"),
             *_bin_columns(result),

@@ -188,11 +188,13 @@ def test_the_range_rows_are_the_evaluators_scores_of_disjoint_worlds(study):
     assert temporal["rows"]["base"]["metrics"]["f1"]["mean"] == pytest.approx(base_f1, abs=1e-9)
 
 
-def test_the_stress_axes_split_the_pooled_worlds_into_two_groups(study):
+@pytest.mark.parametrize("kind", ["single", "temporal"])
+def test_the_stress_axes_split_the_pooled_worlds_into_two_groups(study, kind):
     _, result = study
-    pooled = result["rows"]["pooled"]
-    assert result["stress"]  # 8 worlds span the numeric axes at least
-    for axis in result["stress"]:
+    part = result if kind == "single" else result["temporal"]
+    pooled = part["rows"]["pooled"]
+    assert part["stress"]  # the pooled worlds span the numeric axes at least
+    for axis in part["stress"]:
         a, b = axis["rows"]["a"], axis["rows"]["b"]
         if axis["axis"] in ("sun zenith", "puddle size", "film efficiency", "sky turbidity"):
             assert a["worlds"] + b["worlds"] == pooled["worlds"]  # a median split covers every world
@@ -218,7 +220,9 @@ def test_the_study_writes_its_files_and_the_report_section(study):
     (folder / "range_worlds.json").write_text(json.dumps(saved))
     (section,) = rw.sections(out.parent / "results")
     assert isinstance(section, Section) and len(section.tables[0].rows) == 8 and section.figures
-    assert len(section.tables) == 2 and len(section.tables[1].rows) == 3 * len(saved["stress"])
+    axes = len(saved["stress"]) + len(saved["temporal"]["stress"])
+    assert len(section.tables) == 2 and len(section.tables[1].rows) == 3 * axes
+    assert "temporal: stress axis" in text
 
 
 def test_the_shipped_range_result_has_the_generalization_studys_held_out_base_rows():
