@@ -378,7 +378,9 @@ def range_target(bins: list[dict[str, Any]], test_worlds: int) -> dict[str, Any]
         "worst": None if worst is None else {k: worst[k] for k in ("min_m", "max_m", "se", "worlds")},
         "worlds_needed": None if None in needed else max((n for n in needed if n is not None), default=None),
         "replicates_limited": int(sum(n is None for n in needed)),
-        "replicates_needed": None if not short or None in replicates else max(r for r in replicates if r),
+        "replicates_needed": None
+        if not short or None in replicates
+        else max(r for r in replicates if r is not None),
     }
 
 

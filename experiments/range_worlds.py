@@ -268,30 +268,27 @@ def score_cells(
     folder: Path,
     worlds: list[str],
     cache: Any,
+    store: ScoreStore,
     temporal: bool = False,
     bar: Any = None,
-    store: ScoreStore | None = None,
 ) -> list[list[dict[str, Any]]]:
     """(replicate x world) reports of each world's test split by each model (``temporal``: filtered too).
 
     Each world is scored by every model in turn, so that its frames' geometry is computed once while
     ``cache`` holds it. ``store`` (a :class:`~polarwater_experiments.score_store.ScoreStore`) gives
-    the scores it holds and keeps the new ones. ``bar`` (a tqdm bar) advances by one a score.
+    the scores it holds and keeps the new ones. ``bar`` (a tqdm bar, or None) advances by one a score.
     """
     from polarwater_experiments.generalization import score_world
     from polarwater_experiments.runs import temporal_settings
 
-    fingerprints = [m.fingerprint() for m in models] if store is not None else []
+    fingerprints = [m.fingerprint() for m in models]
     by_world = []
     for world in worlds:
+        settings = temporal_settings(folder, world) if temporal else None
         scores = []
-        for index, model in enumerate(models):
+        for model, fingerprint in zip(models, fingerprints, strict=True):
             compute = functools.partial(score_world, model, folder, world, cache, temporal=temporal)
-            if store is None:
-                scores.append(compute())
-            else:
-                settings = temporal_settings(folder, world) if temporal else None
-                scores.append(store.score(fingerprints[index], folder, world, settings, compute))
+            scores.append(store.score(fingerprint, folder, world, settings, compute))
             if bar is not None:
                 bar.update(1)
         by_world.append(scores)
@@ -463,11 +460,11 @@ def run_range_worlds(
     total = replicates * (len(base_names) + sum(len(s.worlds) for s in sets))
     store = ScoreStore(root / SCORES_FOLDER)
     with tqdm(total=total, desc="range worlds", unit="score", disable=not progress) as bar:
-        base_cells = score_cells(models, held.folder, base_names, held.cache, temporal, bar, store)
+        base_cells = score_cells(models, held.folder, base_names, held.cache, store, temporal, bar)
         caches = {folder: geometry_cache(folder) for folder in {s.folder for s in sets}}
         set_cells = [
             score_cells(
-                models, s.folder, [w.name for w in s.worlds], caches[s.folder], s.temporal, bar, store
+                models, s.folder, [w.name for w in s.worlds], caches[s.folder], store, s.temporal, bar
             )
             for s in sets
         ]
@@ -638,17 +635,15 @@ def findings(result: dict[str, Any]) -> list[str]:
         lines += _protocol_findings(result, result["temporal"], "temporal")
     else:
         lines.append("temporal: no range world has history frames (render a *_range_temporal scenario)")
-    for prefix, stress in _stress_parts(result):
-        lines += [prefix + _stress_text(axis) for axis in stress] + (
-            [prefix + _chance_text(stress)] if stress else []
-        )
+    for kind, stress in _stress_parts(result):
+        prefix = "temporal: " if kind == "temporal" else ""
+        lines += [prefix + _stress_text(axis) for axis in stress] + [prefix + _chance_text(stress)]
     return lines
 
 
 def _stress_parts(result: dict[str, Any]) -> list[tuple[str, list[dict[str, Any]]]]:
-    """The stress axes of each filter the result holds, with the findings' prefix."""
-    temporal = (result.get("temporal") or {}).get("stress")
-    return [("", result["stress"])] + ([("temporal: ", temporal)] if temporal else [])
+    """The stress axes of each filter the result holds (:func:`_filters`), those with any."""
+    return [(kind, part["stress"]) for kind, part in _filters(result) if part.get("stress")]
 
 
 def _filters(result: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
@@ -709,8 +704,7 @@ def stress_table(result: dict[str, Any]) -> Any:
     from polarwater_experiments.tables import Column, Table
 
     rows = []
-    for prefix, stress in _stress_parts(result):
-        kind = "temporal" if prefix else "single"
+    for kind, stress in _stress_parts(result):
         for axis in stress:
             for group in ("a", "b"):
                 row = axis["rows"][group]
